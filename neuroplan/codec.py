@@ -1,0 +1,137 @@
+"""The one place that defines the state and action vector layouts (SPEC §3).
+
+Quaternions are stored as ``(x, y, z, w)`` -- PyBullet's convention -- with the canonical sign
+``w >= 0`` so that ``q`` and ``-q`` are a single target. "No obstacle" is the sentinel
+``[-2] * 7`` in the ``o_xyz`` + ``o_R`` slots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+LossKind = Literal["mse", "bce", "chordal"]
+
+
+@dataclass(frozen=True)
+class Head:
+    """A named sub-vector of the state or action vector."""
+
+    name: str
+    start: int
+    size: int
+    unit: str
+    loss: LossKind
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.start, self.start + self.size)
+
+    @property
+    def is_quaternion(self) -> bool:
+        return self.loss == "chordal"
+
+
+def _layout(spec: list[tuple[str, int, str, LossKind]]) -> tuple[Head, ...]:
+    heads, start = [], 0
+    for name, size, unit, loss in spec:
+        heads.append(Head(name, start, size, unit, loss))
+        start += size
+    return tuple(heads)
+
+
+STATE_HEADS: tuple[Head, ...] = _layout(
+    [
+        ("theta", 7, "rad", "mse"),
+        ("mgt", 1, "0/1", "bce"),
+        ("ef_xyz", 3, "m", "mse"),
+        ("ef_R", 4, "quat xyzw", "chordal"),
+        ("g_xyz", 3, "m", "mse"),
+        ("g_R", 4, "quat xyzw", "chordal"),
+        ("o_xyz", 3, "m", "mse"),
+        ("o_R", 4, "quat xyzw", "chordal"),
+    ]
+)
+ACTION_HEADS: tuple[Head, ...] = _layout(
+    [
+        ("dtheta", 7, "rad", "mse"),
+        ("dmgt", 1, "-1/0/1", "mse"),
+    ]
+)
+STATE_DIM = sum(h.size for h in STATE_HEADS)  # 29
+ACTION_DIM = sum(h.size for h in ACTION_HEADS)  # 8
+STATE = {h.name: h for h in STATE_HEADS}
+ACTION = {h.name: h for h in ACTION_HEADS}
+
+# Components the action sets directly; the IM sees the next state without them.
+ACTION_SET_HEADS = ("theta", "mgt")
+REDUCED_HEADS: tuple[Head, ...] = tuple(h for h in STATE_HEADS if h.name not in ACTION_SET_HEADS)
+REDUCED_INDEX = np.concatenate([np.arange(h.start, h.start + h.size) for h in REDUCED_HEADS])
+REDUCED_DIM = len(REDUCED_INDEX)  # 21
+
+NO_OBSTACLE_VALUE = -2.0
+OBSTACLE_SLICE = slice(STATE["o_xyz"].start, STATE["o_R"].start + STATE["o_R"].size)
+QUAT_HEADS = tuple(h for h in STATE_HEADS if h.is_quaternion)
+
+
+def canonical_quat(q: np.ndarray) -> np.ndarray:
+    """Normalise ``q`` (..., 4) xyzw and flip its sign so that ``w >= 0``."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., 3:4] < 0, -q, q)
+
+
+def encode_state(
+    theta: np.ndarray,
+    mgt: float,
+    ef_xyz: np.ndarray,
+    ef_R: np.ndarray,
+    g_xyz: np.ndarray,
+    g_R: np.ndarray,
+    o_xyz: np.ndarray | None,
+    o_R: np.ndarray | None,
+) -> np.ndarray:
+    """Pack named components into a (29,) float64 state; ``o_xyz=None`` means no obstacle."""
+    s = np.empty(STATE_DIM, dtype=np.float64)
+    s[STATE["theta"].slice] = theta
+    s[STATE["mgt"].slice] = float(mgt)
+    s[STATE["ef_xyz"].slice] = ef_xyz
+    s[STATE["ef_R"].slice] = canonical_quat(ef_R)
+    s[STATE["g_xyz"].slice] = g_xyz
+    s[STATE["g_R"].slice] = canonical_quat(g_R)
+    if o_xyz is None:
+        s[OBSTACLE_SLICE] = NO_OBSTACLE_VALUE
+    else:
+        s[STATE["o_xyz"].slice] = o_xyz
+        s[STATE["o_R"].slice] = canonical_quat(o_R)
+    return s
+
+
+def decode_state(s: np.ndarray) -> dict[str, np.ndarray]:
+    """Split a (..., 29) state into named (..., size) arrays."""
+    return {h.name: s[..., h.slice] for h in STATE_HEADS}
+
+
+def encode_action(dtheta: np.ndarray, dmgt: float) -> np.ndarray:
+    """Pack a (8,) action."""
+    a = np.empty(ACTION_DIM, dtype=np.float64)
+    a[ACTION["dtheta"].slice] = dtheta
+    a[ACTION["dmgt"].slice] = dmgt
+    return a
+
+
+def decode_action(a: np.ndarray) -> dict[str, np.ndarray]:
+    """Split a (..., 8) action into named arrays."""
+    return {h.name: a[..., h.slice] for h in ACTION_HEADS}
+
+
+def has_obstacle(s: np.ndarray) -> np.ndarray:
+    """(...,) bool: whether the state's obstacle slot holds a real pose."""
+    return ~np.all(np.isclose(s[..., OBSTACLE_SLICE], NO_OBSTACLE_VALUE), axis=-1)
+
+
+def reduce_state(s: np.ndarray) -> np.ndarray:
+    """(..., 29) -> (..., 21): drop the components the action sets directly (IM input)."""
+    return s[..., REDUCED_INDEX]

@@ -1,0 +1,368 @@
+"""Typed, frozen, strictly validated configuration: one dataclass per ``params.yaml`` section.
+
+The dataclass defaults *are* the default profile. ``profiles/<name>.yaml`` holds only the keys a
+profile overrides; :func:`profile_params` merges it onto the defaults. The library receives these
+objects; it never reads ``params.yaml`` itself (stages and the CLI do, through :func:`load_params`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from neuroplan.errors import ConfigError
+
+
+def _f(default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None) -> Any:
+    """A field with a help text and an optional numeric range."""
+    meta = {"help": help, "ge": ge, "le": le, "gt": gt}
+    if isinstance(default, (dict, list)):
+        return field(default_factory=lambda: json.loads(json.dumps(default)), metadata=meta)
+    if dataclasses.is_dataclass(default):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    time_step: float = _f(1 / 240, "physics step (s)", gt=0, le=0.05)
+    gravity: float = _f(-9.81, "gravity along z (m/s^2)", le=0)
+    action_repeat: int = _f(3, "simulation steps per env step", ge=1, le=50)
+    dq_max: float = _f(0.0625, "max commanded |dtheta| per joint per env step (rad)", gt=0, le=0.5)
+    motor_force: float = _f(200.0, "position-control max force (N m)", gt=0)
+    max_velocity: float = _f(10.0, "position-control max joint velocity (rad/s)", gt=0)
+    position_gain: float = _f(0.7, "position-control position gain", gt=0, le=1)
+    velocity_gain: float = _f(0.3, "position-control velocity gain", ge=0, le=1)
+    magnet_radius: float = _f(0.05, "attach radius: EE point to cube centre (m)", gt=0, le=0.2)
+    tool_radius: float = _f(0.03, "magnet cylinder radius (m)", gt=0, le=0.1)
+    tool_length: float = _f(0.06, "magnet cylinder length (m); EE point is its far face", gt=0, le=0.2)
+    cube_size: float = _f(0.05, "goal cube edge (m)", gt=0, le=0.2)
+    obstacle_size: list = _f([0.10, 0.30, 0.20], "obstacle box full extents x,y,z (m), constant")
+    obstacle_drop: float = _f(0.07, "obstacle centre below the start-EE/goal midpoint (m)", ge=0, le=0.5)
+    obstacle_jitter: float = _f(0.05, "uniform jitter of the obstacle centre per axis (m)", ge=0, le=0.3)
+    goal_radius: list = _f([0.45, 0.75], "goal cube distance from the base, min/max (m)")
+    goal_azimuth: float = _f(1.2, "max |azimuth| of the goal cube around +x (rad)", ge=0, le=3.14)
+    start_ee_height: list = _f([0.35, 0.75], "start end-effector height range (m)")
+    clearance: float = _f(0.005, "min robot-obstacle distance counted as free in planning (m)", ge=0, le=0.1)
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    seed: int = _f(20260101, "base seed; every shard seed derives from it", ge=0)
+    workers: int = _f(0, "worker processes (0 = all cores)", ge=0, le=256)
+    shard_transitions: int = _f(2000, "transitions per shard", ge=1)
+    shard_trajectories: int = _f(25, "trajectories per shard", ge=1)
+    d1_transitions: int = _f(60000, "D1 size (FM training)", ge=1)
+    d1_steps_per_setup: int = _f(10, "consecutive transitions per D1 setup", ge=2, le=200)
+    d2_transitions: int = _f(60000, "D2 size (IM training), one per setup", ge=1)
+    test_transitions: int = _f(6000, "FM/IM test size, split evenly in 3 categories", ge=3)
+    obstacle_fraction: float = _f(0.9, "share of transitions/trajectories in obstacle setups", ge=0, le=1)
+    colliding_fraction: float = _f(0.8, "share of colliding among obstacle transitions", ge=0, le=1)
+    magnet_fraction: float = _f(0.05, "share of transitions near the cube with magnet switching", ge=0, le=1)
+    d3_trajectories: int = _f(1200, "D3 size (TM training)", ge=1)
+    tm_test_trajectories: int = _f(400, "TM test size (half without obstacle)", ge=2)
+    max_states: int = _f(52, "max states per expert trajectory", ge=3, le=500)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    range: float = _f(0.5, "RRT-Connect max extension (rad)", gt=0, le=6)
+    goal_bias: float = _f(0.1, "goal bias (OMPL RRTConnect ignores it; kept for other planners)", ge=0, le=1)
+    edge_resolution: float = _f(0.01, "joint-space distance between edge collision checks (rad)", gt=0, le=0.5)
+    timeout: float = _f(2.0, "planning time limit per query (s)", gt=0, le=600)
+    shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    lr: float = _f(1e-3, "AdamW learning rate", gt=0, le=1)
+    weight_decay: float = _f(1e-4, "AdamW weight decay", ge=0, le=1)
+    batch_size: int = _f(256, "minibatch size", ge=1)
+    epochs: int = _f(30, "max epochs", ge=0)
+    grad_clip: float = _f(2.0, "gradient-norm clip", gt=0)
+    val_fraction: float = _f(0.1, "share of setups held out for validation", gt=0, le=0.5)
+    patience: int = _f(8, "early stopping patience in epochs (0 = off)", ge=0)
+    seed: int = _f(0, "training seed (init, shuffling, split)", ge=0)
+
+
+@dataclass(frozen=True)
+class FMConfig:
+    trunk: list = _f([512], "shared trunk widths")
+    head_hidden: int = _f(128, "hidden width of each output head", ge=1)
+    activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
+    head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
+    train: TrainConfig = _f(TrainConfig(), "optimisation")
+
+
+@dataclass(frozen=True)
+class IMConfig:
+    hidden: list = _f([512, 512, 512], "hidden widths")
+    activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
+    dtheta_weight: float = _f(7.0, "loss weight of MSE(dtheta)", ge=0)
+    dmgt_weight: float = _f(1.0, "loss weight of MSE(dmgt)", ge=0)
+    train: TrainConfig = _f(TrainConfig(), "optimisation")
+
+
+@dataclass(frozen=True)
+class PriorWeights:
+    spacing: float = _f(1.0, "even spacing: variance of step lengths / mean^2", ge=0)
+    step_cap: float = _f(1.0, "squared excess of steps over step_cap_m", ge=0)
+    angle: float = _f(1.0, "sharp angles: mean (1 - cos) between segments", ge=0)
+    length: float = _f(1.0, "path length over straight-line distance, minus one", ge=0)
+    backtrack: float = _f(1.0, "back-tracking: negative progress along start->goal", ge=0)
+    step_cap_m: float = _f(0.05, "step length above which the step-cap term acts (m)", gt=0)
+
+
+@dataclass(frozen=True)
+class TMConfig:
+    n_timesteps: int = _f(50, "predicted states per trajectory (horizon T-1)", ge=2, le=500)
+    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1)
+    w_init: float = _f(0.5, "weight of L_init", ge=0)
+    w_goal: float = _f(3.0, "weight of L_goal", ge=0)
+    w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
+    stop_gradient: bool = _f(True, "detach the rectified target")
+    lr: float = _f(1e-4 * 10, "AdamW learning rate", gt=0, le=1)
+    weight_decay: float = _f(1e-4, "AdamW weight decay", ge=0)
+    batch_size: int = _f(64, "trajectories per batch", ge=1)
+    grad_clip: float = _f(2.0, "gradient-norm clip", gt=0)
+    eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
+    eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
+    seed: int = _f(0, "training seed", ge=0)
+    priors: PriorWeights = _f(PriorWeights(), "geometric prior weights")
+
+
+@dataclass(frozen=True)
+class VariantConfig:
+    n_gru: int = _f(2, "GRU layers", ge=1, le=8)
+    d_gru: int = _f(256, "GRU width", ge=1)
+    supervised_epochs: int = _f(0, "phase 1: supervised epochs on D3", ge=0)
+    prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
+    rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
+    rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
+
+
+_DEFAULT_VARIANTS = {
+    "TM1": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 40},
+    "TM2": {"n_gru": 2, "d_gru": 256, "rectify_epochs": 40},
+    "TM3": {"n_gru": 2, "d_gru": 256, "prior_epochs": 10, "rectify_epochs": 30, "rectify_prior_scale": 1.0},
+    "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 10, "rectify_epochs": 30},
+    "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 40},
+}
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    episodes: int = _f(100, "simulator episodes per model x mode x setup", ge=1)
+    max_repeats: int = _f(20, "max env steps a waypoint command is repeated", ge=1)
+    tol_cfg: float = _f(0.02, "waypoint reached, Cfg mode: max |theta error| (rad)", gt=0)
+    tol_ee: float = _f(0.03, "waypoint reached, EE+IK mode: EE distance (m)", gt=0)
+    ik_tol: float = _f(0.02, "IK accepted when its EE error is below this (m)", gt=0)
+    timing_queries: int = _f(50, "queries timed per planner", ge=1)
+    batch_size: int = _f(200, "batch size for batched TM planning time", ge=1)
+    seed: int = _f(7, "episode selection seed", ge=0)
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    experiment: str = _f("neuroplan", "MLflow experiment name")
+    enabled: bool = _f(True, "log to MLflow")
+
+
+@dataclass(frozen=True)
+class Params:
+    scene: SceneConfig = _f(SceneConfig(), "simulation scene")
+    data: DataConfig = _f(DataConfig(), "dataset generation")
+    planner: PlannerConfig = _f(PlannerConfig(), "RRT-Connect expert / baseline")
+    fm: FMConfig = _f(FMConfig(), "forward model")
+    im: IMConfig = _f(IMConfig(), "inverse model")
+    tm: TMConfig = _f(TMConfig(), "trajectory model, shared by variants")
+    variants: dict = _f(_DEFAULT_VARIANTS, "trajectory-model variants (name -> VariantConfig)")
+    eval: EvalConfig = _f(EvalConfig(), "evaluation")
+    tracking: TrackingConfig = _f(TrackingConfig(), "experiment tracking")
+
+
+SECTION_TYPES: dict[str, type] = {f.name: f.type for f in dataclasses.fields(Params)}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls, globalns=globals())
+
+
+def _type_name(tp: Any) -> str:
+    if typing.get_origin(tp) is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    return getattr(tp, "__name__", str(tp))
+
+
+def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return build(tp, value, path)
+    if origin is Literal:
+        if value not in typing.get_args(tp):
+            raise ConfigError(f"{path}: {value!r} is not allowed; use {_type_name(tp)}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true/false, got {value!r}")
+        return value
+    if tp in (int, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if tp is int and ok and not float(value).is_integer():
+            ok = False
+        if not ok:
+            raise ConfigError(f"{path}: expected {tp.__name__}, got {value!r}")
+        value = tp(value)
+        for key, cmp, word in (("ge", lambda a, b: a >= b, ">="), ("le", lambda a, b: a <= b, "<="), ("gt", lambda a, b: a > b, ">")):
+            bound = meta.get(key)
+            if bound is not None and not cmp(value, bound):
+                raise ConfigError(f"{path}: {value!r} is out of range; must be {word} {bound}")
+        return value
+    if tp is str:
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{path}: expected a non-empty string, got {value!r}")
+        return value
+    if tp is list:
+        if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ConfigError(f"{path}: expected a list of numbers, got {value!r}")
+        return tuple(float(v) if isinstance(v, float) else v for v in value)
+    if tp is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {value!r}")
+        return dict(value)
+    raise ConfigError(f"{path}: unsupported type {tp}")  # pragma: no cover
+
+
+def build(cls: type, data: Any, path: str) -> Any:
+    """Validate the mapping ``data`` against dataclass ``cls``; unknown keys are errors."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = _hints(cls)
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{path}.{unknown[0]}: unknown key; allowed: {', '.join(fields)}")
+    kwargs = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _check_value(f"{path}.{name}", data[name], hints[name], dict(f.metadata))
+    obj = cls(**kwargs)
+    for name, f in fields.items():
+        value = getattr(obj, name)
+        if isinstance(value, list) and hints[name] is list:
+            object.__setattr__(obj, name, tuple(value))
+    return obj
+
+
+def _validate_params(p: Params) -> Params:
+    variants = {}
+    for name, spec in p.variants.items():
+        if not isinstance(name, str) or not name.replace("_", "").isalnum():
+            raise ConfigError(f"variants.{name}: variant names must be alphanumeric")
+        v = spec if isinstance(spec, VariantConfig) else build(VariantConfig, spec, f"variants.{name}")
+        if v.supervised_epochs + v.prior_epochs + v.rectify_epochs == 0:
+            raise ConfigError(f"variants.{name}: trains for 0 epochs; set at least one *_epochs > 0")
+        variants[name] = v
+    if not variants:
+        raise ConfigError("variants: define at least one trajectory-model variant")
+    object.__setattr__(p, "variants", variants)
+    for key, n in (("obstacle_size", 3), ("goal_radius", 2), ("start_ee_height", 2)):
+        val = getattr(p.scene, key)
+        if len(val) != n or any(v <= 0 for v in val):
+            raise ConfigError(f"scene.{key}: expected {n} positive numbers, got {list(val)}")
+    if p.data.d3_trajectories < 2 or p.data.max_states < 3:
+        raise ConfigError("data.d3_trajectories: need at least 2 trajectories")
+    from neuroplan.codec import STATE
+
+    for name in p.fm.head_weights:
+        if name not in STATE:
+            raise ConfigError(f"fm.head_weights.{name}: unknown head; allowed: {', '.join(STATE)}")
+    return p
+
+
+def params_from_dict(data: Any, source: str = "params") -> Params:
+    """Build and validate the full :class:`Params` from a parsed YAML mapping."""
+    try:
+        p = build(Params, data, source)
+    except ConfigError:
+        raise
+    return _validate_params(p)
+
+
+def load_params(path: str | Path = "params.yaml") -> Params:
+    """Read and validate a params file; every problem is a one-line :class:`ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: params file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    return params_from_dict(data, source=path.stem)
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain-YAML view of a config object (tuples become lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    return obj
+
+
+def params_hash(*sections: Any) -> str:
+    """Short, stable hash of config sections (for meta.json and MLflow tags)."""
+    blob = json.dumps([to_dict(s) for s in sections], sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def deep_merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for k, v in override.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "variants" else v
+    return out
+
+
+def profile_params(profiles_dir: str | Path, name: str) -> dict:
+    """Defaults merged with ``profiles/<name>.yaml`` (variants are replaced whole, not merged)."""
+    defaults = to_dict(Params())
+    if name == "default":
+        return defaults
+    path = Path(profiles_dir) / f"{name}.yaml"
+    if not path.is_file():
+        names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
+        raise ConfigError(f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}")
+    merged = deep_merge(defaults, yaml.safe_load(path.read_text()) or {})
+    params_from_dict(merged, source=f"profile {name}")
+    return merged
+
+
+__all__ = [
+    "Params",
+    "SceneConfig",
+    "DataConfig",
+    "PlannerConfig",
+    "TrainConfig",
+    "FMConfig",
+    "IMConfig",
+    "TMConfig",
+    "PriorWeights",
+    "VariantConfig",
+    "EvalConfig",
+    "TrackingConfig",
+    "load_params",
+    "params_from_dict",
+    "params_hash",
+    "profile_params",
+]

@@ -1,0 +1,1 @@
+"""Dataset generation (transitions D1/D2/test, trajectories D3/TM-test) and their Parquet tables."""
