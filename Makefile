@@ -1,0 +1,38 @@
+# Two entry points (see README): `make repro` runs the pipeline, `make test` runs the tests.
+# Both create .venv and install everything they need first.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+PROFILE ?=
+STAMP := $(VENV)/.installed
+
+.PHONY: install repro test lint format bench clean-venv
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	# CPU build of torch first (local wheel on these machines); GPU users: see README.
+	$(BIN)/pip install --quiet "torch==2.13.0"
+	$(BIN)/pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+repro: $(STAMP)
+	@if [ -n "$(PROFILE)" ]; then $(BIN)/neuroplan profile $(PROFILE); fi
+	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
+	$(BIN)/dvc repro
+
+test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff format . && $(BIN)/ruff check --fix .
+
+bench: $(STAMP)
+	for b in benchmarks/*.py; do $(BIN)/python $$b; done

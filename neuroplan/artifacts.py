@@ -1,0 +1,90 @@
+"""Atomic artifact writing and the per-output-folder ``meta.json`` (SPEC §9)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from neuroplan.errors import ArtifactError
+
+META_NAME = "meta.json"
+
+
+def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+    """Call ``write(tmp)`` on a temp file beside ``path``, then rename it into place.
+
+    A crash or Ctrl-C mid-write leaves at most a ``*.tmp`` file, never a partial ``path``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def write_text(path: Path, text: str) -> Path:
+    return atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def write_json(path: Path, obj: Any) -> Path:
+    return write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    if hasattr(obj, "item"):
+        return obj.item()
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def git_commit(project_dir: Path | None = None) -> str | None:
+    """The current git commit of ``project_dir`` (None outside a repository)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=project_dir or Path.cwd(),
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def write_meta(out_dir: Path, schema_version: int, params_hash: str, counts: dict, **extra: Any) -> Path:
+    """Write ``out_dir/meta.json``: schema version, counts, params hash, git commit, extras.
+
+    The git commit is provenance only; it is excluded from anything that must be byte-identical.
+    """
+    meta = {
+        "schema_version": schema_version,
+        "params_hash": params_hash,
+        "counts": counts,
+        "git_commit": git_commit(),
+        **extra,
+    }
+    return write_json(Path(out_dir) / META_NAME, meta)
+
+
+def read_meta(out_dir: Path) -> dict:
+    path = Path(out_dir) / META_NAME
+    if not path.is_file():
+        raise ArtifactError(f"{path}: missing; the stage that writes {out_dir} did not finish (rerun it)")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: corrupt JSON ({exc.msg}); rerun the stage") from None

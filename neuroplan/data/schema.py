@@ -1,0 +1,185 @@
+"""Explicit pyarrow schemas of the dataset tables, their writers and validating readers.
+
+Vectors are stored as ``fixed_size_list<float64>[n]`` columns (one column per codec vector), which
+keeps the 29-state readable as one value per row and lets the reader check dimensions cheaply.
+A dataset is a folder of ``part-NNNNN.parquet`` shards plus ``meta.json`` (written last).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from neuroplan.artifacts import atomic_write
+from neuroplan.codec import ACTION_DIM, QUAT_HEADS, STATE_DIM
+from neuroplan.data.tables import Trajectories, Transitions
+from neuroplan.errors import ArtifactError
+
+SCHEMA_VERSION = 1
+
+
+def _vec(n: int) -> pa.DataType:
+    return pa.list_(pa.float64(), n)
+
+
+TRANSITION_SCHEMA = pa.schema(
+    [
+        ("setup_id", pa.int64()),
+        ("step", pa.int32()),
+        ("category", pa.int8()),
+        ("s", _vec(STATE_DIM)),
+        ("a", _vec(ACTION_DIM)),
+        ("a_real", _vec(7)),
+        ("s_next", _vec(STATE_DIM)),
+        ("collided", pa.bool_()),
+        ("table_contact", pa.bool_()),
+        ("self_collision", pa.bool_()),
+    ]
+)
+TRAJECTORY_SCHEMA = pa.schema(
+    [
+        ("traj_id", pa.int64()),
+        ("has_obstacle", pa.bool_()),
+        ("length", pa.int32()),
+        ("theta_goal", _vec(7)),
+        ("states", pa.list_(_vec(STATE_DIM))),
+        ("actions", pa.list_(_vec(ACTION_DIM))),
+    ]
+)
+
+
+def _fixed(arr: np.ndarray, n: int) -> pa.FixedSizeListArray:
+    arr = np.ascontiguousarray(arr, dtype=np.float64).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(arr, pa.float64()), n)
+
+
+def _write_table(path: Path, table: pa.Table, metadata: dict) -> Path:
+    meta = {b"neuroplan": json.dumps({"schema_version": SCHEMA_VERSION, **metadata}, sort_keys=True).encode()}
+    table = table.replace_schema_metadata(meta)
+    # Fixed writer options so that identical data gives identical bytes.
+    return atomic_write(
+        path, lambda tmp: pq.write_table(table, tmp, compression="zstd", use_dictionary=False, write_statistics=False)
+    )
+
+
+def transitions_table(t: dict[str, np.ndarray]) -> pa.Table:
+    """Arrow table from column arrays (keys as in TRANSITION_SCHEMA)."""
+    cols = [
+        pa.array(np.asarray(t["setup_id"], np.int64)),
+        pa.array(np.asarray(t["step"], np.int32)),
+        pa.array(np.asarray(t["category"], np.int8)),
+        _fixed(t["s"], STATE_DIM),
+        _fixed(t["a"], ACTION_DIM),
+        _fixed(t["a_real"], 7),
+        _fixed(t["s_next"], STATE_DIM),
+        pa.array(np.asarray(t["collided"], bool)),
+        pa.array(np.asarray(t["table_contact"], bool)),
+        pa.array(np.asarray(t["self_collision"], bool)),
+    ]
+    return pa.Table.from_arrays(cols, schema=TRANSITION_SCHEMA)
+
+
+def trajectories_table(rows: list[dict]) -> pa.Table:
+    """Arrow table from trajectory dicts: traj_id, has_obstacle, theta_goal, states (L,29), actions (L-1,8)."""
+    states = pa.array([r["states"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("states").type)
+    actions = pa.array([r["actions"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("actions").type)
+    cols = [
+        pa.array([r["traj_id"] for r in rows], pa.int64()),
+        pa.array([bool(r["has_obstacle"]) for r in rows], pa.bool_()),
+        pa.array([len(r["states"]) for r in rows], pa.int32()),
+        _fixed(np.array([r["theta_goal"] for r in rows]).reshape(-1, 7), 7),
+        states,
+        actions,
+    ]
+    return pa.Table.from_arrays(cols, schema=TRAJECTORY_SCHEMA)
+
+
+def write_part(path: Path, table: pa.Table, metadata: dict) -> Path:
+    return _write_table(path, table, metadata)
+
+
+def part_metadata(path: Path) -> dict | None:
+    """The neuroplan metadata of a shard file, or None when the file is unreadable/partial."""
+    try:
+        raw = pq.read_schema(path).metadata or {}
+        return json.loads(raw[b"neuroplan"])
+    except Exception:
+        return None
+
+
+def _read(path: Path, schema: pa.Schema) -> pa.Table:
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path}: not found; run the stage that generates it (dvc repro)")
+    files = sorted(path.glob("part-*.parquet")) if path.is_dir() else [path]
+    if not files:
+        raise ArtifactError(f"{path}: no part-*.parquet files; the dataset is empty or unfinished")
+    if path.is_dir() and not (path / "meta.json").is_file():
+        raise ArtifactError(f"{path}: meta.json missing, generation did not finish; rerun the stage")
+    tables = []
+    for f in files:
+        try:
+            t = pq.read_table(f)
+        except Exception as exc:
+            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ArtifactError(f"{f}: not a readable Parquet file ({first})") from None
+        if t.schema.remove_metadata() != schema:
+            names = set(t.schema.names) ^ set(schema.names)
+            what = f"columns differ: {sorted(names)}" if names else "column types differ"
+            raise ArtifactError(f"{f}: wrong schema ({what}); expected neuroplan schema v{SCHEMA_VERSION}")
+        tables.append(t.replace_schema_metadata(None))
+    return pa.concat_tables(tables)
+
+
+def _matrix(col: pa.ChunkedArray, n: int) -> np.ndarray:
+    flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    return flat.reshape(-1, n)
+
+
+def _check_states(name: str, s: np.ndarray, where: Path) -> None:
+    if not np.all(np.isfinite(s)):
+        raise ArtifactError(f"{where}: column {name} holds NaN/inf values; regenerate the dataset")
+    for h in QUAT_HEADS:
+        q = s[:, h.slice]
+        norm = np.linalg.norm(q, axis=1)
+        sentinel = np.all(q == -2.0, axis=1)
+        if not np.all(sentinel | (np.abs(norm - 1) < 1e-6)):
+            raise ArtifactError(f"{where}: column {name}.{h.name} has non-unit quaternions; regenerate")
+
+
+def read_transitions(path: Path) -> Transitions:
+    """Read and validate a transitions dataset (folder or single file)."""
+    t = _read(path, TRANSITION_SCHEMA)
+    s, s_next = _matrix(t["s"], STATE_DIM), _matrix(t["s_next"], STATE_DIM)
+    a, a_real = _matrix(t["a"], ACTION_DIM), _matrix(t["a_real"], 7)
+    _check_states("s", s, path)
+    _check_states("s_next", s_next, path)
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(a_real))):
+        raise ArtifactError(f"{path}: action columns hold NaN/inf values; regenerate the dataset")
+    category = t["category"].to_numpy()
+    if not np.isin(category, (0, 1, 2)).all():
+        raise ArtifactError(f"{path}: column category has values outside 0/1/2")
+    return Transitions(t["setup_id"].to_numpy(), category, s, a, a_real, s_next)
+
+
+def read_trajectories(path: Path) -> Trajectories:
+    """Read and validate a trajectories dataset (folder or single file)."""
+    t = _read(path, TRAJECTORY_SCHEMA)
+    lengths = t["length"].to_numpy()
+    flat_s = _matrix(t["states"].combine_chunks().flatten(), STATE_DIM)
+    flat_a = _matrix(t["actions"].combine_chunks().flatten(), ACTION_DIM)
+    if len(flat_s) != lengths.sum() or len(flat_a) != (lengths - 1).sum():
+        raise ArtifactError(f"{path}: trajectory lengths do not match the stored states/actions")
+    _check_states("states", flat_s, path)
+    s_split = np.split(flat_s, np.cumsum(lengths)[:-1])
+    a_split = np.split(flat_a, np.cumsum(lengths - 1)[:-1])
+    return Trajectories(t["traj_id"].to_numpy(), t["has_obstacle"].to_numpy(), list(s_split), list(a_split))
+
+
+def read_theta_goal(path: Path) -> np.ndarray:
+    """(N, 7) goal configurations of a trajectories dataset."""
+    return _matrix(_read(path, TRAJECTORY_SCHEMA)["theta_goal"], 7)

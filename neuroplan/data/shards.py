@@ -1,0 +1,117 @@
+"""Parallel, deterministic, resumable generation of a dataset as independent shards.
+
+A shard is a pure function of (job, shard index): its seed derives from the job's base seed with
+``numpy.random.SeedSequence``, so any executor (this process pool, or a cluster later) can run it.
+Each shard is written atomically as ``part-NNNNN.parquet`` carrying its own metadata (job hash,
+index, stats); a rerun skips shards whose file is complete and matches the job, so an interrupted
+run resumes without redoing finished work. ``meta.json`` is written only after every shard exists.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from neuroplan.data.schema import part_metadata, write_part
+
+ShardFn = Callable[[Any, int, np.random.SeedSequence], tuple[Any, dict]]
+
+
+@dataclass(frozen=True)
+class ShardPlan:
+    """What to generate: ``n_shards`` shards of ``fn(job, index, seed_seq)``."""
+
+    name: str  # dataset name, part of the seed derivation
+    fn: ShardFn  # module-level function (picklable) returning (pyarrow.Table, stats dict)
+    job: Any  # picklable description (frozen configs, counts)
+    n_shards: int
+    job_hash: str  # changes whenever the job's params change
+    base_seed: int
+
+
+def shard_seed(base_seed: int, name: str, index: int) -> np.random.SeedSequence:
+    """Seed of shard ``index`` of dataset ``name``: independent of every other shard."""
+    return np.random.SeedSequence([base_seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little"), index])
+
+
+def part_path(out_dir: Path, index: int) -> Path:
+    return Path(out_dir) / f"part-{index:05d}.parquet"
+
+
+def run_shard(plan: ShardPlan, out_dir: Path, index: int) -> dict:
+    """Generate and atomically write one shard; returns its stats."""
+    table, stats = plan.fn(plan.job, index, shard_seed(plan.base_seed, plan.name, index))
+    write_part(part_path(out_dir, index), table, {"job_hash": plan.job_hash, "index": index, "stats": stats})
+    return stats
+
+
+def _finished(plan: ShardPlan, out_dir: Path, index: int) -> dict | None:
+    path = part_path(out_dir, index)
+    if not path.is_file():
+        return None
+    meta = part_metadata(path)
+    if meta is None or meta.get("job_hash") != plan.job_hash or meta.get("index") != index:
+        return None
+    return meta["stats"]
+
+
+def _clean(plan: ShardPlan, out_dir: Path) -> None:
+    (out_dir / "meta.json").unlink(missing_ok=True)
+    for f in out_dir.glob("part-*.parquet"):
+        idx = int(f.stem.split("-")[1])
+        if idx >= plan.n_shards:
+            f.unlink()
+    for f in out_dir.glob(".*.tmp"):
+        f.unlink()
+
+
+def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True) -> list[dict]:
+    """Generate every missing shard in parallel; returns per-shard stats in index order."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _clean(plan, out_dir)
+    stats: dict[int, dict] = {}
+    todo = []
+    for i in range(plan.n_shards):
+        done = _finished(plan, out_dir, i)
+        if done is None:
+            todo.append(i)
+        else:
+            stats[i] = done
+    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    columns = (
+        TextColumn(f"[bold]{plan.name}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, disable=not show_progress) as progress:
+        task = progress.add_task(plan.name, total=plan.n_shards, completed=len(stats))
+        if workers <= 1:
+            for i in todo:
+                stats[i] = run_shard(plan, out_dir, i)
+                progress.advance(task)
+        else:
+            # spawn: PyBullet clients and OMPL do not survive a fork of a parent that holds them.
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                pending = {pool.submit(run_shard, plan, out_dir, i): i for i in todo}
+                try:
+                    while pending:
+                        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                        for fut in done:
+                            stats[pending.pop(fut)] = fut.result()
+                            progress.advance(task)
+                except BaseException:
+                    for fut in pending:
+                        fut.cancel()
+                    raise
+    return [stats[i] for i in range(plan.n_shards)]

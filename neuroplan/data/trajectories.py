@@ -1,0 +1,145 @@
+"""Expert trajectory datasets D3 and the TM test set (SPEC §4).
+
+The expert plans collision-free in joint space with OMPL RRT-Connect (edges checked every
+``edge_resolution`` rad), shortcut-smooths the path, time-parameterises it into env steps with
+|dtheta| <= dq_max, executes it in the simulator one env step per waypoint and finishes with a
+magnet-on step. A trajectory is kept only if the executed run never touches the obstacle, ends
+with the cube attached and has at most ``max_states`` states; rejections are counted by reason.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+from neuroplan.codec import encode_action
+from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.errors import NeuroplanError
+
+REJECT_REASONS = ("no_ik", "planner_timeout", "too_long", "collision", "not_attached")
+
+
+@dataclass(frozen=True)
+class TrajectoryJob:
+    """A trajectory dataset to generate (picklable)."""
+
+    scene: SceneConfig
+    planner: PlannerConfig
+    n_total: int
+    shard_size: int
+    obstacle_fraction: float
+    max_states: int
+
+    @property
+    def n_shards(self) -> int:
+        return -(-self.n_total // self.shard_size)
+
+    def obstacle_quota(self, index: int) -> tuple[int, int]:
+        """(with obstacle, without) counts of shard ``index``; exact over the dataset."""
+        lo, hi = index * self.shard_size, min((index + 1) * self.shard_size, self.n_total)
+
+        def owned(j: int) -> int:
+            return int(np.floor(self.obstacle_fraction * j + 1e-9))
+
+        obs = owned(hi) - owned(lo)
+        return obs, (hi - lo) - obs
+
+
+@dataclass(frozen=True)
+class ExpertResult:
+    """An executed expert run; ``reason`` is None when it is kept."""
+
+    reason: str | None
+    states: np.ndarray | None = None  # (L, 29)
+    actions: np.ndarray | None = None  # (L-1, 8)
+    plan_time_s: float = 0.0
+
+
+def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.ndarray | None, str, float]:
+    """RRT-Connect + shortcut + time parameterisation: (L, 7) waypoints or None, status, plan time."""
+    from neuroplan.planning import plan_rrt_connect, shortcut, time_parameterise
+
+    rng = np.random.default_rng(seed)
+    res = plan_rrt_connect(
+        setup.theta0, setup.theta_goal, scene.collision_free, cfg, seed, scene.lower, scene.upper
+    )
+    if res.path is None:
+        return None, res.status, res.time_s
+    path = shortcut(res.path, scene.collision_free, cfg.edge_resolution, cfg.shortcut_iterations, rng)
+    return time_parameterise(path, scene.cfg.dq_max), "ok", res.time_s
+
+
+def execute_expert(scene, setup, waypoints: np.ndarray, max_states: int) -> ExpertResult:
+    """Execute (L, 7) waypoints one env step each, then switch the magnet on; record states."""
+    if len(waypoints) + 1 > max_states:
+        return ExpertResult("too_long")
+    states = [scene.load_setup(setup)]
+    actions = []
+    # Waypoint 0 is the start; the final extra step holds the goal configuration and turns the magnet on.
+    targets = [*waypoints[1:], waypoints[-1]]
+    for k, target in enumerate(targets):
+        dmgt = 1 if k == len(targets) - 1 else 0
+        theta = states[-1][:7]
+        dtheta = np.clip(target - theta, -scene.cfg.dq_max, scene.cfg.dq_max)
+        res = scene.step(dtheta, dmgt)
+        if res.collided:
+            return ExpertResult("collision")
+        states.append(res.state)
+        actions.append(encode_action(dtheta, dmgt))
+    if not scene.attached:
+        return ExpertResult("not_attached")
+    return ExpertResult(None, np.array(states), np.array(actions))
+
+
+def generate_trajectory_shard(job: TrajectoryJob, index: int, seed: np.random.SeedSequence) -> tuple[pa.Table, dict]:
+    """Shard ``index``: (table, stats with kept counts, rejections by reason, plan times)."""
+    from neuroplan.data.schema import trajectories_table
+    from neuroplan.sim import Scene, sample_setup
+
+    rng = np.random.default_rng(seed)
+    n_obs, n_free = job.obstacle_quota(index)
+    left = {True: n_obs, False: n_free}
+    rejected: Counter[str] = Counter()
+    rows, plan_times, attempts = [], [], 0
+    with Scene(job.scene) as scene:
+        while left[True] > 0 or left[False] > 0:
+            attempts += 1
+            if attempts > 100 * job.shard_size:
+                raise NeuroplanError(f"trajectory shard {index}: too many rejections {dict(rejected)}")
+            with_obstacle = left[True] > 0 and (left[False] == 0 or rng.random() < left[True] / sum(left.values()))
+            try:
+                setup = sample_setup(scene, rng, with_obstacle=with_obstacle)
+            except NeuroplanError:
+                rejected["no_ik"] += 1
+                continue
+            waypoints, status, t = expert_waypoints(scene, setup, job.planner, int(rng.integers(2**31)))
+            plan_times.append(t)
+            if waypoints is None:
+                rejected["planner_timeout" if status == "timeout" else "no_ik"] += 1
+                continue
+            result = execute_expert(scene, setup, waypoints, job.max_states)
+            if result.reason is not None:
+                rejected[result.reason] += 1
+                continue
+            left[with_obstacle] -= 1
+            rows.append(
+                {
+                    "traj_id": index * 1_000_000 + len(rows),
+                    "has_obstacle": with_obstacle,
+                    "theta_goal": setup.theta_goal,
+                    "states": result.states,
+                    "actions": result.actions,
+                }
+            )
+    stats = {
+        "kept": len(rows),
+        "with_obstacle": n_obs,
+        "attempts": attempts,
+        "rejected": {r: int(rejected[r]) for r in REJECT_REASONS},
+        "plan_time_s_sum": float(np.sum(plan_times)),
+        "lengths": [len(r["states"]) for r in rows],
+    }
+    return trajectories_table(rows), stats

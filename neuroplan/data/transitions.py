@@ -1,0 +1,182 @@
+"""Transition datasets D1, D2 and the FM/IM test set (SPEC §4).
+
+Each shard fills exact per-category quotas (no obstacle / non-colliding / colliding), so the
+dataset-level ratios equal the params up to rounding. Colliding transitions are produced on purpose:
+find a configuration that penetrates the obstacle near the start-goal joint line, back off along a
+direction until free, then command steps back in. Magnet episodes start near the goal
+configuration, switch the magnet on (attaching the cube when close enough), move the attached cube
+and sometimes release it, so the FM sees attachment dynamics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+from neuroplan.codec import encode_action
+from neuroplan.config import SceneConfig
+from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
+from neuroplan.errors import NeuroplanError
+
+CATEGORIES = (NO_OBSTACLE, NON_COLLIDING, COLLIDING)
+
+
+@dataclass(frozen=True)
+class TransitionJob:
+    """A transition dataset to generate (picklable; one per dataset)."""
+
+    scene: SceneConfig
+    n_total: int
+    shard_size: int
+    steps_per_setup: int  # consecutive transitions per setup (1 = one per setup)
+    fractions: tuple[float, float, float]  # share of NO_OBSTACLE, NON_COLLIDING, COLLIDING
+    magnet_fraction: float
+
+    @property
+    def n_shards(self) -> int:
+        return -(-self.n_total // self.shard_size)
+
+    def quotas(self, index: int) -> dict[int, int]:
+        """Exact per-category counts of shard ``index`` (cumulative rounding over the dataset)."""
+        lo, hi = index * self.shard_size, min((index + 1) * self.shard_size, self.n_total)
+        cum = np.cumsum((0.0, *self.fractions))
+        out = {}
+        for k, cat in enumerate(CATEGORIES):
+            out[cat] = _share(hi, cum[k], cum[k + 1]) - _share(lo, cum[k], cum[k + 1])
+        return out
+
+
+def _share(j: int, f0: float, f1: float) -> int:
+    """How many of the first ``j`` dataset slots belong to the category spanning [f0, f1)."""
+    # The category owns floor(f1 * j) - floor(f0 * j) of the first j slots; summed over the
+    # categories this is exactly j, so shards add up to exact dataset-level counts.
+    return int(np.floor(f1 * j + 1e-9)) - int(np.floor(f0 * j + 1e-9))
+
+
+def category_fractions(obstacle_fraction: float, colliding_fraction: float) -> tuple[float, float, float]:
+    """(no obstacle, non-colliding, colliding) shares from the two ratios of SPEC §4."""
+    free = 1.0 - obstacle_fraction
+    return free, obstacle_fraction * (1 - colliding_fraction), obstacle_fraction * colliding_fraction
+
+
+def _random_action(rng: np.random.Generator, theta: np.ndarray, target: np.ndarray, dq_max: float) -> np.ndarray:
+    """Half the time a step towards ``target`` (as planners do), else a uniform random step."""
+    if rng.random() < 0.5:
+        step = np.clip(target - theta, -dq_max, dq_max) + rng.normal(0, 0.2 * dq_max, 7)
+    else:
+        step = rng.uniform(-1, 1, 7) * dq_max * rng.uniform(0.2, 1.0)
+    return np.clip(step, -dq_max, dq_max)
+
+
+def _near_line(scene, rng: np.random.Generator, setup, noise: float) -> np.ndarray:
+    alpha = rng.uniform(0, 1)
+    theta = (1 - alpha) * setup.theta0 + alpha * setup.theta_goal + rng.normal(0, noise, 7)
+    return np.clip(theta, scene.lower, scene.upper)
+
+
+def _free_start(scene, rng: np.random.Generator, setup) -> np.ndarray:
+    for _ in range(20):
+        theta = _near_line(scene, rng, setup, 0.3)
+        if scene.collision_free(theta):
+            return theta
+    return setup.theta0
+
+
+def _contact_start(scene, rng: np.random.Generator, setup, dq_max: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """A free configuration just outside the obstacle and the unit direction back into it."""
+    for _ in range(40):
+        inside = _near_line(scene, rng, setup, 0.15)
+        if scene.obstacle_distance(inside) > 0.0:
+            continue
+        direction = rng.normal(0, 1, 7) + (setup.theta_goal - setup.theta0) / 2
+        direction /= np.abs(direction).max()
+        theta = inside
+        for _ in range(60):
+            theta = np.clip(theta - 0.25 * dq_max * direction, scene.lower, scene.upper)
+            if scene.collision_free(theta):
+                return theta, direction
+    return None
+
+
+def _record(rows: dict, setup_id: int, step: int, cat: int, s, a, res) -> None:
+    rows["setup_id"].append(setup_id)
+    rows["step"].append(step)
+    rows["category"].append(cat)
+    rows["s"].append(s)
+    rows["a"].append(a)
+    rows["a_real"].append(res.realised_dtheta)
+    rows["s_next"].append(res.state)
+    rows["collided"].append(res.collided)
+    rows["table_contact"].append(res.table_contact)
+    rows["self_collision"].append(res.self_collision)
+
+
+def generate_transition_shard(
+    job: TransitionJob, index: int, seed: np.random.SeedSequence
+) -> tuple[pa.Table, dict]:
+    """Shard ``index`` of a transition dataset: (table, stats with achieved counts)."""
+    from neuroplan.data.schema import transitions_table
+    from neuroplan.sim import Scene, sample_setup
+
+    rng = np.random.default_rng(seed)
+    quotas = job.quotas(index)
+    left = dict(quotas)
+    rows: dict[str, list] = {k: [] for k in ("setup_id", "step", "category", "s", "a", "a_real", "s_next",
+                                             "collided", "table_contact", "self_collision")}
+    dq = job.scene.dq_max
+    episodes, magnet_eps, contact_fail = 0, 0, 0
+    with Scene(job.scene) as scene:
+        while any(v > 0 for v in left.values()):
+            episodes += 1
+            if episodes > 50 * max(job.shard_size, 1):
+                raise NeuroplanError(f"transition shard {index}: cannot fill quotas {left}; check scene params")
+            open_cats = [c for c in CATEGORIES if left[c] > 0]
+            target = open_cats[int(rng.integers(len(open_cats)))]
+            setup = sample_setup(scene, rng, with_obstacle=target != NO_OBSTACLE)
+            setup_id = index * 1_000_000 + episodes
+            scene.load_setup(setup)
+            magnet = target != COLLIDING and rng.random() < job.magnet_fraction
+            direction = None
+            if magnet:
+                magnet_eps += 1
+                scene.reset_robot(setup.theta_goal + rng.normal(0, 0.02, 7))
+            elif target == COLLIDING:
+                found = _contact_start(scene, rng, setup, dq)
+                if found is None:
+                    contact_fail += 1
+                    continue
+                theta, direction = found
+                scene.reset_robot(theta)
+            else:
+                scene.reset_robot(_free_start(scene, rng, setup))
+            for step in range(job.steps_per_setup):
+                s = scene.state()
+                theta = s[:7]
+                dmgt = 0
+                if magnet:
+                    dtheta = rng.uniform(-1, 1, 7) * dq * (0.1 if step == 0 else 0.6)
+                    if step == 0 or (not scene.magnet_on and rng.random() < 0.5):
+                        dmgt = 1
+                    elif scene.magnet_on and rng.random() < 0.15:
+                        dmgt = -1
+                elif direction is not None:
+                    dtheta = np.clip(direction * dq * rng.uniform(0.5, 1.0) + rng.normal(0, 0.1 * dq, 7), -dq, dq)
+                else:
+                    dtheta = _random_action(rng, theta, setup.theta_goal, dq)
+                a = encode_action(dtheta, dmgt)
+                res = scene.step(dtheta, dmgt)
+                cat = NO_OBSTACLE if setup.obstacle_xyz is None else (COLLIDING if res.collided else NON_COLLIDING)
+                if left[cat] > 0:
+                    left[cat] -= 1
+                    _record(rows, setup_id, step, cat, s, a, res)
+    cols = {k: np.array(v) for k, v in rows.items()}
+    stats = {
+        "counts": {str(c): int(quotas[c]) for c in CATEGORIES},
+        "episodes": episodes,
+        "magnet_episodes": magnet_eps,
+        "contact_search_failures": contact_fail,
+        "attached_transitions": int(np.sum(cols["s_next"][:, 7] > 0.5)),
+    }
+    return transitions_table(cols), stats

@@ -1,0 +1,50 @@
+"""What every stage function receives besides its configs: tracking settings and the project root."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from neuroplan.config import TrackingConfig
+from neuroplan.errors import NeuroplanError
+
+
+@dataclass(frozen=True)
+class StageContext:
+    """Run-wide settings a stage needs; built by the stage script or the CLI, never from globals."""
+
+    tracking: TrackingConfig
+    tracking_uri: str | None  # MLFLOW_TRACKING_URI, read by the caller
+    project_dir: Path
+    params_hash: str
+    workers: int = 0
+    show_progress: bool = True
+
+    def run(self, stage: str, variant: str | None = None):
+        """An MLflow run for this stage execution (no-op when tracking is disabled)."""
+        from neuroplan.artifacts import git_commit
+        from neuroplan.tracking import start_run
+
+        return start_run(
+            self.tracking,
+            stage=stage,
+            variant=variant,
+            params_hash=self.params_hash,
+            git_commit=git_commit(self.project_dir),
+            tracking_uri=self.tracking_uri,
+            project_dir=self.project_dir,
+        )
+
+
+def exit_on_user_error(fn: Callable[[], object]) -> None:
+    """Run ``fn``; a :class:`NeuroplanError` becomes one line on stderr and exit status 1."""
+    try:
+        fn()
+    except NeuroplanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    except KeyboardInterrupt:
+        print("interrupted: finished shards/checkpoints are kept; rerun to resume", file=sys.stderr)
+        raise SystemExit(130) from None

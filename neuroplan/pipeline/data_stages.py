@@ -1,0 +1,108 @@
+"""Data-generation stages: transitions (D1, D2, FM/IM test) and trajectories (D3, TM test)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from neuroplan.artifacts import write_json, write_meta
+from neuroplan.config import DataConfig, PlannerConfig, SceneConfig, params_hash
+from neuroplan.data.schema import SCHEMA_VERSION
+from neuroplan.data.shards import ShardPlan, run_shards
+from neuroplan.data.trajectories import REJECT_REASONS, TrajectoryJob, generate_trajectory_shard
+from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+from neuroplan.pipeline.context import StageContext
+
+
+def _transition_jobs(scene: SceneConfig, data: DataConfig) -> dict[str, TransitionJob]:
+    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
+    size = data.shard_transitions
+    return {
+        "d1": TransitionJob(scene, data.d1_transitions, size, data.d1_steps_per_setup, mixed, data.magnet_fraction),
+        "d2": TransitionJob(scene, data.d2_transitions, size, 1, mixed, data.magnet_fraction),
+        "test": TransitionJob(scene, data.test_transitions, size, 1, (1 / 3, 1 / 3, 1 / 3), data.magnet_fraction),
+    }
+
+
+def generate_transitions(
+    scene: SceneConfig, data: DataConfig, outs: dict[str, Path], metrics_path: Path, ctx: StageContext
+) -> dict:
+    """Generate D1, D2 and the FM/IM test set into ``outs[name]`` folders; returns the metrics."""
+    metrics: dict[str, dict] = {}
+    with ctx.run("transitions") as run:
+        run.log_params({"scene": scene, "data": data})
+        for name, job in _transition_jobs(scene, data).items():
+            start = time.perf_counter()
+            job_hash = params_hash(scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction)
+            plan = ShardPlan(name, generate_transition_shard, job, job.n_shards, job_hash, data.seed)
+            stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
+            n = sum(counts.values())
+            obstacle = counts["1"] + counts["2"]
+            m = {
+                "transitions": n,
+                "no_obstacle": counts["0"],
+                "non_colliding": counts["1"],
+                "colliding": counts["2"],
+                "obstacle_to_free": obstacle / max(counts["0"], 1),
+                "colliding_to_non_colliding": counts["2"] / max(counts["1"], 1),
+                "attached_fraction": sum(s["attached_transitions"] for s in stats) / max(n, 1),
+                "setups": sum(s["episodes"] for s in stats),
+                "seconds": time.perf_counter() - start,
+            }
+            m["transitions_per_s"] = n / m["seconds"]
+            write_meta(outs[name], SCHEMA_VERSION, job_hash, counts=m, seed=data.seed, shards=job.n_shards)
+            metrics[name] = m
+            run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
+    write_json(metrics_path, metrics)
+    return metrics
+
+
+def generate_trajectories(
+    scene: SceneConfig,
+    data: DataConfig,
+    planner: PlannerConfig,
+    outs: dict[str, Path],
+    metrics_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """Generate D3 and the TM test set (half without obstacle) with the RRT-Connect expert."""
+    size = data.shard_trajectories
+    jobs = {
+        "d3": TrajectoryJob(scene, planner, data.d3_trajectories, size, data.obstacle_fraction, data.max_states),
+        "tm_test": TrajectoryJob(scene, planner, data.tm_test_trajectories, size, 0.5, data.max_states),
+    }
+    metrics: dict[str, dict] = {}
+    with ctx.run("trajectories") as run:
+        run.log_params({"scene": scene, "data": data, "planner": planner})
+        for name, job in jobs.items():
+            start = time.perf_counter()
+            job_hash = params_hash(scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states)
+            plan = ShardPlan(name, generate_trajectory_shard, job, job.n_shards, job_hash, data.seed)
+            stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            lengths = np.concatenate([s["lengths"] for s in stats])
+            kept = int(sum(s["kept"] for s in stats))
+            with_obs = int(sum(s["with_obstacle"] for s in stats))
+            attempts = int(sum(s["attempts"] for s in stats))
+            m = {
+                "trajectories": kept,
+                "with_obstacle": with_obs,
+                "without_obstacle": kept - with_obs,
+                "obstacle_to_free": with_obs / max(kept - with_obs, 1),
+                "attempts": attempts,
+                "acceptance": kept / max(attempts, 1),
+                **{f"rejected_{r}": int(sum(s["rejected"][r] for s in stats)) for r in REJECT_REASONS},
+                "length_mean": float(lengths.mean()),
+                "length_max": int(lengths.max()),
+                "mean_plan_time_s": float(sum(s["plan_time_s_sum"] for s in stats) / max(attempts, 1)),
+                "seconds": time.perf_counter() - start,
+            }
+            m["trajectories_per_s"] = kept / m["seconds"]
+            hist = np.bincount(lengths, minlength=data.max_states + 1).tolist()
+            write_meta(outs[name], SCHEMA_VERSION, job_hash, counts=m, seed=data.seed, shards=job.n_shards, length_histogram=hist)
+            metrics[name] = m
+            run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
+    write_json(metrics_path, metrics)
+    return metrics

@@ -1,0 +1,50 @@
+"""Shared argument handling for ``stages/*.py``: ``--params`` plus named paths, then one call."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from neuroplan.config import Params, load_params, params_hash
+from neuroplan.pipeline.context import StageContext, exit_on_user_error
+
+
+def stage_main(
+    doc: str,
+    paths: list[str],
+    sections: list[str],
+    call: Callable[[Params, argparse.Namespace, StageContext], Any],
+    env_tracking_uri: str | None,
+    extra: Callable[[argparse.ArgumentParser], None] | None = None,
+) -> None:
+    """Parse ``--params`` and ``--<path>`` options, load params, build the context, run ``call``."""
+    parser = argparse.ArgumentParser(description=doc)
+    parser.add_argument("--params", type=Path, default=Path("params.yaml"))
+    for name in paths:
+        parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=Path, required=True)
+    if extra:
+        extra(parser)
+    args = parser.parse_args()
+
+    def run() -> None:
+        params = load_params(args.params)
+        variant = getattr(args, "variant", None)
+        picked = [getattr(params, s) for s in sections]
+        if variant is not None:
+            from neuroplan.errors import ConfigError
+
+            if variant not in params.variants:
+                raise ConfigError(f"variants.{variant}: no such variant; defined: {', '.join(params.variants)}")
+            picked.append(params.variants[variant])
+        ctx = StageContext(
+            tracking=params.tracking,
+            tracking_uri=env_tracking_uri,
+            project_dir=Path.cwd(),
+            params_hash=params_hash(*picked),
+            workers=params.data.workers,
+        )
+        call(params, args, ctx)
+
+    exit_on_user_error(run)

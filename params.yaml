@@ -1,0 +1,138 @@
+# neuroplan params, profile 'default' (written by `neuroplan profile default`)
+scene:
+  time_step: 0.004166666666666667
+  gravity: -9.81
+  action_repeat: 3
+  dq_max: 0.0625
+  motor_force: 200.0
+  max_velocity: 10.0
+  position_gain: 0.7
+  velocity_gain: 0.3
+  magnet_radius: 0.05
+  tool_radius: 0.03
+  tool_length: 0.06
+  cube_size: 0.05
+  obstacle_size:
+  - 0.1
+  - 0.3
+  - 0.2
+  obstacle_drop: 0.07
+  obstacle_jitter: 0.05
+  goal_radius:
+  - 0.45
+  - 0.75
+  goal_azimuth: 1.2
+  start_ee_height:
+  - 0.35
+  - 0.75
+  clearance: 0.005
+data:
+  seed: 20260101
+  workers: 0
+  shard_transitions: 2000
+  shard_trajectories: 25
+  d1_transitions: 60000
+  d1_steps_per_setup: 10
+  d2_transitions: 60000
+  test_transitions: 6000
+  obstacle_fraction: 0.9
+  colliding_fraction: 0.8
+  magnet_fraction: 0.05
+  d3_trajectories: 1200
+  tm_test_trajectories: 400
+  max_states: 52
+planner:
+  range: 0.5
+  goal_bias: 0.1
+  edge_resolution: 0.01
+  timeout: 2.0
+  shortcut_iterations: 60
+fm:
+  trunk:
+  - 512
+  head_hidden: 128
+  activation: tanh
+  head_weights: {}
+  train:
+    lr: 0.001
+    weight_decay: 0.0001
+    batch_size: 256
+    epochs: 30
+    grad_clip: 2.0
+    val_fraction: 0.1
+    patience: 8
+    seed: 0
+im:
+  hidden:
+  - 512
+  - 512
+  - 512
+  activation: tanh
+  dtheta_weight: 7.0
+  dmgt_weight: 1.0
+  train:
+    lr: 0.001
+    weight_decay: 0.0001
+    batch_size: 256
+    epochs: 30
+    grad_clip: 2.0
+    val_fraction: 0.1
+    patience: 8
+    seed: 0
+tm:
+  n_timesteps: 50
+  d_shared: 128
+  w_init: 0.5
+  w_goal: 3.0
+  w_ef: 5.0
+  stop_gradient: true
+  lr: 0.001
+  weight_decay: 0.0001
+  batch_size: 64
+  grad_clip: 2.0
+  eval_every: 10
+  eval_queries: 200
+  seed: 0
+  priors:
+    spacing: 1.0
+    step_cap: 1.0
+    angle: 1.0
+    length: 1.0
+    backtrack: 1.0
+    step_cap_m: 0.05
+variants:
+  TM1:
+    n_gru: 1
+    d_gru: 64
+    rectify_epochs: 40
+  TM2:
+    n_gru: 2
+    d_gru: 256
+    rectify_epochs: 40
+  TM3:
+    n_gru: 2
+    d_gru: 256
+    prior_epochs: 10
+    rectify_epochs: 30
+    rectify_prior_scale: 1.0
+  TM4:
+    n_gru: 2
+    d_gru: 256
+    supervised_epochs: 10
+    rectify_epochs: 30
+  TM5:
+    n_gru: 2
+    d_gru: 256
+    supervised_epochs: 40
+eval:
+  episodes: 100
+  max_repeats: 20
+  tol_cfg: 0.02
+  tol_ee: 0.03
+  ik_tol: 0.02
+  timing_queries: 50
+  batch_size: 200
+  seed: 7
+tracking:
+  experiment: neuroplan
+  enabled: true
