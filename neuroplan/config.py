@@ -39,7 +39,9 @@ class SceneConfig:
     motor_force: float = _f(200.0, "position-control max force (N m)", gt=0)
     max_velocity: float = _f(10.0, "position-control max joint velocity (rad/s)", gt=0)
     position_gain: float = _f(0.7, "position-control position gain", gt=0, le=1)
-    velocity_gain: float = _f(0.3, "position-control velocity gain", ge=0, le=1)
+    # The original setup's 0.3 makes joint 7 (light, carrying the magnet) oscillate by ~0.04 rad per
+    # env step and lag up to 0.5 rad at action_repeat 3; 1.0 tracks within ~0.02 rad (docs/DECISIONS.md).
+    velocity_gain: float = _f(1.0, "position-control velocity gain", ge=0, le=1)
     magnet_radius: float = _f(0.05, "attach radius: EE point to cube centre (m)", gt=0, le=0.2)
     tool_radius: float = _f(0.03, "magnet cylinder radius (m)", gt=0, le=0.1)
     tool_length: float = _f(0.06, "magnet cylinder length (m); EE point is its far face", gt=0, le=0.2)
@@ -50,7 +52,9 @@ class SceneConfig:
     goal_radius: list = _f([0.45, 0.75], "goal cube distance from the base, min/max (m)")
     goal_azimuth: float = _f(1.2, "max |azimuth| of the goal cube around +x (rad)", ge=0, le=3.14)
     start_ee_height: list = _f([0.35, 0.75], "start end-effector height range (m)")
-    clearance: float = _f(0.005, "min robot-obstacle distance counted as free in planning (m)", ge=0, le=0.1)
+    # Position control does not follow straight joint-space segments exactly; below ~2 cm the executed
+    # expert paths graze the box (docs/DECISIONS.md).
+    clearance: float = _f(0.02, "min robot-obstacle distance counted as free in planning (m)", ge=0, le=0.1)
 
 
 @dataclass(frozen=True)

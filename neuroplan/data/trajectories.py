@@ -63,6 +63,7 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     from neuroplan.planning import plan_rrt_connect, shortcut, time_parameterise
 
     rng = np.random.default_rng(seed)
+    scene.load_setup(setup)  # the collision checker must see this setup's obstacle
     res = plan_rrt_connect(
         setup.theta0, setup.theta_goal, scene.collision_free, cfg, seed, scene.lower, scene.upper
     )
@@ -72,23 +73,31 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     return time_parameterise(path, scene.cfg.dq_max), "ok", res.time_s
 
 
-def execute_expert(scene, setup, waypoints: np.ndarray, max_states: int) -> ExpertResult:
-    """Execute (L, 7) waypoints one env step each, then switch the magnet on; record states."""
+def execute_expert(scene, setup, waypoints: np.ndarray, max_states: int, settle_tol: float = 0.01) -> ExpertResult:
+    """Execute (L, 7) waypoints one env step each, settle on the goal, switch the magnet on; record."""
     if len(waypoints) + 1 > max_states:
         return ExpertResult("too_long")
     states = [scene.load_setup(setup)]
     actions = []
-    # Waypoint 0 is the start; the final extra step holds the goal configuration and turns the magnet on.
-    targets = [*waypoints[1:], waypoints[-1]]
-    for k, target in enumerate(targets):
-        dmgt = 1 if k == len(targets) - 1 else 0
-        theta = states[-1][:7]
-        dtheta = np.clip(target - theta, -scene.cfg.dq_max, scene.cfg.dq_max)
+    dq = scene.cfg.dq_max
+    goal = waypoints[-1]
+
+    def advance(target: np.ndarray, dmgt: int) -> bool:
+        dtheta = np.clip(target - states[-1][:7], -dq, dq)
         res = scene.step(dtheta, dmgt)
-        if res.collided:
-            return ExpertResult("collision")
         states.append(res.state)
         actions.append(encode_action(dtheta, dmgt))
+        return not res.collided
+
+    for target in waypoints[1:]:
+        if not advance(target, 0):
+            return ExpertResult("collision")
+    # Position control lags; spend the spare states (if any) settling on the goal before the magnet step.
+    while len(states) < max_states - 1 and np.abs(states[-1][:7] - goal).max() > settle_tol:
+        if not advance(goal, 0):
+            return ExpertResult("collision")
+    if not advance(goal, 1):
+        return ExpertResult("collision")
     if not scene.attached:
         return ExpertResult("not_attached")
     return ExpertResult(None, np.array(states), np.array(actions))

@@ -31,7 +31,8 @@ def stage_main(
     def run() -> None:
         params = load_params(args.params)
         variant = getattr(args, "variant", None)
-        picked = [getattr(params, s) for s in sections]
+        # Section names may name an argument, e.g. "{kind}" -> the fm or im section.
+        picked = [getattr(params, s.format(**vars(args))) for s in sections]
         if variant is not None:
             from neuroplan.errors import ConfigError
 

@@ -1,0 +1,309 @@
+# neuroplan pipeline. Artifact paths are defined once here (vars) and passed to the stages.
+vars:
+  - paths:
+      d1: data/transitions/d1
+      d2: data/transitions/d2
+      fmim_test: data/transitions/test
+      d3: data/trajectories/d3
+      tm_test: data/trajectories/tm_test
+      fm: data/models/fm
+      im: data/models/im
+      tm: data/tm
+      eval: data/eval
+      metrics: reports/metrics
+      plots: reports/plots
+      figures: reports/figures
+      tables: reports/tables
+      reference: reports/reference
+
+stages:
+  transitions:
+    cmd: python stages/transitions.py --d1 ${paths.d1} --d2 ${paths.d2} --test ${paths.fmim_test}
+      --metrics ${paths.metrics}/transitions.json
+    deps:
+      - stages/transitions.py
+      - neuroplan/sim
+      - neuroplan/data
+      - neuroplan/codec.py
+      - neuroplan/config.py
+    params:
+      - scene
+      - data
+    outs:
+      - ${paths.d1}:
+          persist: true
+      - ${paths.d2}:
+          persist: true
+      - ${paths.fmim_test}:
+          persist: true
+    metrics:
+      - ${paths.metrics}/transitions.json:
+          cache: false
+
+  trajectories:
+    cmd: python stages/trajectories.py --d3 ${paths.d3} --tm-test ${paths.tm_test}
+      --metrics ${paths.metrics}/trajectories.json
+    deps:
+      - stages/trajectories.py
+      - neuroplan/sim
+      - neuroplan/data
+      - neuroplan/planning
+      - neuroplan/codec.py
+      - neuroplan/config.py
+    params:
+      - scene
+      - data
+      - planner
+    outs:
+      - ${paths.d3}:
+          persist: true
+      - ${paths.tm_test}:
+          persist: true
+    metrics:
+      - ${paths.metrics}/trajectories.json:
+          cache: false
+
+  train_fm:
+    cmd: python stages/train_model.py --kind fm --data ${paths.d1} --out ${paths.fm}
+      --metrics ${paths.metrics}/fm.json --history ${paths.plots}/fm_history.csv
+    deps:
+      - stages/train_model.py
+      - ${paths.d1}
+      - neuroplan/models
+      - neuroplan/training/loop.py
+      - neuroplan/training/fm_im.py
+    params:
+      - fm
+    outs:
+      - ${paths.fm}
+    metrics:
+      - ${paths.metrics}/fm.json:
+          cache: false
+    plots:
+      - ${paths.plots}/fm_history.csv:
+          cache: false
+          x: epoch
+          y: val_loss
+
+  train_im:
+    cmd: python stages/train_model.py --kind im --data ${paths.d2} --out ${paths.im}
+      --metrics ${paths.metrics}/im.json --history ${paths.plots}/im_history.csv
+    deps:
+      - stages/train_model.py
+      - ${paths.d2}
+      - neuroplan/models
+      - neuroplan/training/loop.py
+      - neuroplan/training/fm_im.py
+    params:
+      - im
+    outs:
+      - ${paths.im}
+    metrics:
+      - ${paths.metrics}/im.json:
+          cache: false
+    plots:
+      - ${paths.plots}/im_history.csv:
+          cache: false
+          x: epoch
+          y: val_loss
+
+  evaluate_fm_im:
+    cmd: python stages/evaluate_fm_im.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
+      --out ${paths.tables} --reference ${paths.reference} --metrics ${paths.metrics}/fm_im.json
+    deps:
+      - stages/evaluate_fm_im.py
+      - ${paths.fm}
+      - ${paths.im}
+      - ${paths.fmim_test}
+      - ${paths.reference}/table1_fm_im.csv
+      - neuroplan/evaluation/fm_im.py
+      - neuroplan/reporting
+    outs:
+      - ${paths.tables}/table1_fm_im.md:
+          cache: false
+      - ${paths.tables}/table1_fm_im.csv:
+          cache: false
+      - ${paths.tables}/table1_fm_im.tex:
+          cache: false
+    metrics:
+      - ${paths.metrics}/fm_im.json:
+          cache: false
+
+  tm_supervised:
+    foreach: ${variants}
+    do:
+      cmd: python stages/train_tm.py --phase supervised --variant ${key} --d3 ${paths.d3}
+        --tm-test ${paths.tm_test} --init none
+        --out ${paths.tm}/${key}/supervised --history ${paths.plots}/tm/${key}_supervised.csv
+      deps:
+        - stages/train_tm.py
+        - ${paths.d3}
+        - ${paths.tm_test}
+        - neuroplan/models
+        - neuroplan/training
+        - neuroplan/evaluation/geometric.py
+      params:
+        - tm.n_timesteps
+        - tm.d_shared
+        - tm.lr
+        - tm.weight_decay
+        - tm.batch_size
+        - tm.grad_clip
+        - tm.seed
+        - tm.w_init
+        - tm.w_goal
+        - tm.w_ef
+        - tm.eval_every
+        - tm.eval_queries
+        - variants.${key}.n_gru
+        - variants.${key}.d_gru
+        - variants.${key}.supervised_epochs
+      outs:
+        - ${paths.tm}/${key}/supervised
+      plots:
+        - ${paths.plots}/tm/${key}_supervised.csv:
+            cache: false
+            x: epoch
+            y: loss
+
+  tm_priors:
+    foreach: ${variants}
+    do:
+      cmd: python stages/train_tm.py --phase priors --variant ${key} --d3 ${paths.d3}
+        --tm-test ${paths.tm_test} --init ${paths.tm}/${key}/supervised
+        --out ${paths.tm}/${key}/priors --history ${paths.plots}/tm/${key}_priors.csv
+      deps:
+        - stages/train_tm.py
+        - ${paths.tm}/${key}/supervised
+        - ${paths.d3}
+        - ${paths.tm_test}
+        - neuroplan/models
+        - neuroplan/training
+        - neuroplan/evaluation/geometric.py
+      params:
+        - tm.n_timesteps
+        - tm.lr
+        - tm.weight_decay
+        - tm.batch_size
+        - tm.grad_clip
+        - tm.seed
+        - tm.w_init
+        - tm.w_goal
+        - tm.w_ef
+        - tm.eval_every
+        - tm.eval_queries
+        - tm.priors
+        - variants.${key}.prior_epochs
+      outs:
+        - ${paths.tm}/${key}/priors
+      plots:
+        - ${paths.plots}/tm/${key}_priors.csv:
+            cache: false
+            x: epoch
+            y: loss
+
+  tm_rectify:
+    foreach: ${variants}
+    do:
+      cmd: python stages/train_tm.py --phase rectify --variant ${key} --d3 ${paths.d3}
+        --tm-test ${paths.tm_test} --fm ${paths.fm} --im ${paths.im} --init ${paths.tm}/${key}/priors
+        --out ${paths.tm}/${key}/final --history ${paths.plots}/tm/${key}_rectify.csv
+      deps:
+        - stages/train_tm.py
+        - ${paths.tm}/${key}/priors
+        - ${paths.fm}
+        - ${paths.im}
+        - ${paths.d3}
+        - ${paths.tm_test}
+        - neuroplan/models
+        - neuroplan/training
+        - neuroplan/evaluation/geometric.py
+      params:
+        - tm
+        - variants.${key}
+      outs:
+        - ${paths.tm}/${key}/final
+      plots:
+        - ${paths.plots}/tm/${key}_rectify.csv:
+            cache: false
+            x: epoch
+            y: loss
+
+  evaluate_tm:
+    foreach: ${variants}
+    do:
+      cmd: python stages/evaluate_tm.py --variant ${key} --model ${paths.tm}/${key}/final
+        --tm-test ${paths.tm_test} --out ${paths.eval}/${key} --metrics ${paths.metrics}/eval/${key}.json
+        --figure ${paths.figures}/trajectories_${key}.png
+      deps:
+        - stages/evaluate_tm.py
+        - ${paths.tm}/${key}/final
+        - ${paths.tm_test}
+        - neuroplan/sim
+        - neuroplan/evaluation
+        - neuroplan/reporting/trajectory_figures.py
+      params:
+        - scene
+        - eval
+      outs:
+        - ${paths.eval}/${key}
+        - ${paths.figures}/trajectories_${key}.png:
+            cache: false
+      metrics:
+        - ${paths.metrics}/eval/${key}.json:
+            cache: false
+
+  evaluate_baselines:
+    cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test} --out ${paths.eval}/baselines
+      --metrics ${paths.metrics}/eval/baselines.json
+    deps:
+      - stages/evaluate_baselines.py
+      - ${paths.tm_test}
+      - neuroplan/sim
+      - neuroplan/planning
+      - neuroplan/evaluation
+    params:
+      - scene
+      - planner
+      - eval
+    outs:
+      - ${paths.eval}/baselines
+    metrics:
+      - ${paths.metrics}/eval/baselines.json:
+          cache: false
+
+  timing:
+    cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.tables}/timing.csv
+    deps:
+      - stages/timing.py
+      - ${paths.tm}
+      - ${paths.tm_test}
+      - neuroplan/planning
+      - neuroplan/models/tm.py
+    params:
+      - scene
+      - planner
+      - eval
+    outs:
+      - ${paths.tables}/timing.csv:
+          cache: false
+
+  report:
+    cmd: python stages/report.py --metrics ${paths.metrics} --tables ${paths.tables}
+      --reference ${paths.reference} --figures ${paths.figures} --out reports
+    deps:
+      - stages/report.py
+      - ${paths.metrics}
+      - ${paths.tables}/table1_fm_im.csv
+      - ${paths.tables}/timing.csv
+      - ${paths.reference}
+      - neuroplan/reporting
+    outs:
+      - reports/README.md:
+          cache: false
+      - ${paths.tables}/table2_sim.md:
+          cache: false
+      - ${paths.tables}/table2_sim.csv:
+          cache: false
+      - ${paths.tables}/table2_sim.tex:
+          cache: false

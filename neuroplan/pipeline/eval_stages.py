@@ -1,0 +1,206 @@
+"""Simulator evaluation of a trained TM (SPEC §7.2-7.3), the classical baselines on the same
+episodes (SPEC §7.4), and per-variant trajectory figures."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from neuroplan.artifacts import atomic_write, write_json, write_meta
+from neuroplan.codec import STATE, has_obstacle
+from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
+from neuroplan.data.schema import read_theta_goal, read_trajectories
+from neuroplan.data.tables import Trajectories
+from neuroplan.pipeline.context import StageContext
+
+EVAL_SCHEMA = 1
+SETUPS = ("no_obstacle", "obstacle")
+# sim_metrics keys -> the short names of the paper's Table 2 (reports/reference/table2_sim.csv).
+METRIC_KEYS = {"c%": "c", "m_raw%": "m_raw", "m%": "m", "w%": "w", "r": "r", "d_goal": "d_goal",
+               "s_bar": "s", "alpha_bar": "alpha", "d_exec": "d_exec"}  # fmt: skip
+
+
+def select_episodes(test: Trajectories, n: int, seed: int) -> dict[str, np.ndarray]:
+    """The fixed episodes: ``n`` TM-test indices per setup kind, drawn with ``seed``."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 7203]))
+    obstacle = np.asarray(test.has_obstacle, bool)
+    out = {}
+    for name, mask in (("no_obstacle", ~obstacle), ("obstacle", obstacle)):
+        idx = np.flatnonzero(mask)
+        out[name] = np.sort(rng.permutation(idx)[:n])
+    return out
+
+
+Planner = Callable[[object, object, int], tuple[np.ndarray, np.ndarray | None]]
+
+
+def run_episodes(
+    name: str,
+    waypoints_for: Callable[[int], tuple[np.ndarray, np.ndarray]],
+    test: Trajectories,
+    theta_goal: np.ndarray,
+    chosen: dict[str, np.ndarray],
+    scene_cfg: SceneConfig,
+    eval_cfg: EvalConfig,
+    show_progress: bool = True,
+) -> pd.DataFrame:
+    """Execute ``waypoints_for(i) -> (theta (T,7), ef_xyz (T,3))`` of every chosen episode in both modes."""
+    from rich.progress import Progress
+
+    from neuroplan.evaluation.execution import MODES, execute
+    from neuroplan.evaluation.sim_metrics import episodes_frame
+    from neuroplan.sim import Scene, Setup
+
+    episodes = []
+    total = sum(len(v) for v in chosen.values()) * len(MODES)
+    with Scene(scene_cfg) as scene, Progress(disable=not show_progress) as bar:
+        task = bar.add_task(f"simulate {name}", total=total)
+        for setup_name, idx in chosen.items():
+            for i in idx:
+                setup = Setup.from_state(test.states[i][0], theta_goal[i])
+                theta, xyz = waypoints_for(int(i))
+                for mode in MODES:
+                    w = theta if mode == "cfg" else xyz
+                    meta = {"model": name, "setup": setup_name, "traj_id": int(test.traj_id[i])}
+                    episodes.append(execute(scene, setup, w, mode, eval_cfg, predicted_xyz=xyz, meta=meta))
+                    bar.advance(task)
+    return episodes_frame(episodes)
+
+
+def summarise_episodes(frame: pd.DataFrame) -> dict:
+    """{mode: {setup: {metric: value}}} with the paper's short metric names."""
+    from neuroplan.evaluation.sim_metrics import sim_metrics_table
+
+    out: dict[str, dict] = {}
+    for row in sim_metrics_table(frame, by=["mode", "setup"]).to_dict(orient="records"):
+        out.setdefault(row["mode"], {})[row["setup"]] = {
+            "episodes": int(row["episodes"]),
+            **{short: float(row[key]) for key, short in METRIC_KEYS.items()},
+        }
+    return out
+
+
+def _write_episodes(frame: pd.DataFrame, out_dir: Path) -> None:
+    atomic_write(Path(out_dir) / "episodes.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
+
+
+def figure_for_model(model_path: Path, dataset: Path, scene_cfg: SceneConfig, out: Path, n: int) -> Path:
+    """3D figure of a model's planned EE paths on ``n`` obstacle and ``n`` obstacle-free test setups."""
+    from neuroplan.reporting.trajectory_figures import plot_trajectories
+    from neuroplan.training.tm import load_tm, plan
+
+    test = read_trajectories(dataset)
+    chosen = select_episodes(test, n, 0)
+    idx = np.concatenate(list(chosen.values()))
+    sub = test.subset(idx)
+    s0, sT = sub.endpoints()
+    pred = plan(load_tm(model_path), s0, sT)
+    ef = STATE["ef_xyz"].slice
+    obstacles = s0[:, STATE["o_xyz"].start : STATE["o_R"].start + 4]
+    return plot_trajectories(
+        pred[..., ef], s0[:, ef], sT[:, ef], obstacles, scene_cfg.obstacle_size, out, Path(model_path).parent.parent.name
+    )
+
+
+def evaluate_tm_stage(
+    name: str,
+    model_dir: Path,
+    tm_test_path: Path,
+    scene_cfg: SceneConfig,
+    eval_cfg: EvalConfig,
+    out_dir: Path,
+    metrics_path: Path,
+    figure_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """Geometric metrics on the whole TM test set, simulator metrics on the fixed episodes, figure."""
+    from neuroplan.evaluation.geometric import geometric_metrics
+    from neuroplan.training.tm import load_tm, plan
+
+    test = read_trajectories(tm_test_path)
+    theta_goal = read_theta_goal(tm_test_path)
+    model = load_tm(Path(model_dir) / "model.pt")
+    s0, sT = test.endpoints()
+    pred = plan(model, s0, sT)  # (N, T-1, 29)
+    geometric = geometric_metrics(pred, s0, sT)
+    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
+    chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
+    frame = run_episodes(
+        name, lambda i: (pred[i][:, th], pred[i][:, ef]), test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress
+    )
+    _write_episodes(frame, out_dir)
+    sim = summarise_episodes(frame)
+    metrics = {"geometric": geometric, "sim": sim}
+    from neuroplan.reporting.trajectory_figures import plot_trajectories
+
+    fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
+    obstacles = s0[fig_idx, STATE["o_xyz"].start : STATE["o_R"].start + 4]
+    plot_trajectories(
+        pred[fig_idx][..., ef], s0[fig_idx, ef], sT[fig_idx, ef], obstacles, scene_cfg.obstacle_size, figure_path, name
+    )
+    flat = {f"geo/{k}": v for k, v in geometric.items()}
+    flat.update({f"sim/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()})
+    from neuroplan.tracking import log_to_variant_run
+
+    log_to_variant_run(
+        ctx.tracking, name, flat, [figure_path], tracking_uri=ctx.tracking_uri, project_dir=ctx.project_dir
+    )
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame)}, variant=name)
+    write_json(metrics_path, metrics)
+    return metrics
+
+
+def evaluate_baselines_stage(
+    tm_test_path: Path,
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    out_dir: Path,
+    metrics_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """RRT-Connect (the expert planner, reused) and straight joint-line interpolation on the same episodes."""
+    from neuroplan.data.trajectories import expert_waypoints
+    from neuroplan.planning import interpolate
+    from neuroplan.sim import Scene, Setup
+
+    test = read_trajectories(tm_test_path)
+    theta_goal = read_theta_goal(tm_test_path)
+    chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
+    metrics, frames = {}, []
+    with Scene(scene_cfg) as planning_scene:
+
+        def with_fk(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return theta, np.array([planning_scene.fk(q)[0] for q in theta])
+
+        def rrt(i: int) -> tuple[np.ndarray, np.ndarray]:
+            setup = Setup.from_state(test.states[i][0], theta_goal[i])
+            planning_scene.load_setup(setup)
+            path, _, _ = expert_waypoints(planning_scene, setup, planner_cfg, eval_cfg.seed + i)
+            # A failed plan is executed as "stay at the start" so that it counts as a failed episode.
+            return with_fk(path if path is not None else setup.theta0[None])
+
+        def line(i: int) -> tuple[np.ndarray, np.ndarray]:
+            setup = Setup.from_state(test.states[i][0], theta_goal[i])
+            planning_scene.load_setup(setup)
+            return with_fk(interpolate(setup.theta0, setup.theta_goal, scene_cfg.dq_max))
+
+        for name, fn in (("rrt_connect", rrt), ("interpolation", line)):
+            frame = run_episodes(name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress)
+            frames.append(frame)
+            metrics[name] = {"sim": summarise_episodes(frame)}
+    _write_episodes(pd.concat(frames, ignore_index=True), out_dir)
+    with ctx.run("evaluate_baselines") as run:
+        for name, m in metrics.items():
+            run.log_metrics(
+                {f"{name}/{md}/{s}/{k}": v for md, d in m["sim"].items() for s, vals in d.items() for k, v in vals.items()}
+            )
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
+    write_json(metrics_path, metrics)
+    return metrics
+
+
+__all__ = ["evaluate_baselines_stage", "evaluate_tm_stage", "figure_for_model", "has_obstacle", "select_episodes"]

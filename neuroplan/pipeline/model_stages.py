@@ -1,0 +1,58 @@
+"""FM / IM training stages and the FM/IM evaluation stage (paper Table 1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from neuroplan.artifacts import write_json, write_meta
+from neuroplan.config import FMConfig, IMConfig, to_dict
+from neuroplan.data.schema import read_transitions
+from neuroplan.errors import ConfigError
+from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.history import History
+
+CHECKPOINT = "model.pt"
+CHECKPOINT_SCHEMA = 1
+
+
+def train_model(
+    kind: str, cfg: FMConfig | IMConfig, data: Path, out_dir: Path, metrics_path: Path, history_path: Path, ctx: StageContext
+) -> dict:
+    """Train the FM (on D1) or IM (on D2); writes ``out_dir/model.pt``, ``meta.json``, metrics, history."""
+    from neuroplan.training.fm_im import train_fm, train_im
+
+    if kind not in ("fm", "im"):
+        raise ConfigError(f"--kind {kind!r}: use fm or im")
+    transitions = read_transitions(data)
+    with ctx.run(f"train_{kind}") as run:
+        run.log_params({kind: to_dict(cfg)})
+        history = History(run)
+        train = train_fm if kind == "fm" else train_im
+        summary = train(transitions, cfg, out_dir, on_metrics=history, progress=ctx.show_progress)
+        history.write(history_path)
+        run.log_metrics({f"final/{k}": v for k, v in summary.items()})
+        run.log_artifact(out_dir / CHECKPOINT)
+    write_meta(out_dir, CHECKPOINT_SCHEMA, ctx.params_hash, counts={"samples": len(transitions)}, summary=summary)
+    write_json(metrics_path, summary)
+    return summary
+
+
+def evaluate_fm_im_stage(
+    fm_dir: Path, im_dir: Path, test: Path, out_dir: Path, reference_dir: Path, metrics_path: Path, ctx: StageContext
+) -> dict:
+    """Table 1 on the FM/IM test set, written as Markdown/CSV/LaTeX beside the paper's values."""
+    from neuroplan.evaluation.fm_im import evaluate_fm_im
+    from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.reporting.reference import load_table1
+    from neuroplan.reporting.tables import write_table1
+
+    fm = load_checkpoint(fm_dir / CHECKPOINT, "fm")
+    im = load_checkpoint(im_dir / CHECKPOINT, "im")
+    table = evaluate_fm_im(fm, im, read_transitions(test))
+    write_table1(table, load_table1(reference_dir), out_dir)
+    metrics = {row: {col: float(v) for col, v in vals.items()} for row, vals in table.to_dict(orient="index").items()}
+    metrics["counts"] = dict(table.attrs.get("counts", {}))
+    with ctx.run("evaluate_fm_im") as run:
+        run.log_metrics({f"{r}/{c}": v for r, vals in metrics.items() if r != "counts" for c, v in vals.items()})
+    write_json(metrics_path, metrics)
+    return metrics

@@ -1,0 +1,76 @@
+"""Trajectory-model training stages: one DVC stage per (variant, phase), chained
+supervised -> priors -> rectify, so that each phase is cached on its own."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from neuroplan.artifacts import write_meta
+from neuroplan.config import TMConfig, VariantConfig, to_dict
+from neuroplan.data.schema import read_trajectories
+from neuroplan.errors import ConfigError
+from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.history import History
+from neuroplan.pipeline.model_stages import CHECKPOINT, CHECKPOINT_SCHEMA
+
+PHASE_ORDER = ("supervised", "priors", "rectify")
+
+
+def phase_epochs(variant: VariantConfig, phase: str) -> tuple[int, int]:
+    """(epochs of this phase, epochs of the phases before it) for a variant."""
+    epochs = {"supervised": variant.supervised_epochs, "priors": variant.prior_epochs, "rectify": variant.rectify_epochs}
+    if phase not in epochs:
+        raise ConfigError(f"--phase {phase!r}: use one of {', '.join(PHASE_ORDER)}")
+    before = sum(epochs[p] for p in PHASE_ORDER[: PHASE_ORDER.index(phase)])
+    return epochs[phase], before
+
+
+def train_tm_stage(
+    phase: str,
+    name: str,
+    tm_cfg: TMConfig,
+    variant: VariantConfig,
+    d3_path: Path,
+    tm_test_path: Path,
+    init_dir: Path | None,
+    fm_dir: Path | None,
+    im_dir: Path | None,
+    out_dir: Path,
+    history_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """Run one phase of variant ``name``; writes ``out_dir/model.pt`` + ``meta.json`` and a history CSV."""
+    from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.training.tm import train_tm_phase
+
+    epochs, offset = phase_epochs(variant, phase)
+    d3 = read_trajectories(d3_path)
+    tm_test = read_trajectories(tm_test_path)
+    fm = im = None
+    if phase == "rectify" and epochs > 0:
+        if fm_dir is None or im_dir is None:
+            raise ConfigError("rectify phase needs --fm and --im model folders")
+        fm = load_checkpoint(Path(fm_dir) / CHECKPOINT, "fm")
+        im = load_checkpoint(Path(im_dir) / CHECKPOINT, "im")
+    init = Path(init_dir) / CHECKPOINT if init_dir is not None else None
+    with ctx.run(f"tm_{phase}", variant=name) as run:
+        run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant), "phase": phase})
+        history = History(run)
+        summary = train_tm_phase(
+            phase, init, d3, fm, im, tm_cfg, variant, epochs, tm_test, history, out_dir / CHECKPOINT,
+            step_offset=offset, progress=ctx.show_progress,
+        )  # fmt: skip
+        history.write(history_path)
+        final = {k: v for k, v in summary.items() if isinstance(v, (int, float))}
+        run.log_metrics({f"final/{k}": float(v) for k, v in final.items()})
+        run.log_metrics({f"final/{k}": float(v) for k, v in summary.get("eval", {}).items()})
+    write_meta(
+        out_dir,
+        CHECKPOINT_SCHEMA,
+        ctx.params_hash,
+        counts={"d3": len(d3), "epochs": epochs},
+        variant=name,
+        phase=phase,
+        eval=summary.get("eval", {}),
+    )
+    return summary

@@ -1,0 +1,163 @@
+"""RRT-Connect in joint space through OMPL's Python bindings (``ompl`` 2.x, nanobind).
+
+The planner sees the robot only through a validity callable ``is_valid(theta (7,)) -> bool`` so
+that it stays free of pybullet; the caller passes e.g. ``scene.collision_free``.
+
+Determinism: OMPL draws every RNG seed from one process-wide seed generator. ``RNG.setSeed``
+resets that generator, so calling it right before the state space / sampler / planner are
+created makes one call's samples a pure function of the seed, even after earlier planning in
+the same process (OMPL then logs "Random number generation already started" -- a warning about
+RNGs created *before*, which we do not use; we silence it). OMPL ignores seed 0, hence the seed
+is mapped to a non-zero 32-bit value. Not thread-safe: concurrent OMPL planning in one process
+would share the generator (use processes, as the data generator does).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from neuroplan.config import PlannerConfig
+
+PlanStatus = Literal["ok", "timeout", "invalid_start", "invalid_goal"]
+N_JOINTS = 7
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of one planning query."""
+
+    path: np.ndarray | None  # (K, 7) waypoints incl. start and goal; None unless status == "ok"
+    status: PlanStatus
+    time_s: float  # wall time of the whole query (setup + solve), seconds
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def ompl_seed(seed: int) -> int:
+    """Map any non-negative ``seed`` to the non-zero 32-bit seed OMPL accepts (0 is ignored by OMPL)."""
+    state = np.random.SeedSequence(int(seed)).generate_state(1, dtype=np.uint32)[0]
+    return int(state) or 1
+
+
+def _seed_ompl(seed: int) -> None:
+    """Reset OMPL's global seed generator without its "already started" log noise."""
+    from ompl import util as ou
+
+    previous = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(ompl_seed(seed))
+    finally:
+        ou.setLogLevel(previous)
+
+
+def _check_inputs(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    for name, arr in (("start", start), ("goal", goal), ("lower", lower), ("upper", upper)):
+        if arr.shape != (N_JOINTS,) or not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"plan_rrt_connect: {name} must be a finite ({N_JOINTS},) array, got shape {arr.shape}"
+            )
+    if np.any(upper <= lower):
+        raise ValueError("plan_rrt_connect: every upper joint bound must exceed its lower bound")
+
+
+def _in_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    return bool(np.all(theta >= lower) and np.all(theta <= upper))
+
+
+def plan_rrt_connect(
+    start: np.ndarray,
+    goal: np.ndarray,
+    is_valid: Callable[[np.ndarray], bool],
+    cfg: PlannerConfig,
+    seed: int,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> PlanResult:
+    """Plan a collision-free joint-space path from ``start`` (7,) to ``goal`` (7,).
+
+    Edges are validated by OMPL's discrete motion validator every ``cfg.edge_resolution`` rad of
+    joint-space (Euclidean) distance; the tree extension step is ``cfg.range`` rad. The search stops
+    at the first connection or after ``cfg.timeout`` s. An approximate OMPL solution counts as
+    "timeout". The returned path is OMPL's raw RRT-Connect path (smooth it with
+    :func:`neuroplan.planning.smoothing.shortcut`).
+    """
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    t0 = time.perf_counter()
+    start = np.asarray(start, dtype=np.float64)
+    goal = np.asarray(goal, dtype=np.float64)
+    lower = np.asarray(lower, dtype=np.float64)
+    upper = np.asarray(upper, dtype=np.float64)
+    _check_inputs(start, goal, lower, upper)
+    # OMPL would report these as a generic failure; a caller wants to know which end is bad.
+    if not _in_bounds(start, lower, upper) or not is_valid(start):
+        return PlanResult(None, "invalid_start", time.perf_counter() - t0)
+    if not _in_bounds(goal, lower, upper) or not is_valid(goal):
+        return PlanResult(None, "invalid_goal", time.perf_counter() - t0)
+
+    previous_level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)  # OMPL prints an INFO line per solve otherwise
+    try:
+        _seed_ompl(seed)  # before anything that owns an RNG (sampler, nearest-neighbour struct)
+        space = ob.RealVectorStateSpace(N_JOINTS)
+        bounds = ob.RealVectorBounds(N_JOINTS)
+        for j in range(N_JOINTS):
+            bounds.setLow(j, float(lower[j]))
+            bounds.setHigh(j, float(upper[j]))
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+
+        # Exceptions must not cross into C++; remember the first and re-raise after solve.
+        errors: list[BaseException] = []
+
+        def _checker(state: object) -> bool:
+            if errors:
+                return False
+            try:
+                theta = np.fromiter((state[j] for j in range(N_JOINTS)), dtype=np.float64, count=N_JOINTS)
+                return bool(is_valid(theta))
+            except BaseException as exc:
+                errors.append(exc)
+                return False
+
+        si.setStateValidityChecker(_checker)
+        # OMPL's resolution is a fraction of the space's maximum extent (the bounds' diagonal).
+        si.setStateValidityCheckingResolution(min(1.0, cfg.edge_resolution / si.getMaximumExtent()))
+        si.setup()
+
+        s_start, s_goal = si.allocState(), si.allocState()
+        for j in range(N_JOINTS):
+            s_start[j] = float(start[j])
+            s_goal[j] = float(goal[j])
+        pdef = ob.ProblemDefinition(si)
+        pdef.setStartAndGoalStates(s_start, s_goal)
+        planner = og.RRTConnect(si)
+        planner.setRange(cfg.range)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        status = planner.solve(cfg.timeout)
+        if errors:
+            raise errors[0]
+        exact = status == ob.PlannerStatus.EXACT_SOLUTION and pdef.hasExactSolution()
+        if not exact:
+            return PlanResult(None, "timeout", time.perf_counter() - t0)
+        sol = pdef.getSolutionPath()
+        path = np.array(
+            [[sol.getState(k)[j] for j in range(N_JOINTS)] for k in range(sol.getStateCount())],
+            dtype=np.float64,
+        )  # (K, 7)
+    finally:
+        ou.setLogLevel(previous_level)
+    # OMPL copies the endpoints; pin them bit-exactly so callers can test path[0] == start.
+    path[0], path[-1] = start, goal
+    return PlanResult(path, "ok", time.perf_counter() - t0)

@@ -1,0 +1,172 @@
+"""Path post-processing: dense edge checks, random shortcutting, time parameterisation.
+
+All paths are joint-space polylines ``(K, 7)``; "length" is the sum of Euclidean segment
+lengths in radians, and edge checks are spaced by Euclidean distance (as OMPL's motion
+validator does), which is never coarser per joint than the same spacing in max-norm.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+
+import numpy as np
+
+Validity = Callable[[np.ndarray], bool]
+
+
+def path_length(path: np.ndarray) -> float:
+    """Joint-space length (rad) of a ``(K, D)`` polyline."""
+    path = np.asarray(path, dtype=np.float64)
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+
+
+def _bisection_order(n: int) -> list[int]:
+    """Interior sample indices 1..n-1 of an n-segment edge, coarse-to-fine (midpoint first).
+
+    A collision in the middle of an edge is found after a few checks instead of ~n/2.
+    """
+    order: list[int] = []
+    queue = [(0, n)]
+    while queue:
+        lo, hi = queue.pop(0)
+        if hi - lo < 2:
+            continue
+        mid = (lo + hi) // 2
+        order.append(mid)
+        queue.extend(((lo, mid), (mid, hi)))
+    return order
+
+
+def edge_valid(a: np.ndarray, b: np.ndarray, is_valid: Validity, resolution: float) -> bool:
+    """Whether the straight joint-space edge ``a (7,) -> b (7,)`` is valid at every sample.
+
+    Samples are spaced at most ``resolution`` rad apart (Euclidean); both endpoints are checked.
+    """
+    if resolution <= 0:
+        raise ValueError("edge_valid: resolution must be > 0")
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    n = max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
+    if not is_valid(b) or not is_valid(a):
+        return False
+    delta = b - a
+    return all(is_valid(a + delta * (i / n)) for i in _bisection_order(n))
+
+
+def path_valid(path: np.ndarray, is_valid: Validity, resolution: float) -> bool:
+    """Whether every edge of ``path`` (K, 7) passes :func:`edge_valid`."""
+    return all(edge_valid(path[i], path[i + 1], is_valid, resolution) for i in range(len(path) - 1))
+
+
+def remove_collinear(path: np.ndarray, atol: float = 1e-9) -> np.ndarray:
+    """Drop duplicate waypoints and interior waypoints that lie on a straight line.
+
+    ``path`` (K, D) -> (K', D), K' <= K, endpoints kept. Removing a point between two collinear,
+    same-direction segments leaves the geometry (and its validity) unchanged.
+    """
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) <= 2:
+        return path.copy()
+    keep = [path[0]]
+    for i in range(1, len(path) - 1):
+        prev, cur, nxt = keep[-1], path[i], path[i + 1]
+        u, v = cur - prev, nxt - cur
+        nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+        if nu <= atol:
+            continue  # duplicate of the previous kept point
+        if nv <= atol:
+            continue  # duplicate of the next point; keep that one instead
+        if np.dot(u, v) / (nu * nv) >= 1.0 - atol:
+            continue  # same direction: cur is on the segment prev -> nxt
+        keep.append(cur)
+    if np.linalg.norm(path[-1] - keep[-1]) <= atol and len(keep) > 1:
+        keep.pop()  # the last kept point duplicates the goal
+    keep.append(path[-1])
+    return np.stack(keep)
+
+
+def _point_at(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[int, np.ndarray]:
+    """Segment index i and configuration at arc length ``s`` on ``path`` (segment i: path[i] -> path[i+1])."""
+    i = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(path) - 2))
+    seg = cum[i + 1] - cum[i]
+    frac = 0.0 if seg <= 0 else (s - cum[i]) / seg
+    return i, path[i] + (path[i + 1] - path[i]) * min(max(frac, 0.0), 1.0)
+
+
+def shortcut(
+    path: np.ndarray,
+    is_valid: Validity,
+    edge_resolution: float,
+    iterations: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Random shortcutting of a valid path ``(K, 7)`` -> ``(K', 7)`` with the same endpoints.
+
+    Each iteration draws two arc-length positions on the current path and replaces the stretch
+    between them by a straight edge if that edge is valid (checked every ``edge_resolution`` rad).
+    The two cut pieces of the old edges are re-checked too, so every edge of the result has passed
+    :func:`edge_valid`. By the triangle inequality the length never grows. Collinear leftovers are
+    removed at the end.
+    """
+    path = np.asarray(path, dtype=np.float64).copy()
+    if len(path) < 3:
+        return path
+
+    def ok(a: np.ndarray, b: np.ndarray) -> bool:
+        return edge_valid(a, b, is_valid, edge_resolution)
+
+    for _ in range(iterations):
+        if len(path) < 3:
+            break
+        cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        total = cum[-1]
+        if total <= 0:
+            break
+        s1, s2 = np.sort(rng.uniform(0.0, total, size=2))
+        i1, q1 = _point_at(path, cum, s1)
+        i2, q2 = _point_at(path, cum, s2)
+        if i2 - i1 < 1:
+            continue  # both points on one segment: nothing to gain
+        # Candidate: path[:i1+1], q1, q2, path[i2+1:]; skip degenerate cut points at vertices.
+        candidate = np.vstack([path[: i1 + 1], q1, q2, path[i2 + 1 :]])
+        if path_length(candidate) >= path_length(path) - 1e-12:
+            continue
+        if not ok(q1, q2) or not ok(path[i1], q1) or not ok(q2, path[i2 + 1]):
+            continue
+        path = remove_collinear(candidate)
+    return remove_collinear(path)
+
+
+def densify(path: np.ndarray, max_step: float) -> np.ndarray:
+    """Resample ``path`` (K, D) -> (L, D) so consecutive rows differ by at most ``max_step`` per joint.
+
+    Every original waypoint is kept (each segment is split evenly), so start and goal are exact.
+    """
+    if max_step <= 0:
+        raise ValueError("densify: max_step must be > 0")
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or len(path) == 0:
+        raise ValueError(f"densify: expected a (K, D) path, got shape {path.shape}")
+    out = [path[:1]]
+    for a, b in itertools.pairwise(path):
+        span = float(np.max(np.abs(b - a))) if len(a) else 0.0
+        if span == 0.0:
+            continue  # duplicate waypoint: no env step needed
+        n = int(np.ceil(span / max_step))
+        # Guard against ceil() landing one short through rounding (span / n marginally > max_step).
+        if span / n > max_step:
+            n += 1
+        frac = np.arange(1, n + 1, dtype=np.float64)[:, None] / n  # (n, 1)
+        seg = a + (b - a) * frac
+        seg[-1] = b
+        out.append(seg)
+    return np.vstack(out)
+
+
+def time_parameterise(path: np.ndarray, dq_max: float) -> np.ndarray:
+    """Env-step schedule of a joint path: ``(K, 7)`` -> ``(L, 7)`` with ``|dtheta|_inf <= dq_max``.
+
+    Row 0 is the start, row L-1 the goal; each following row is one env-step target.
+    """
+    return densify(path, dq_max)

@@ -1,0 +1,29 @@
+"""Stage: one training phase (supervised | priors | rectify) of one trajectory-model variant."""
+
+import os
+from pathlib import Path
+
+from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.tm_stages import train_tm_stage
+
+
+def _extra(parser) -> None:
+    parser.add_argument("--phase", choices=["supervised", "priors", "rectify"], required=True)
+    parser.add_argument("--variant", required=True)
+    parser.add_argument("--init", default="none", help="previous phase's folder, or 'none'")
+    parser.add_argument("--fm", type=Path, default=None)
+    parser.add_argument("--im", type=Path, default=None)
+
+
+if __name__ == "__main__":
+    stage_main(
+        __doc__,
+        ["d3", "tm_test", "out", "history"],
+        ["tm"],
+        lambda p, a, ctx: train_tm_stage(
+            a.phase, a.variant, p.tm, p.variants[a.variant], a.d3, a.tm_test,
+            None if a.init == "none" else Path(a.init), a.fm, a.im, a.out, a.history, ctx,
+        ),  # fmt: skip
+        os.environ.get("MLFLOW_TRACKING_URI"),
+        extra=_extra,
+    )
