@@ -109,7 +109,7 @@ stages:
 
   evaluate_fm_im:
     cmd: python stages/evaluate_fm_im.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
-      --out ${paths.tables} --reference ${paths.reference} --metrics ${paths.metrics}/fm_im.json
+      --out reports/fm_im --reference ${paths.reference} --metrics ${paths.metrics}/fm_im.json
     deps:
       - stages/evaluate_fm_im.py
       - ${paths.fm}
@@ -119,11 +119,11 @@ stages:
       - neuroplan/evaluation/fm_im.py
       - neuroplan/reporting
     outs:
-      - ${paths.tables}/table1_fm_im.md:
+      - reports/fm_im/table.md:
           cache: false
-      - ${paths.tables}/table1_fm_im.csv:
+      - reports/fm_im/table.csv:
           cache: false
-      - ${paths.tables}/table1_fm_im.tex:
+      - reports/fm_im/table.tex:
           cache: false
     metrics:
       - ${paths.metrics}/fm_im.json:
@@ -273,7 +273,7 @@ stages:
           cache: false
 
   timing:
-    cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.tables}/timing.csv
+    cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.metrics}/timing.csv
     deps:
       - stages/timing.py
       - ${paths.tm}
@@ -285,25 +285,20 @@ stages:
       - planner
       - eval
     outs:
-      - ${paths.tables}/timing.csv:
+      - ${paths.metrics}/timing.csv:
           cache: false
 
   report:
-    cmd: python stages/report.py --metrics ${paths.metrics} --tables ${paths.tables}
+    cmd: python stages/report.py --metrics ${paths.metrics}
       --reference ${paths.reference} --figures ${paths.figures} --out reports
     deps:
       - stages/report.py
       - ${paths.metrics}
-      - ${paths.tables}/table1_fm_im.csv
-      - ${paths.tables}/timing.csv
       - ${paths.reference}
       - neuroplan/reporting
+      - neuroplan/pipeline/report_stage.py
     outs:
       - reports/README.md:
           cache: false
-      - ${paths.tables}/table2_sim.md:
-          cache: false
-      - ${paths.tables}/table2_sim.csv:
-          cache: false
-      - ${paths.tables}/table2_sim.tex:
+      - ${paths.tables}:
           cache: false

@@ -7,7 +7,7 @@ scene:
   motor_force: 200.0
   max_velocity: 10.0
   position_gain: 0.7
-  velocity_gain: 0.3
+  velocity_gain: 1.0
   magnet_radius: 0.05
   tool_radius: 0.03
   tool_length: 0.06
@@ -25,7 +25,7 @@ scene:
   start_ee_height:
   - 0.35
   - 0.75
-  clearance: 0.005
+  clearance: 0.02
 data:
   seed: 20260101
   workers: 0

@@ -1,8 +1,11 @@
 """The one place that defines the state and action vector layouts (SPEC §3).
 
-Quaternions are stored as ``(x, y, z, w)`` -- PyBullet's convention -- with the canonical sign
-``w >= 0`` so that ``q`` and ``-q`` are a single target. "No obstacle" is the sentinel
-``[-2] * 7`` in the ``o_xyz`` + ``o_R`` slots.
+Quaternions are stored as ``(x, y, z, w)`` -- PyBullet's convention -- with a canonical sign so
+that ``q`` and ``-q`` are a single target: the sign that makes ``q . ref >= 0`` for the head's
+reference ``QUAT_REFERENCE[head]``. For the yaw-only cube and box that is ``w >= 0``. For the end
+effector it is the magnet-down pose ``(1, 0, 0, 0)``: with ``w >= 0`` every goal pose (magnet down,
+``w ~ 0``) would sit on the sign boundary and flip between ``q`` and ``-q``.
+"No obstacle" is the sentinel ``[-2] * 7`` in the ``o_xyz`` + ``o_R`` slots.
 """
 
 from __future__ import annotations
@@ -76,11 +79,15 @@ OBSTACLE_SLICE = slice(STATE["o_xyz"].start, STATE["o_R"].start + STATE["o_R"].s
 QUAT_HEADS = tuple(h for h in STATE_HEADS if h.is_quaternion)
 
 
-def canonical_quat(q: np.ndarray) -> np.ndarray:
-    """Normalise ``q`` (..., 4) xyzw and flip its sign so that ``w >= 0``."""
+W_UP = (0.0, 0.0, 0.0, 1.0)
+QUAT_REFERENCE = {"ef_R": (1.0, 0.0, 0.0, 0.0), "g_R": W_UP, "o_R": W_UP}
+
+
+def canonical_quat(q: np.ndarray, ref: tuple[float, float, float, float] = W_UP) -> np.ndarray:
+    """Normalise ``q`` (..., 4) xyzw and pick the sign with ``q . ref >= 0`` (default: ``w >= 0``)."""
     q = np.asarray(q, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., 3:4] < 0, -q, q)
+    return np.where((q @ np.asarray(ref))[..., None] < 0, -q, q)
 
 
 def encode_state(
@@ -98,14 +105,14 @@ def encode_state(
     s[STATE["theta"].slice] = theta
     s[STATE["mgt"].slice] = float(mgt)
     s[STATE["ef_xyz"].slice] = ef_xyz
-    s[STATE["ef_R"].slice] = canonical_quat(ef_R)
+    s[STATE["ef_R"].slice] = canonical_quat(ef_R, QUAT_REFERENCE["ef_R"])
     s[STATE["g_xyz"].slice] = g_xyz
-    s[STATE["g_R"].slice] = canonical_quat(g_R)
+    s[STATE["g_R"].slice] = canonical_quat(g_R, QUAT_REFERENCE["g_R"])
     if o_xyz is None:
         s[OBSTACLE_SLICE] = NO_OBSTACLE_VALUE
     else:
         s[STATE["o_xyz"].slice] = o_xyz
-        s[STATE["o_R"].slice] = canonical_quat(o_R)
+        s[STATE["o_R"].slice] = canonical_quat(o_R, QUAT_REFERENCE["o_R"])
     return s
 
 

@@ -348,8 +348,8 @@ def profile_params(profiles_dir: str | Path, name: str) -> dict:
         names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
         raise ConfigError(f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}")
     merged = deep_merge(defaults, yaml.safe_load(path.read_text()) or {})
-    params_from_dict(merged, source=f"profile {name}")
-    return merged
+    # Round-trip through the typed config so that every variant is written out in full.
+    return to_dict(params_from_dict(merged, source=f"profile {name}"))
 
 
 __all__ = [

@@ -135,9 +135,11 @@ def _read(path: Path, schema: pa.Schema) -> pa.Table:
     return pa.concat_tables(tables)
 
 
-def _matrix(col: pa.ChunkedArray, n: int) -> np.ndarray:
-    flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-    return flat.reshape(-1, n)
+def _matrix(col: pa.ChunkedArray | pa.Array, n: int) -> np.ndarray:
+    if isinstance(col, pa.ChunkedArray):
+        col = col.combine_chunks()
+    flat = col.flatten().to_numpy(zero_copy_only=False)
+    return np.array(flat, dtype=np.float64).reshape(-1, n)  # a writable copy (torch needs one)
 
 
 def _check_states(name: str, s: np.ndarray, where: Path) -> None:
@@ -163,7 +165,7 @@ def read_transitions(path: Path) -> Transitions:
     category = t["category"].to_numpy()
     if not np.isin(category, (0, 1, 2)).all():
         raise ArtifactError(f"{path}: column category has values outside 0/1/2")
-    return Transitions(t["setup_id"].to_numpy(), category, s, a, a_real, s_next)
+    return Transitions(np.array(t["setup_id"].to_numpy()), np.array(category), s, a, a_real, s_next)
 
 
 def read_trajectories(path: Path) -> Trajectories:
@@ -177,7 +179,9 @@ def read_trajectories(path: Path) -> Trajectories:
     _check_states("states", flat_s, path)
     s_split = np.split(flat_s, np.cumsum(lengths)[:-1])
     a_split = np.split(flat_a, np.cumsum(lengths - 1)[:-1])
-    return Trajectories(t["traj_id"].to_numpy(), t["has_obstacle"].to_numpy(), list(s_split), list(a_split))
+    return Trajectories(
+        np.array(t["traj_id"].to_numpy()), np.array(t["has_obstacle"].to_numpy(zero_copy_only=False)), s_split, a_split
+    )
 
 
 def read_theta_goal(path: Path) -> np.ndarray:

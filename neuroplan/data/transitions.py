@@ -85,7 +85,7 @@ def _free_start(scene, rng: np.random.Generator, setup) -> np.ndarray:
 
 
 def _contact_start(scene, rng: np.random.Generator, setup, dq_max: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """A free configuration just outside the obstacle and the unit direction back into it."""
+    """A configuration just outside the obstacle (< one step away) and the unit direction back into it."""
     for _ in range(40):
         inside = _near_line(scene, rng, setup, 0.15)
         if scene.obstacle_distance(inside) > 0.0:
@@ -93,9 +93,11 @@ def _contact_start(scene, rng: np.random.Generator, setup, dq_max: float) -> tup
         direction = rng.normal(0, 1, 7) + (setup.theta_goal - setup.theta0) / 2
         direction /= np.abs(direction).max()
         theta = inside
+        # Back off in quarter steps until the arm just clears the box (not the planning clearance:
+        # the step back in must be able to reach it).
         for _ in range(60):
             theta = np.clip(theta - 0.25 * dq_max * direction, scene.lower, scene.upper)
-            if scene.collision_free(theta):
+            if scene.obstacle_distance(theta) > 0.0:
                 return theta, direction
     return None
 

@@ -10,6 +10,9 @@ from pathlib import Path
 from neuroplan.config import TrackingConfig
 from neuroplan.errors import NeuroplanError
 
+# Every TM phase logs under this stage tag (with a "phase" tag); evaluation attaches to the newest.
+TM_TRAIN_STAGE = "train_tm"
+
 
 @dataclass(frozen=True)
 class StageContext:
@@ -35,6 +38,23 @@ class StageContext:
             git_commit=git_commit(self.project_dir),
             tracking_uri=self.tracking_uri,
             project_dir=self.project_dir,
+        )
+
+
+    def variant_run(self, stage: str, variant: str):
+        """Log onto the variant's newest TM training run, so ``mlflow ui`` compares variants side by side."""
+        from neuroplan.artifacts import git_commit
+        from neuroplan.tracking import log_to_variant_run
+
+        return log_to_variant_run(
+            self.tracking,
+            variant,
+            TM_TRAIN_STAGE,
+            stage,
+            self.params_hash,
+            git_commit(self.project_dir),
+            self.tracking_uri,
+            self.project_dir,
         )
 
 

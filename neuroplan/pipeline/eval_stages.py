@@ -143,11 +143,9 @@ def evaluate_tm_stage(
     )
     flat = {f"geo/{k}": v for k, v in geometric.items()}
     flat.update({f"sim/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()})
-    from neuroplan.tracking import log_to_variant_run
-
-    log_to_variant_run(
-        ctx.tracking, name, flat, [figure_path], tracking_uri=ctx.tracking_uri, project_dir=ctx.project_dir
-    )
+    with ctx.variant_run("evaluate_tm", name) as run:
+        run.log_metrics(flat)
+        run.log_artifact(figure_path)
     write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame)}, variant=name)
     write_json(metrics_path, metrics)
     return metrics
@@ -186,7 +184,7 @@ def evaluate_baselines_stage(
         def line(i: int) -> tuple[np.ndarray, np.ndarray]:
             setup = Setup.from_state(test.states[i][0], theta_goal[i])
             planning_scene.load_setup(setup)
-            return with_fk(interpolate(setup.theta0, setup.theta_goal, scene_cfg.dq_max))
+            return with_fk(interpolate(setup.theta0, setup.theta_goal, dq_max=scene_cfg.dq_max))
 
         for name, fn in (("rrt_connect", rrt), ("interpolation", line)):
             frame = run_episodes(name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress)

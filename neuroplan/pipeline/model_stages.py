@@ -43,13 +43,16 @@ def evaluate_fm_im_stage(
     """Table 1 on the FM/IM test set, written as Markdown/CSV/LaTeX beside the paper's values."""
     from neuroplan.evaluation.fm_im import evaluate_fm_im
     from neuroplan.models.checkpoint import load_checkpoint
+    from dataclasses import replace
+
     from neuroplan.reporting.reference import load_table1
-    from neuroplan.reporting.tables import write_table1
+    from neuroplan.reporting.tables import render_table1, write_rendered
 
     fm = load_checkpoint(fm_dir / CHECKPOINT, "fm")
     im = load_checkpoint(im_dir / CHECKPOINT, "im")
     table = evaluate_fm_im(fm, im, read_transitions(test))
-    write_table1(table, load_table1(reference_dir), out_dir)
+    rendered = render_table1(table, load_table1(Path(reference_dir) / "table1_fm_im.csv"))
+    write_rendered(replace(rendered, name="table"), out_dir)
     metrics = {row: {col: float(v) for col, v in vals.items()} for row, vals in table.to_dict(orient="index").items()}
     metrics["counts"] = dict(table.attrs.get("counts", {}))
     with ctx.run("evaluate_fm_im") as run:

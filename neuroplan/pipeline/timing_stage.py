@@ -39,7 +39,7 @@ def timing_stage(
 
         rows.append(row("rrt_connect", "single", time_calls(rrt, n)))
     rows.append(
-        row("interpolation", "single", time_calls(lambda i: interpolate(setups[i].theta0, setups[i].theta_goal, scene_cfg.dq_max), n))
+        row("interpolation", "single", time_calls(lambda i: interpolate(setups[i].theta0, setups[i].theta_goal, dq_max=scene_cfg.dq_max), n))
     )
     frame = timing_frame(rows)
     atomic_write(Path(out_csv), lambda tmp: frame.to_csv(tmp, index=False, float_format="%.4g"))

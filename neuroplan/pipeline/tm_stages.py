@@ -9,7 +9,7 @@ from neuroplan.artifacts import write_meta
 from neuroplan.config import TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
-from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.context import TM_TRAIN_STAGE, StageContext
 from neuroplan.pipeline.history import History
 from neuroplan.pipeline.model_stages import CHECKPOINT, CHECKPOINT_SCHEMA
 
@@ -53,8 +53,9 @@ def train_tm_stage(
         fm = load_checkpoint(Path(fm_dir) / CHECKPOINT, "fm")
         im = load_checkpoint(Path(im_dir) / CHECKPOINT, "im")
     init = Path(init_dir) / CHECKPOINT if init_dir is not None else None
-    with ctx.run(f"tm_{phase}", variant=name) as run:
-        run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant), "phase": phase})
+    with ctx.run(TM_TRAIN_STAGE, variant=name) as run:
+        run.set_tags({"phase": phase})
+        run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant)})
         history = History(run)
         summary = train_tm_phase(
             phase, init, d3, fm, im, tm_cfg, variant, epochs, tm_test, history, out_dir / CHECKPOINT,

@@ -1,0 +1,1 @@
+"""Evaluation: FM/IM test table, geometric metrics, simulator execution."""

@@ -1,0 +1,126 @@
+"""Geometric metrics of predicted end-effector paths (SPEC §7.2, paper Sec. 4 "first evaluation phase").
+
+Inputs are the TM's predicted EE points ``P`` (B, K, 3) (``K = T-1``: ŝ_1 .. ŝ_{T-1}, endpoints *not*
+included) and the true start / goal EE positions (B, 3). Per trajectory:
+
+- ``d_init`` = |P_1 - ef_0|, ``d_goal`` = |P_K - ef_T| (m).
+- ``step_mean`` / ``step_std`` / ``step_max``: sizes of the K-1 steps *between predicted points* (m).
+- ``angle_mean``: mean over consecutive segment pairs of ``180° - turning angle`` (180° = straight on,
+  0° = full reversal, as in the paper). Pairs with a (numerically) zero-length segment have no angle
+  and are skipped.
+- tail: ``eff_length`` = (index of the last step larger than ``move_threshold``) / (K-1), i.e. the share
+  of the horizon before the path stops moving; ``unused_frac`` = 1 - eff_length; ``stationary_frac`` =
+  share of all steps below the threshold (also those in the middle).
+- exploitation indicators (paper Fig. 2): ``oscillation_frac`` = share of consecutive moving segment
+  pairs that reverse (cos < -0.5); ``backtrack_frac`` = share of moving steps with negative progress
+  along the true start->goal direction; ``final_jump`` = the last predicted point's distance to ef_T
+  relative to the mean step (a path that idles and then "heaps" to the goal scores high).
+
+:func:`aggregate` averages per setup (``codec.has_obstacle`` on ``s_0``), keys ``"<setup>/<metric>"``
+with setup in ``obstacle`` / ``none`` / ``all``; a setup absent from the batch is left out. Vectorised
+numpy (torch tensors are accepted and converted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from neuroplan.codec import STATE, has_obstacle
+
+MOVE_THRESHOLD_M = 0.002  # a step below 2 mm counts as "not moving"
+_ZERO_LEN = 1e-9  # m; below this a segment has no direction
+OSCILLATION_COS = -0.5  # consecutive segments turning by more than 120 degrees count as a reversal
+METRICS = (
+    "d_init",
+    "d_goal",
+    "step_mean",
+    "step_std",
+    "step_max",
+    "angle_mean",
+    "eff_length",
+    "unused_frac",
+    "stationary_frac",
+    "oscillation_frac",
+    "backtrack_frac",
+    "final_jump",
+)
+
+
+def _np(x: object) -> np.ndarray:
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()  # type: ignore[union-attr]
+    return np.asarray(x, dtype=np.float64)
+
+
+def _nanmean(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Row mean of ``x`` (B, K) over ``mask``; NaN for rows with an empty mask."""
+    n = mask.sum(-1)
+    s = np.where(mask, x, 0.0).sum(-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, s / np.maximum(n, 1), np.nan)
+
+
+def path_metrics(
+    pred_ef: np.ndarray, ef0: np.ndarray, efT: np.ndarray, move_threshold: float = MOVE_THRESHOLD_M
+) -> dict[str, np.ndarray]:
+    """Per-trajectory metrics: ``pred_ef`` (B, K, 3), K >= 3, true ``ef0``/``efT`` (B, 3) -> (B,) each."""
+    P, ef0, efT = _np(pred_ef), _np(ef0), _np(efT)
+    v = np.diff(P, axis=1)  # (B, K-1, 3)
+    step = np.linalg.norm(v, axis=-1)  # (B, K-1)
+    n_steps = step.shape[1]
+    u = v / np.maximum(step, _ZERO_LEN)[..., None]
+    cos = np.clip((u[:, :-1] * u[:, 1:]).sum(-1), -1.0, 1.0)  # (B, K-2)
+    has_dir = (step[:, :-1] > _ZERO_LEN) & (step[:, 1:] > _ZERO_LEN)
+    angle = 180.0 - np.degrees(np.arccos(cos))  # 180 = straight on
+    moving = step > move_threshold  # (B, K-1)
+    moving_pair = moving[:, :-1] & moving[:, 1:]
+    # Index (1-based) of the last moving step; 0 when the path never moves.
+    last = np.where(moving.any(-1), n_steps - np.argmax(moving[:, ::-1], axis=-1), 0)
+    eff = last / n_steps
+    chord = efT - ef0
+    direction = chord / np.maximum(np.linalg.norm(chord, axis=-1, keepdims=True), _ZERO_LEN)
+    progress = (v * direction[:, None]).sum(-1)  # (B, K-1)
+    d_goal = np.linalg.norm(P[:, -1] - efT, axis=-1)
+    step_mean = step.mean(-1)
+    return {
+        "d_init": np.linalg.norm(P[:, 0] - ef0, axis=-1),
+        "d_goal": d_goal,
+        "step_mean": step_mean,
+        "step_std": step.std(-1),
+        "step_max": step.max(-1),
+        "angle_mean": _nanmean(angle, has_dir),
+        "eff_length": eff,
+        "unused_frac": 1.0 - eff,
+        "stationary_frac": (~moving).mean(-1),
+        "oscillation_frac": _nanmean((cos < OSCILLATION_COS).astype(float), moving_pair),
+        "backtrack_frac": _nanmean((progress < 0).astype(float), moving),
+        "final_jump": d_goal / np.maximum(step_mean, _ZERO_LEN),
+    }
+
+
+def aggregate(per_traj: dict[str, np.ndarray], obstacle: np.ndarray) -> dict[str, float]:
+    """Mean of each per-trajectory metric (NaNs ignored) per setup -> ``{"obstacle/d_goal": ...}``."""
+    obstacle = np.asarray(obstacle, dtype=bool)
+    out: dict[str, float] = {}
+    for setup, mask in (("obstacle", obstacle), ("none", ~obstacle), ("all", np.ones_like(obstacle))):
+        if not mask.any():
+            continue
+        out[f"{setup}/n"] = float(mask.sum())
+        for name, values in per_traj.items():
+            vals = values[mask]
+            vals = vals[np.isfinite(vals)]
+            out[f"{setup}/{name}"] = float(vals.mean()) if len(vals) else float("nan")
+    return out
+
+
+def geometric_metrics(
+    pred_states: np.ndarray, s0: np.ndarray, sT: np.ndarray, move_threshold: float = MOVE_THRESHOLD_M
+) -> dict[str, float]:
+    """Aggregated metrics from predicted states (B, T-1, 29) and the queries ``s0``, ``sT`` (B, 29)."""
+    ef = STATE["ef_xyz"].slice
+    pred, s0, sT = _np(pred_states), _np(s0), _np(sT)
+    per = path_metrics(pred[..., ef], s0[:, ef], sT[:, ef], move_threshold)
+    return aggregate(per, has_obstacle(s0))
+
+
+__all__ = ["METRICS", "MOVE_THRESHOLD_M", "aggregate", "geometric_metrics", "path_metrics"]

@@ -1,0 +1,179 @@
+"""Self-contained model checkpoints (SPEC §5, §9): atomic writes, ``weights_only=True`` loads.
+
+File content (a plain dict, nothing pickled beyond tensors and Python scalars/containers)::
+
+    {"format": "neuroplan-checkpoint", "schema_version": 1, "kind": "fm" | "im" | "tm" | ...,
+     "model_cfg": {...},           # plain dict (e.g. config.to_dict(FMConfig)); rebuilds the model
+     "state_dict": {name: Tensor}, # weights AND normalisation buffers
+     "extra": {...},               # epoch, val_loss, anything plain
+     "torch_version": str}
+
+Models are rebuilt from ``model_cfg`` by a builder: ``"fm"`` and ``"im"`` are built in; any other
+kind (the trajectory model) passes ``build=`` to :func:`load_checkpoint`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from neuroplan.config import FMConfig, IMConfig, build
+from neuroplan.errors import ArtifactError, ConfigError
+
+SCHEMA_VERSION = 1
+FORMAT = "neuroplan-checkpoint"
+Builder = Callable[[dict], nn.Module]
+
+
+def _build_fm(cfg: dict) -> nn.Module:
+    from neuroplan.models.fm import ForwardModel
+
+    return ForwardModel(build(FMConfig, cfg, "fm"))
+
+
+def _build_im(cfg: dict) -> nn.Module:
+    from neuroplan.models.im import InverseModel
+
+    return InverseModel(build(IMConfig, cfg, "im"))
+
+
+BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im}
+
+
+def plain(obj: Any) -> Any:
+    """Config-like value -> plain dict/list/scalar (tuples become lists), so comparisons are stable."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj
+
+
+def first_difference(stored: Any, expected: Any, prefix: str = "") -> str | None:
+    """Dotted key of the first place ``expected`` differs from ``stored`` (None: equal where expected)."""
+    if isinstance(expected, dict) and isinstance(stored, dict):
+        for key in expected:
+            path = f"{prefix}.{key}" if prefix else str(key)
+            if key not in stored:
+                return path
+            diff = first_difference(stored[key], expected[key], path)
+            if diff is not None:
+                return diff
+        return None
+    return None if stored == expected else (prefix or "<root>")
+
+
+def _reason(exc: BaseException) -> str:
+    """One short line from a (possibly multi-line) library exception."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    # torch's weights_only failures put the useful part on an "... error:" line, not the first one
+    picked = next((ln for ln in lines if "error:" in ln.lower()), lines[0] if lines else type(exc).__name__)
+    return picked[:200]
+
+
+def _lookup(d: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
+    return d
+
+
+def save_checkpoint(
+    path: str | Path, model: nn.Module, kind: str, model_cfg: Mapping[str, Any], extra: Mapping[str, Any]
+) -> Path:
+    """Write ``model`` atomically to ``path`` (temp file in the same directory, then ``os.replace``).
+
+    ``model_cfg`` may be a plain dict or a config dataclass (stored as a plain dict either way).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "kind": kind,
+        "model_cfg": plain(model_cfg),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+        "extra": plain(dict(extra)),
+        "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-safe
+    }
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            torch.save(payload, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        # Ctrl-C or a full disk must not leave a half-written temp file behind.
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """The raw checkpoint dict, validated for format; every problem is a one-line ArtifactError."""
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: checkpoint not found; run the training stage first")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ArtifactError(
+            f"{path}: corrupt or unreadable checkpoint ({_reason(exc)}); retrain to rewrite it"
+        ) from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise ArtifactError(f"{path}: not a neuroplan checkpoint; retrain to rewrite it")
+    if payload.get("schema_version") != SCHEMA_VERSION:
+        raise ArtifactError(
+            f"{path}: checkpoint schema_version {payload.get('schema_version')!r}, this code reads "
+            f"{SCHEMA_VERSION}; retrain to rewrite it"
+        )
+    missing = [k for k in ("kind", "model_cfg", "state_dict", "extra") if k not in payload]
+    if missing:
+        raise ArtifactError(f"{path}: checkpoint lacks {missing[0]!r}; retrain to rewrite it")
+    return payload
+
+
+def load_checkpoint(
+    path: str | Path,
+    kind: str,
+    expected_cfg: Mapping[str, Any] | None = None,
+    build: Builder | None = None,
+) -> nn.Module:
+    """Rebuild and return the model (CPU, eval mode) stored at ``path``.
+
+    ``expected_cfg``: when given, every key in it must equal the stored model config (nested dicts are
+    compared key by key; keys only in the checkpoint are ignored), else ArtifactError names the key.
+    ``build``: model constructor from the config dict; default: the built-in one for ``kind``.
+    The extras (epoch, val_loss, ...) are read with :func:`read_checkpoint`.
+    """
+    path = Path(path)
+    payload = read_checkpoint(path)
+    if payload["kind"] != kind:
+        raise ArtifactError(f"{path}: checkpoint holds a {payload['kind']!r} model, expected {kind!r}")
+    stored = payload["model_cfg"]
+    if expected_cfg is not None:
+        want = plain(expected_cfg)
+        key = first_difference(stored, want)
+        if key is not None:
+            raise ArtifactError(
+                f"{path}: checkpoint was trained with {key}={_lookup(stored, key)!r}, params say "
+                f"{_lookup(want, key)!r}; retrain or restore the matching params"
+            )
+    builder = build or BUILDERS.get(kind)
+    if builder is None:
+        raise ArtifactError(f"{path}: no model builder for kind {kind!r}; pass build=")
+    try:
+        model = builder(stored)
+        model.load_state_dict(payload["state_dict"], strict=True)
+    except (ConfigError, RuntimeError, ValueError, TypeError, KeyError) as exc:
+        raise ArtifactError(f"{path}: checkpoint does not fit the {kind} model ({_reason(exc)})") from None
+    return model.eval()

@@ -1,0 +1,129 @@
+"""Trajectory model (TM): a GRU stack that maps ``(s_0, s_T)`` to the intermediate states (SPEC §5).
+
+Architecture (paper Fig. 1): the normalised query ``(s_0, s_T)`` (58) is fed at *every* one of the
+``n_timesteps`` steps into an ``n_gru``-layer GRU of width ``d_gru``; a shared ``tanh`` layer of width
+``d_shared`` follows, then one time-distributed linear head per state sub-vector (``codec.STATE_HEADS``).
+
+Output parameterisation (a design decision; the paper does not fix it):
+
+- ``theta``, ``ef_xyz`` and ``ef_R`` are predicted as a *residual* on the start->goal blend
+  ``b_t = (1 - a_t) x_0 + a_t x_T`` with ``a_t = t / T`` (``T = n_timesteps + 1``); for ``ef_R`` the blend
+  is a normalised lerp on sign-aligned quaternions. The residual heads start near zero, so an untrained
+  TM already proposes an evenly spaced joint-space line; training has to *earn* any deviation. This
+  removes the trivial "learn where start and goal are" phase without constraining the solution space.
+- ``g_xyz``, ``g_R``, ``o_xyz``, ``o_R`` are copies of ``s_0``'s values plus a small learned residual: the
+  scene does not move during a reach, so the model should not spend capacity re-deriving it. The
+  "no obstacle" sentinel (-2) is returned exactly for queries without obstacle (as the FM does), so
+  those 7 slots are the only non-unit "quaternions" in the output.
+- ``mgt`` is a plain logit head (biased towards "off": the expert switches on only at ``s_T``).
+- Every quaternion slot is normalised to unit length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from neuroplan.codec import NO_OBSTACLE_VALUE, OBSTACLE_SLICE, STATE, STATE_DIM, STATE_HEADS
+from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
+
+_BLEND_HEADS = ("theta", "ef_xyz", "ef_R")
+_COPY_HEADS = ("g_xyz", "g_R", "o_xyz", "o_R")
+CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps")
+_RESIDUAL_INIT_SCALE = 1e-3  # residual heads start at the blend / copy (a smooth, evenly spaced path)
+_MGT_INIT_BIAS = -3.0  # sigmoid(-3) ~ 0.05: magnet off along the path
+
+
+def _normalise_quat(q: torch.Tensor) -> torch.Tensor:
+    """(..., 4) -> unit quaternions; eps keeps a zero vector from producing NaN."""
+    return q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+
+
+class TrajectoryModel(nn.Module):
+    """``TM(s_0, s_T) -> (ŝ_1 ... ŝ_{T-1})`` raw (mgt logit, unit quaternions)."""
+
+    def __init__(self, n_gru: int, d_gru: int, d_shared: int, n_timesteps: int) -> None:
+        super().__init__()
+        self.n_gru, self.d_gru, self.d_shared, self.n_timesteps = n_gru, d_gru, d_shared, n_timesteps
+        in_dim = 2 * STATE_DIM  # 58
+        # Input normalisation from training statistics; buffers so they travel in the state dict.
+        self.in_norm = Normalizer(in_dim)
+        self.gru = nn.GRU(in_dim, d_gru, num_layers=n_gru, batch_first=True)
+        self.shared = nn.Linear(d_gru, d_shared)
+        self.heads = nn.ModuleDict({h.name: nn.Linear(d_shared, h.size) for h in STATE_HEADS})
+        with torch.no_grad():
+            for name in (*_BLEND_HEADS, *_COPY_HEADS):
+                self.heads[name].weight.mul_(_RESIDUAL_INIT_SCALE)
+                self.heads[name].bias.zero_()
+            self.heads["mgt"].bias.fill_(_MGT_INIT_BIAS)
+        # a_t = t / T for t = 1 .. T-1 (T = n_timesteps + 1): evenly spaced blend weights.
+        alpha = torch.arange(1, n_timesteps + 1, dtype=torch.float32) / (n_timesteps + 1)
+        self.register_buffer("alpha", alpha.view(1, n_timesteps, 1), persistent=False)
+
+    def config(self) -> dict[str, int]:
+        """Constructor arguments (stored in the checkpoint)."""
+        return {k: getattr(self, k) for k in CONFIG_KEYS}
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> TrajectoryModel:
+        """Rebuild from :meth:`config`'s dict (checkpoint builder); extra keys are ignored."""
+        return cls(**{k: int(cfg[k]) for k in CONFIG_KEYS})
+
+    @torch.no_grad()
+    def set_normalisation(self, s0: np.ndarray | torch.Tensor, sT: np.ndarray | torch.Tensor) -> None:
+        """Store input statistics from the training queries ``s0``, ``sT`` (N, 29) (floored std)."""
+        x = np.concatenate([np.asarray(s0, dtype=np.float64), np.asarray(sT, dtype=np.float64)], axis=-1)
+        self.in_norm.fit(x, INPUT_STD_FLOOR)  # (N, 58)
+
+    def forward(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
+        """``s0``, ``sT`` (B, 29) -> raw trajectory (B, T-1, 29)."""
+        s0 = s0.to(self.in_norm.mean)
+        sT = sT.to(self.in_norm.mean)
+        x = self.in_norm(torch.cat([s0, sT], dim=-1))  # (B, 58)
+        x = x.unsqueeze(1).expand(-1, self.n_timesteps, -1)  # (B, T-1, 58), same input every step
+        h, _ = self.gru(x)  # (B, T-1, d_gru)
+        z = torch.tanh(self.shared(h))  # (B, T-1, d_shared)
+        a = self.alpha  # (1, T-1, 1)
+        parts: list[torch.Tensor] = []
+        for head in STATE_HEADS:
+            r = self.heads[head.name](z)  # (B, T-1, size)
+            sl = STATE[head.name].slice
+            x0, xT = s0[:, None, sl], sT[:, None, sl]  # (B, 1, size)
+            if head.name in _BLEND_HEADS:
+                if head.is_quaternion:
+                    # Sign-align so the lerp takes the short way (q and -q are one rotation).
+                    sign = torch.where((x0 * xT).sum(-1, keepdim=True) < 0, -1.0, 1.0)
+                    xT = xT * sign
+                y = (1 - a) * x0 + a * xT + r
+            elif head.name in _COPY_HEADS:
+                y = x0 + r
+            else:
+                y = r
+            parts.append(_normalise_quat(y) if head.is_quaternion else y)
+        out = torch.cat(parts, dim=-1)  # (B, T-1, 29)
+        # Like the FM: a query without obstacle gets the exact sentinel back in all 7 obstacle slots,
+        # so the IM/FM see the input layout they were trained on (those slots are then not unit).
+        keep = has_obstacle_t(s0)[:, None, None]  # (B, 1, 1)
+        o = torch.where(
+            keep, out[..., OBSTACLE_SLICE], torch.full_like(out[..., OBSTACLE_SLICE], NO_OBSTACLE_VALUE)
+        )
+        return torch.cat([out[..., : OBSTACLE_SLICE.start], o, out[..., OBSTACLE_SLICE.stop :]], dim=-1)
+
+    def predict_states(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
+        """Like :meth:`forward` with the mgt slot as a probability (B, T-1, 29)."""
+        return logits_to_probs(self.forward(s0, sT))
+
+
+def has_obstacle_t(s: torch.Tensor) -> torch.Tensor:
+    """(...,) bool: ``s`` (..., 29) holds a real obstacle pose (torch twin of ``codec.has_obstacle``)."""
+    return ~((s[..., OBSTACLE_SLICE] - NO_OBSTACLE_VALUE).abs() < 1e-6).all(dim=-1)
+
+
+def logits_to_probs(s_raw: torch.Tensor) -> torch.Tensor:
+    """(..., 29) raw states -> same with ``mgt = sigmoid(logit)`` (out of place)."""
+    sl = STATE["mgt"].slice
+    return torch.cat([s_raw[..., : sl.start], torch.sigmoid(s_raw[..., sl]), s_raw[..., sl.stop :]], dim=-1)
+
+
+__all__ = ["TrajectoryModel", "has_obstacle_t", "logits_to_probs"]

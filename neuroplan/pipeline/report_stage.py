@@ -1,0 +1,80 @@
+"""Report stage: gathers the stage metrics into Tables 1-2, timing and geometric tables and writes
+``reports/README.md`` (a page to read top to bottom)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from neuroplan.errors import ArtifactError
+
+def _load_json(path: Path) -> dict:
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: missing; run the stage that writes it (dvc repro)") from None
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: corrupt JSON ({exc.msg}); rerun its stage") from None
+
+
+def table2_frame(eval_dir: Path) -> pd.DataFrame:
+    """Long frame (model, mode, setup, metric, value) from ``eval/<name>.json`` files."""
+    rows = []
+    for path in sorted(Path(eval_dir).glob("*.json")):
+        data = _load_json(path)
+        models = {path.stem: data} if "sim" in data else data  # baselines.json holds several planners
+        for model, m in models.items():
+            for mode, per_setup in m["sim"].items():
+                for setup, vals in per_setup.items():
+                    rows += [
+                        {"model": model, "mode": mode, "setup": setup, "metric": k, "value": v}
+                        for k, v in vals.items()
+                        if k != "episodes"
+                    ]
+    return pd.DataFrame(rows, columns=["model", "mode", "setup", "metric", "value"])
+
+
+def geometric_frame(eval_dir: Path) -> pd.DataFrame:
+    """Long frame (variant, setup, metric, value) of the TM geometric metrics."""
+    rows = []
+    for path in sorted(Path(eval_dir).glob("*.json")):
+        data = _load_json(path)
+        for key, value in data.get("geometric", {}).items():
+            setup, metric = key.split("/", 1)
+            if metric != "n":
+                rows.append({"variant": path.stem, "setup": setup, "metric": metric, "value": value})
+    return pd.DataFrame(rows, columns=["variant", "setup", "metric", "value"])
+
+
+def table1_frame(fm_im_json: Path) -> pd.DataFrame:
+    data = _load_json(fm_im_json)
+    data.pop("counts", None)
+    return pd.DataFrame.from_dict(data, orient="index")
+
+
+def report_stage(metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict) -> Path:
+    """Write the report; ``notes`` carries the run description (profile, counts, machine)."""
+    from neuroplan.reporting.report import write_report
+
+    metrics_dir = Path(metrics_dir)
+    timing_csv = metrics_dir / "timing.csv"
+    timing = pd.read_csv(timing_csv) if timing_csv.is_file() else None
+    data_counts = {}
+    for name in ("transitions", "trajectories"):
+        path = metrics_dir / f"{name}.json"
+        if path.is_file():
+            data_counts.update({k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()})
+    figures = sorted(Path(figures_dir).glob("*.png"))
+    notes = {**notes, "counts": data_counts}
+    return write_report(
+        out_dir,
+        table1_frame(metrics_dir / "fm_im.json"),
+        table2_frame(metrics_dir / "eval"),
+        timing,
+        geometric_frame(metrics_dir / "eval"),
+        figures,
+        reference_dir,
+        notes,
+    )

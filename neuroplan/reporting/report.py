@@ -1,0 +1,232 @@
+"""``reports/README.md``: one page that a person reads top to bottom, plus ``reports/tables/*``.
+
+:func:`write_report` takes the already-computed result tables (formats in
+:mod:`neuroplan.reporting.tables`), the paper's reference tables and free-form ``notes``. Recognised
+note keys (all optional; other scalar keys are listed under "Run details"):
+
+* ``profile`` (str), ``params_hash`` (str), ``git_commit`` (str), ``machine`` (str)
+* ``counts`` (dict name -> int): dataset / test-set sizes of this run
+* ``episodes`` (int): simulator episodes per model × mode × setup (drives the uncertainty caveat)
+* ``caveats`` (list[str]): run-specific caveats appended to the generic ones
+
+Nothing here reads params.yaml or the environment; the output depends only on the arguments.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from neuroplan.artifacts import write_text
+from neuroplan.reporting.reference import MODELS, load_reference
+from neuroplan.reporting.tables import (
+    EXPLOITATION_METRICS,
+    Rendered,
+    render_geometric,
+    render_table1,
+    render_table2,
+    render_timing,
+    write_rendered,
+)
+
+README_NAME = "README.md"
+TABLES_DIR = "tables"
+_PAPER_EPISODES = 200
+_RUN_KEYS = ("profile", "params_hash", "git_commit", "machine", "episodes")
+
+
+def _value(t2: pd.DataFrame, model: str, mode: str, setup: str, metric: str) -> float:
+    hit = t2[
+        (t2["model"] == model) & (t2["mode"] == mode) & (t2["setup"] == setup) & (t2["metric"] == metric)
+    ]
+    return float(hit["value"].iloc[0]) if len(hit) else float("nan")
+
+
+def _claims(t2: pd.DataFrame) -> list[tuple[str, bool | None]]:
+    """The paper's main qualitative findings from Table 2, evaluated on ``t2`` (None = not decidable)."""
+
+    def holds(values: list[float], test: Any) -> bool | None:
+        return None if any(math.isnan(v) for v in values) else bool(test(values))
+
+    c = [_value(t2, m, "cfg", "obstacle", "c") for m in MODELS]
+    m_cfg = [_value(t2, m, "cfg", "obstacle", "m") for m in MODELS]
+    m_ik = [_value(t2, m, "ee_ik", "obstacle", "m") for m in MODELS]
+    w1 = [_value(t2, "TM1", "cfg", s, "w") for s in ("no_obstacle", "obstacle")]
+    w_rect = [_value(t2, m, "cfg", "obstacle", "w") for m in ("TM2", "TM3", "TM4")]
+    return [
+        ("TM1 collides less than TM2–TM4 (obstacle, Cfg, c%)", holds(c, lambda v: v[0] < min(v[1:4]))),
+        ("TM5 (supervised) has the best m% (obstacle, Cfg)", holds(m_cfg, lambda v: v[4] >= max(v))),
+        (
+            "TM1 follows its waypoints better than TM2–TM4 (obstacle, Cfg, w%)",
+            holds([w1[1], *w_rect], lambda v: v[0] > max(v[1:])),
+        ),
+        ("EE+IK execution is weak for every TM: m% ≤ 57 (obstacle)", holds(m_ik, lambda v: max(v) <= 57.0)),
+    ]
+
+
+def _claims_md(ours: pd.DataFrame | None, paper: pd.DataFrame) -> str:
+    mark = {True: "yes", False: "**no**", None: "--"}
+    ours_claims = _claims(ours) if ours is not None else [(k, None) for k, _ in _claims(paper)]
+    lines = ["| Finding (paper, Discussion) | Paper | Ours |", "| :--- | :---: | :---: |"]
+    for (text, p), (_, o) in zip(_claims(paper), ours_claims, strict=True):
+        lines.append(f"| {text} | {mark[p]} | {mark[o]} |")
+    return "\n".join(lines) + "\n"
+
+
+def _run_section(notes: Mapping[str, Any]) -> str:
+    lines = ["## What was run", ""]
+    for key in _RUN_KEYS:
+        if notes.get(key) is not None:
+            lines.append(f"- **{key.replace('_', ' ')}**: `{notes[key]}`")
+    extra = {k: v for k, v in notes.items() if k not in (*_RUN_KEYS, "counts", "caveats")}
+    for key, value in extra.items():
+        if isinstance(value, (str, int, float, bool)):
+            lines.append(f"- **{key.replace('_', ' ')}**: {value}")
+    counts = notes.get("counts") or {}
+    if counts:
+        lines += ["", "| Quantity | Count |", "| :--- | ---: |"]
+        lines += [f"| {k} | {v:,} |" if isinstance(v, int) else f"| {k} | {v} |" for k, v in counts.items()]
+    if len(lines) == 2:
+        lines.append("_No run details were passed to the report stage._")
+    return "\n".join(lines) + "\n"
+
+
+def _figures_section(figures: list[Path], out_dir: Path) -> str:
+    lines = ["## Figures", ""]
+    missing = []
+    for fig in figures:
+        fig = Path(fig)
+        if not fig.is_file():
+            missing.append(fig)
+            continue
+        # Relative links keep the page valid wherever the repository is checked out or browsed.
+        rel = Path(os.path.relpath(fig.resolve(), out_dir.resolve())).as_posix()
+        lines += [f"### {fig.stem.replace('_', ' ')}", "", f"![{fig.stem}]({rel})", ""]
+    if not figures:
+        lines.append("_No figures were produced in this run._")
+    if missing:
+        lines.append("Missing (their stage did not run or failed): " + ", ".join(f"`{m}`" for m in missing))
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _caveats(notes: Mapping[str, Any]) -> str:
+    episodes = notes.get("episodes")
+    lines = [
+        "## How to read this page, and caveats",
+        "",
+        "- Every table cell reads **ours (paper X)**; `--` means not run, not computable "
+        "(the paper's IK failures) or not reported. Baseline rows (e.g. RRT-Connect, straight-line "
+        "interpolation) have no paper value: the paper did not run them.",
+        "- Percentages (c%, m_raw%, m%, w%) are in percent of episodes. m% counts an episode only if the "
+        "cube is attached at the end *and* nothing collided, so m% ≤ m_raw%.",
+        "- This is a re-implementation, not the authors' code: the scene, robot model, datasets and "
+        "controller gains are rebuilt from the paper's description. Expect the same *ordering* of models "
+        "where the method transfers, not the same digits.",
+    ]
+    if isinstance(episodes, int) and episodes > 0:
+        se = 100 * math.sqrt(0.25 / episodes)
+        lines.append(
+            f"- Each simulator cell uses {episodes} episodes (paper: {_PAPER_EPISODES}); a rate's standard "
+            f"error is up to ±{se:.1f} points, so differences of a few points between models are noise."
+        )
+    else:
+        lines.append(
+            "- Rates from a few hundred episodes carry several points of sampling noise (±3.5 at 200)."
+        )
+    lines += [
+        "- Planning times depend on the machine, the load and the batch size; compare planners only within "
+        "this page (one run, one machine).",
+        "- Geometric metrics alone can look good for a model that *exploits* rectification: it idles or "
+        f"oscillates where the internal models are reliable, then jumps to the goal. Read "
+        f"{', '.join(f'`{m}`' for m in EXPLOITATION_METRICS)} and the 3D figures before trusting "
+        "low `d_goal` or `d_init`.",
+    ]
+    lines += [f"- {c}" for c in notes.get("caveats") or []]
+    return "\n".join(lines) + "\n"
+
+
+def _section(title: str, intro: str, rendered: Rendered | None, missing: str, note: str = "") -> str:
+    if note:
+        intro += f" _{note}_"
+    body = rendered.markdown if rendered is not None else f"_{missing}_\n"
+    files = f"\nFiles: `tables/{rendered.name}.md`, `.csv`, `.tex`.\n" if rendered is not None else ""
+    return f"## {title}\n\n{intro}\n\n{body}{files}"
+
+
+def write_report(
+    out_dir: Path,
+    table1: pd.DataFrame | None,
+    table2: pd.DataFrame | None,
+    timing: pd.DataFrame | None,
+    geometric: pd.DataFrame | None,
+    figures: list[Path],
+    reference_dir: Path,
+    notes: dict,
+) -> Path:
+    """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
+
+    Tables 1 and 2 are always rendered (paper values beside ours; ours ``--`` when ``None``); timing
+    and geometric tables only when given.
+    """
+    out_dir = Path(out_dir)
+    paper1, paper2 = load_reference(reference_dir)
+    r1 = render_table1(table1, paper1)
+    r2 = render_table2(table2, paper2)
+    rt = render_timing(timing) if timing is not None else None
+    rg = render_geometric(geometric) if geometric is not None else None
+    for rendered in (r1, r2, rt, rg):
+        if rendered is not None:
+            write_rendered(rendered, out_dir / TABLES_DIR)
+
+    profile = notes.get("profile")
+    parts = [
+        "# neuroplan — results against the paper\n\n"
+        "Self-supervised neural trajectory planning with obstacle avoidance on a simulated KUKA iiwa. "
+        "This page is generated by the report stage"
+        + (f" for profile `{profile}`" if profile else "")
+        + "; do not edit it by hand.\n",
+        _run_section(notes),
+        _section(
+            "Table 1 — forward and inverse model test errors",
+            "Mean absolute error on the FM/IM test set per transition category (quaternion sub-vectors: "
+            "mean geodesic angle in rad).",
+            r1,
+            "",
+            "" if table1 is not None else "Ours: not available in this run (paper values only).",
+        ),
+        _section(
+            "Table 2 — simulator evaluation",
+            "Executing predicted trajectories in PyBullet: **Cfg.** follows the predicted joint "
+            "configurations, **EE+IK** follows inverse kinematics of the predicted end-effector points.",
+            r2,
+            "",
+            "" if table2 is not None else "Ours: not available in this run (paper values only).",
+        ),
+        "### Paper findings, checked on our numbers\n\n" + _claims_md(table2, paper2),
+        _section(
+            "Planning time per query",
+            "Median, 95th percentile and maximum over the timed queries.",
+            rt,
+            "Not measured in this run.",
+        ),
+        _section(
+            "Geometric metrics per variant",
+            "First evaluation phase on the TM test set (predicted end-effector paths, before any "
+            "simulation). "
+            "High `oscillation_frac`, `backtrack_frac` or `final_jump` with a large `unused_frac` is the "
+            "signature of a model exploiting the rectification signal.",
+            rg,
+            "Not computed in this run.",
+        ),
+        _figures_section(list(figures), out_dir),
+        _caveats(notes),
+    ]
+    return write_text(out_dir / README_NAME, "\n".join(parts))
+
+
+__all__ = ["README_NAME", "TABLES_DIR", "write_report"]

@@ -1,0 +1,164 @@
+"""Kinematic and geometric queries on a static copy of the scene (FK, IK, collision, distances).
+
+The copy lives in its own PyBullet client, so the queries can never disturb the simulation. Each
+query sets all 7 joints first, so its answer depends only on its arguments and the placed poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from neuroplan.codec import canonical_quat
+from neuroplan.config import SceneConfig
+from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, build_world
+
+# Contact points within this signed distance (m) count as touching; the manifold also keeps
+# not-yet-touching points (distance > 0), which must not count.
+TOUCH_TOL = 0.0
+# Range (m) of the obstacle-distance query; farther than this reads as ``inf``.
+DISTANCE_RANGE = 5.0
+IK_ROUNDS = 4  # pybullet IK restarts from its own result; a few rounds remove its residual
+IK_ITERATIONS = 200
+ID_QUAT = (0.0, 0.0, 0.0, 1.0)
+
+
+def place(
+    world: World,
+    goal_xyz: np.ndarray,
+    goal_quat: np.ndarray,
+    obs_xyz: np.ndarray | None,
+    obs_quat: np.ndarray | None,
+) -> None:
+    """Move the cube and the obstacle of ``world``; a missing obstacle (None) is parked far away."""
+    cid = world.cid
+    pb.resetBasePositionAndOrientation(world.cube, goal_xyz, goal_quat, physicsClientId=cid)
+    pb.resetBaseVelocity(world.cube, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
+    if obs_xyz is None:
+        pb.resetBasePositionAndOrientation(world.obstacle, PARKED_XYZ, ID_QUAT, physicsClientId=cid)
+    else:
+        pb.resetBasePositionAndOrientation(world.obstacle, obs_xyz, obs_quat, physicsClientId=cid)
+
+
+def quat_angle(q1: np.ndarray, q2: np.ndarray) -> float:
+    """Geodesic angle (rad) between two unit quaternions (4,)."""
+    return float(2.0 * np.arccos(np.clip(abs(float(np.dot(q1, q2))), 0.0, 1.0)))
+
+
+class QueryWorld:
+    """Static (no gravity, mass-0 cube) copy of the scene used only for queries."""
+
+    def __init__(self, cfg: SceneConfig) -> None:
+        self.cfg = cfg
+        self.world = build_world(cfg, pb.DIRECT, dynamic=False)
+        self.lower, self.upper = self.world.lower, self.world.upper
+        self.has_obstacle = False
+
+    def close(self) -> None:
+        pb.disconnect(physicsClientId=self.world.cid)
+
+    def place(
+        self,
+        goal_xyz: np.ndarray,
+        goal_quat: np.ndarray,
+        obs_xyz: np.ndarray | None,
+        obs_quat: np.ndarray | None,
+    ) -> None:
+        """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy."""
+        place(self.world, goal_xyz, goal_quat, obs_xyz, obs_quat)
+        self.has_obstacle = obs_xyz is not None
+
+    def set_theta(self, theta: np.ndarray) -> None:
+        w = self.world
+        pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, [[float(x)] for x in theta], physicsClientId=w.cid)
+
+    def fk(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """EE point (3,) and flange quaternion xyzw (4,, w >= 0) at ``theta`` (7,)."""
+        self.set_theta(theta)
+        w = self.world
+        ls = pb.getLinkState(w.robot, MAGNET_LINK, computeForwardKinematics=1, physicsClientId=w.cid)
+        return np.array(ls[4], dtype=np.float64), canonical_quat(ls[5])
+
+    def ik(
+        self, xyz: np.ndarray, quat: np.ndarray | None, seed: np.ndarray, tol: float, rot_tol: float
+    ) -> np.ndarray | None:
+        """IK of the magnet link frame (= EE point) from ``seed`` (7,), verified by FK; None if off."""
+        w = self.world
+        kwargs = {
+            "lowerLimits": self.lower.tolist(),
+            "upperLimits": self.upper.tolist(),
+            "jointRanges": (self.upper - self.lower).tolist(),
+            "restPoses": seed.tolist(),
+            "maxNumIterations": IK_ITERATIONS,
+            "residualThreshold": 1e-6,
+            "physicsClientId": w.cid,
+        }
+        target_q = None if quat is None else canonical_quat(quat)
+        if target_q is not None:
+            kwargs["targetOrientation"] = target_q.tolist()
+        target = np.asarray(xyz, dtype=np.float64)
+        theta, best, best_err = seed, None, np.inf
+        for _ in range(IK_ROUNDS):
+            self.set_theta(theta)  # pybullet IK starts from the body's current joints
+            sol = pb.calculateInverseKinematics(w.robot, MAGNET_LINK, target.tolist(), **kwargs)
+            theta = np.clip(np.asarray(sol[: len(ARM_JOINTS)], dtype=np.float64), self.lower, self.upper)
+            pos, q = self.fk(theta)
+            err = float(np.linalg.norm(pos - target))
+            rot = 0.0 if target_q is None else quat_angle(q, target_q)
+            if rot <= rot_tol and err < best_err:
+                best, best_err = theta, err
+            if best_err < 1e-4:
+                break
+        return best if best is not None and best_err <= tol else None
+
+    def self_contact(self, theta: np.ndarray) -> bool:
+        """Whether two non-adjacent robot links touch at ``theta`` (7,)."""
+        w = self.world
+        self.set_theta(theta)
+        pb.performCollisionDetection(physicsClientId=w.cid)
+        pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.robot, physicsClientId=w.cid)
+        return any(pt[8] <= TOUCH_TOL for pt in pts)
+
+    def collision_free(self, theta: np.ndarray) -> bool:
+        """Obstacle distance > clearance, no robot link (base excepted) on the table, no self contact."""
+        w = self.world
+        cid, robot = w.cid, w.robot
+        self.set_theta(theta)
+        # Cheapest decisive test first: one closest-points query against the box.
+        if self.has_obstacle and pb.getClosestPoints(
+            robot, w.obstacle, self.cfg.clearance, physicsClientId=cid
+        ):
+            return False
+        pb.performCollisionDetection(physicsClientId=cid)
+        for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
+            if pt[8] > TOUCH_TOL:
+                continue
+            a, b = pt[1], pt[2]
+            if a == b:
+                return False
+            other, link = (b, pt[3]) if a == robot else (a, pt[4])
+            if other == w.plane and link != -1:
+                return False
+        return True
+
+    def obstacle_distance(self, theta: np.ndarray) -> float:
+        """Minimum robot-obstacle signed distance (m); negative = penetration, inf = no obstacle."""
+        if not self.has_obstacle:
+            return float("inf")
+        w = self.world
+        self.set_theta(theta)
+        pts = pb.getClosestPoints(w.robot, w.obstacle, DISTANCE_RANGE, physicsClientId=w.cid)
+        return min((pt[8] for pt in pts), default=float("inf"))
+
+    def cube_distance(self, theta: np.ndarray, limit: float) -> float:
+        """Robot-cube distance (m) at ``theta``, capped at ``limit``."""
+        w = self.world
+        self.set_theta(theta)
+        pts = pb.getClosestPoints(w.robot, w.cube, limit, physicsClientId=w.cid)
+        return min((pt[8] for pt in pts), default=limit)
+
+    def box_cube_distance(self, limit: float) -> float:
+        """Obstacle-cube distance (m), capped at ``limit``."""
+        w = self.world
+        pts = pb.getClosestPoints(w.obstacle, w.cube, limit, physicsClientId=w.cid)
+        return min((pt[8] for pt in pts), default=limit)

@@ -1,0 +1,341 @@
+"""MLflow experiment tracking: one run per stage execution (SPEC §8).
+
+This is the only module that imports mlflow, and it does so lazily inside functions, so importing
+``neuroplan.tracking`` costs nothing and the library works with tracking disabled even where the
+store cannot be reached.
+
+Store selection: the caller passes ``tracking_uri`` (the CLI/stage layer reads
+``MLFLOW_TRACKING_URI`` from the environment; the library never does). ``None`` means the embedded
+MLflow 3 default, ``sqlite:///<project_dir>/mlflow.db`` with artifacts in ``<project_dir>/mlartifacts``,
+so ``mlflow ui`` started in ``project_dir`` shows every run.
+
+Failure policy: a store that cannot be opened is a one-line :class:`NeuroplanError` (the user can fix
+the URI or set ``tracking.enabled: false``). A failure *while* logging is a warning only, because the
+DVC outputs are the authoritative results and MLflow is a mirror of them; losing a training stage to
+a locked sqlite file would be the worse outcome.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import functools
+import json
+import logging
+import math
+import time
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from neuroplan.artifacts import git_commit
+from neuroplan.config import TrackingConfig, to_dict
+from neuroplan.errors import NeuroplanError
+
+log = logging.getLogger(__name__)
+
+# MLflow's own limits (mlflow.utils.validation); kept here so that nothing is rejected server-side.
+MAX_KEY_LENGTH = 250
+MAX_PARAM_LENGTH = 6000
+MAX_TAG_LENGTH = 8000
+_PARAMS_PER_BATCH = 100
+_METRICS_PER_BATCH = 1000
+
+TAG_KEYS = ("stage", "variant", "git_commit", "params_hash")
+
+
+def default_tracking_uri(project_dir: Path) -> str:
+    """The embedded sqlite store of ``project_dir`` (what MLflow 3 uses by default in that folder)."""
+    return "sqlite:///" + str(Path(project_dir).resolve() / "mlflow.db")
+
+
+def flatten_params(params: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
+    """Flatten nested mappings/dataclasses to ``{"a.b.c": "value"}``; long values are truncated.
+
+    Lists and tuples become JSON so that ``[0.45, 0.75]`` reads naturally in the UI.
+    """
+    out: dict[str, str] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            value = to_dict(value)
+        if isinstance(value, Mapping):
+            if value:
+                out.update(flatten_params(value, prefix=f"{name}."))
+            else:
+                out[name] = "{}"
+            continue
+        text = json.dumps(to_dict(value), default=str) if isinstance(value, (list, tuple)) else str(value)
+        out[_clip(name, MAX_KEY_LENGTH)] = _clip(text, MAX_PARAM_LENGTH)
+    return out
+
+
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class Run:
+    """Handle on one MLflow run; every method is safe to call when tracking is disabled.
+
+    Methods match the training loops' ``on_metrics(metrics, step)`` callback, so
+    ``run.log_metrics`` can be passed directly.
+    """
+
+    def __init__(self, client: Any = None, run_id: str | None = None) -> None:
+        self._client = client
+        self.run_id = run_id
+        self._warned = False
+
+    @property
+    def enabled(self) -> bool:
+        """False for the no-op run returned when tracking is disabled."""
+        return self._client is not None
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        """Log (nested) params once per run; MLflow params are immutable, so re-logging a key with a
+        different value fails and is reported as a warning."""
+        if not self.enabled or not params:
+            return
+        from mlflow.entities import Param
+
+        items = [Param(k, v) for k, v in flatten_params(params).items()]
+        for i in range(0, len(items), _PARAMS_PER_BATCH):
+            self._safe(
+                "log_params", self._client.log_batch, self.run_id, params=items[i : i + _PARAMS_PER_BATCH]
+            )
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        """Log scalar metrics in one batch; NaN/inf are skipped (MLflow stores inf as 1.8e308, which
+        would read as a real number in the UI)."""
+        if not self.enabled or not metrics:
+            return
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        items = []
+        skipped = []
+        for key, value in metrics.items():
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                skipped.append(key)
+                continue
+            if not math.isfinite(v):
+                skipped.append(key)
+                continue
+            items.append(Metric(_clip(str(key), MAX_KEY_LENGTH), v, now, int(step or 0)))
+        if skipped:
+            log.debug("tracking: skipped non-finite metrics %s", ", ".join(map(str, skipped)))
+        for i in range(0, len(items), _METRICS_PER_BATCH):
+            self._safe(
+                "log_metrics", self._client.log_batch, self.run_id, metrics=items[i : i + _METRICS_PER_BATCH]
+            )
+
+    def set_tags(self, tags: Mapping[str, Any]) -> None:
+        """Set string tags; ``None`` values are left out."""
+        if not self.enabled or not tags:
+            return
+        from mlflow.entities import RunTag
+
+        items = [
+            RunTag(_clip(str(k), MAX_KEY_LENGTH), _clip(str(v), MAX_TAG_LENGTH))
+            for k, v in tags.items()
+            if v is not None
+        ]
+        for i in range(0, len(items), _PARAMS_PER_BATCH):
+            self._safe("set_tags", self._client.log_batch, self.run_id, tags=items[i : i + _PARAMS_PER_BATCH])
+
+    def log_artifact(self, path: Path, artifact_path: str | None = None) -> None:
+        """Copy a file (or a whole folder) into the run's artifacts; a missing path is a warning."""
+        if not self.enabled:
+            return
+        path = Path(path)
+        if not path.exists():
+            self._warn(f"artifact {path} does not exist; not logged")
+            return
+        fn = self._client.log_artifacts if path.is_dir() else self._client.log_artifact
+        self._safe("log_artifact", fn, self.run_id, str(path), artifact_path)
+
+    def _safe(self, what: str, fn: Any, *args: Any, **kwargs: Any) -> None:
+        try:
+            fn(*args, **kwargs)
+        except Exception as exc:  # a logging failure must not cost a finished stage its result
+            self._warn(
+                f"{what} failed ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+            )
+
+    def _warn(self, msg: str) -> None:
+        # One warning per run is enough to notice; repeating it every epoch would bury the progress bar.
+        level = logging.DEBUG if self._warned else logging.WARNING
+        log.log(level, "MLflow run %s: %s", self.run_id, msg)
+        self._warned = True
+
+
+def _quiet_mlflow() -> None:
+    """Silence MLflow's INFO chatter (database creation/migration); warnings and errors still show."""
+    for name in ("mlflow.store.db.utils", "alembic", "alembic.runtime.migration", "mlflow.tracking"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
+@functools.lru_cache(maxsize=8)
+def _client(uri: str) -> Any:
+    # Cached: opening a sqlite store checks its schema migrations, which costs ~1 s per open.
+    _quiet_mlflow()
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    client.search_experiments(max_results=1)  # fail here, with one clear message, if unreachable
+    return client
+
+
+def _open(cfg: TrackingConfig, tracking_uri: str | None, project_dir: Path) -> tuple[Any, str]:
+    """Client and experiment id; the experiment is created on first use."""
+    uri = tracking_uri or default_tracking_uri(project_dir)
+    try:
+        client = _client(uri)
+        exp = client.get_experiment_by_name(cfg.experiment)
+        if exp is not None:
+            return client, exp.experiment_id
+        location = None if tracking_uri else (Path(project_dir).resolve() / "mlartifacts").as_uri()
+        try:
+            return client, client.create_experiment(cfg.experiment, artifact_location=location)
+        except Exception:
+            # Another stage may have created it in the meantime (parallel `dvc exp run`).
+            exp = client.get_experiment_by_name(cfg.experiment)
+            if exp is None:
+                raise
+            return client, exp.experiment_id
+    except Exception as exc:
+        _client.cache_clear()
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise NeuroplanError(
+            f"MLflow store {uri} cannot be used ({first}); "
+            "fix MLFLOW_TRACKING_URI or set tracking.enabled: false"
+        ) from None
+
+
+def _base_tags(
+    stage: str, variant: str | None, params_hash: str, commit: str | None
+) -> dict[str, str | None]:
+    name = f"{stage}:{variant}" if variant else stage
+    return {
+        "stage": stage,
+        "variant": variant,
+        "git_commit": commit,
+        "params_hash": params_hash,
+        "mlflow.runName": name,
+        "mlflow.source.git.commit": commit,  # shown in the UI's source column
+    }
+
+
+@contextlib.contextmanager
+def _lifecycle(client: Any, run: Run, terminate: bool) -> Iterator[Run]:
+    """Yield ``run``; mark it FINISHED / FAILED / KILLED (Ctrl-C) when ``terminate``."""
+    status = "FINISHED"
+    try:
+        yield run
+    except KeyboardInterrupt:
+        status = "KILLED"
+        raise
+    except BaseException:
+        status = "FAILED"
+        raise
+    finally:
+        if terminate:
+            run._safe("set_terminated", client.set_terminated, run.run_id, status)
+
+
+@contextlib.contextmanager
+def start_run(
+    cfg: TrackingConfig,
+    stage: str,
+    variant: str | None,
+    params_hash: str,
+    git_commit: str | None,
+    tracking_uri: str | None,
+    project_dir: Path,
+) -> Iterator[Run]:
+    """Open a new run in ``cfg.experiment`` tagged stage/variant/git_commit/params_hash.
+
+    ``cfg.enabled is False`` yields a no-op :class:`Run` and touches nothing on disk.
+    The run ends FINISHED, FAILED on an exception, or KILLED on Ctrl-C.
+    """
+    if not cfg.enabled:
+        yield Run()
+        return
+    client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    tags = {k: v for k, v in _base_tags(stage, variant, params_hash, git_commit).items() if v is not None}
+    try:
+        info = client.create_run(experiment_id, tags=tags, run_name=tags["mlflow.runName"]).info
+    except Exception as exc:
+        raise NeuroplanError(
+            f"MLflow: cannot create a run for stage {stage} ({type(exc).__name__})"
+        ) from None
+    run = Run(client, info.run_id)
+    with _lifecycle(client, run, terminate=True):
+        yield run
+
+
+def find_run(
+    cfg: TrackingConfig,
+    tags: Mapping[str, str],
+    tracking_uri: str | None,
+    project_dir: Path,
+) -> str | None:
+    """Id of the newest active run whose tags equal ``tags`` (e.g. ``{"stage": "train_tm_rectify",
+    "variant": "TM1"}``), or None (also when tracking is disabled or the store has no such experiment)."""
+    if not cfg.enabled:
+        return None
+    client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    query = " and ".join(f"tags.`{k}` = '{str(v).replace(chr(39), '')}'" for k, v in tags.items())
+    runs = client.search_runs(
+        [experiment_id], filter_string=query, order_by=["attributes.start_time DESC"], max_results=1
+    )
+    return runs[0].info.run_id if runs else None
+
+
+@contextlib.contextmanager
+def log_to_variant_run(
+    cfg: TrackingConfig,
+    variant: str,
+    train_stage: str,
+    stage: str,
+    params_hash: str,
+    git_commit: str | None,
+    tracking_uri: str | None,
+    project_dir: Path,
+) -> Iterator[Run]:
+    """Log onto the newest ``train_stage`` run of ``variant`` so the UI compares TM1–TM5 with their
+    simulator metrics side by side.
+
+    The reopened run keeps its status and its params (MLflow params are immutable: log metrics and
+    tags here, not params); ``stage`` and ``params_hash`` are recorded as tags ``<stage>.params_hash``
+    and ``<stage>.git_commit``. If no training run exists (training ran with tracking off, or another
+    store), a fresh run for ``stage`` is started instead, so no metric is lost.
+    """
+    if not cfg.enabled:
+        yield Run()
+        return
+    run_id = find_run(cfg, {"stage": train_stage, "variant": variant}, tracking_uri, project_dir)
+    if run_id is None:
+        log.info("tracking: no %s run for %s; starting a new %s run", train_stage, variant, stage)
+        with start_run(cfg, stage, variant, params_hash, git_commit, tracking_uri, project_dir) as run:
+            yield run
+        return
+    client, _ = _open(cfg, tracking_uri, project_dir)
+    run = Run(client, run_id)
+    run.set_tags({f"{stage}.params_hash": params_hash, f"{stage}.git_commit": git_commit})
+    # Not terminated on exit: the training run's own FINISHED status must stay as it was.
+    with _lifecycle(client, run, terminate=False):
+        yield run
+
+
+__all__ = [
+    "Run",
+    "default_tracking_uri",
+    "find_run",
+    "flatten_params",
+    "git_commit",
+    "log_to_variant_run",
+    "start_run",
+]

@@ -1,0 +1,26 @@
+"""Stage: write reports/README.md with Tables 1-2 beside the paper, baselines, timing, geometry, figures."""
+
+import os
+import platform
+
+from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.report_stage import report_stage
+
+
+def _notes(p, ctx) -> dict:
+    return {
+        "profile": os.environ.get("NEUROPLAN_PROFILE", "see params.yaml header"),
+        "params_hash": ctx.params_hash,
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "episodes": p.eval.episodes,
+    }
+
+
+if __name__ == "__main__":
+    stage_main(
+        __doc__,
+        ["metrics", "reference", "figures", "out"],
+        ["eval"],
+        lambda p, a, ctx: report_stage(a.metrics, a.reference, a.figures, a.out, _notes(p, ctx)),
+        os.environ.get("MLFLOW_TRACKING_URI"),
+    )

@@ -1,0 +1,76 @@
+"""TrajectoryModel: shapes, unit quaternions, blend/copy parameterisation, checkpoint round trip, plan()."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from neuroplan.codec import OBSTACLE_SLICE, QUAT_HEADS, STATE
+from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.models.tm import TrajectoryModel
+from neuroplan.training.tm import load_tm, plan, save_tm
+
+
+def _queries(B: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    s0, sT = torch.randn(B, 29, generator=g), torch.randn(B, 29, generator=g)
+    for h in QUAT_HEADS:
+        s0[:, h.slice] = torch.nn.functional.normalize(s0[:, h.slice], dim=-1)
+        sT[:, h.slice] = s0[:, h.slice] if h.name != "ef_R" else sT[:, h.slice]
+    s0[: B // 2, OBSTACLE_SLICE] = -2.0  # first half without obstacle
+    sT[: B // 2, OBSTACLE_SLICE] = -2.0
+    s0[:, STATE["mgt"].slice], sT[:, STATE["mgt"].slice] = 0.0, 1.0
+    return s0, sT
+
+
+def _model(n_timesteps: int = 7) -> TrajectoryModel:
+    torch.manual_seed(0)
+    return TrajectoryModel(n_gru=2, d_gru=16, d_shared=8, n_timesteps=n_timesteps)
+
+
+def test_shapes_unit_quaternions_and_sentinel() -> None:
+    model = _model()
+    s0, sT = _queries(6)
+    out = model(s0, sT)
+    assert out.shape == (6, 7, 29)
+    for h in QUAT_HEADS:
+        norms = out[3:, :, h.slice].norm(dim=-1)  # obstacle rows: every quaternion slot unit
+        torch.testing.assert_close(norms, torch.ones_like(norms))
+    torch.testing.assert_close(out[:, :, STATE["ef_R"].slice].norm(dim=-1), torch.ones(6, 7))
+    assert torch.all(out[:3, :, OBSTACLE_SLICE] == -2.0)  # no-obstacle queries keep the sentinel
+
+
+def test_untrained_model_is_near_the_start_goal_blend() -> None:
+    model = _model(n_timesteps=9)
+    s0, sT = _queries(4)
+    out = model(s0, sT).detach()
+    th = STATE["theta"].slice
+    alpha = torch.arange(1, 10) / 10
+    blend = (1 - alpha)[None, :, None] * s0[:, None, th] + alpha[None, :, None] * sT[:, None, th]
+    assert (out[..., th] - blend).abs().max() < 0.1
+    g = STATE["g_xyz"].slice
+    assert (out[..., g] - s0[:, None, g]).abs().max() < 0.1
+
+
+def test_normalisation_is_stored_and_checkpoint_round_trips(tmp_path) -> None:
+    model = _model()
+    s0, sT = _queries(8)
+    model.set_normalisation(s0.numpy(), sT.numpy())
+    assert "in_norm.mean" in model.state_dict() and "in_norm.std" in model.state_dict()
+    path = tmp_path / "tm.pt"
+    save_tm(path, model, {"phase": "rectify"})
+    tm_cfg = TMConfig(n_timesteps=7, d_shared=8)
+    loaded = load_tm(path, tm_cfg, VariantConfig(n_gru=2, d_gru=16))
+    torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
+
+
+def test_plan_shapes_probabilities_and_numpy() -> None:
+    model = _model()
+    s0, sT = _queries(5)
+    out = plan(model, s0.numpy().astype(np.float64), sT.numpy().astype(np.float64))
+    assert isinstance(out, np.ndarray) and out.shape == (5, 7, 29)
+    mgt = out[..., STATE["mgt"].slice]
+    assert np.all((mgt >= 0) & (mgt <= 1))
+    np.testing.assert_allclose(np.linalg.norm(out[..., STATE["ef_R"].slice], axis=-1), 1.0, atol=1e-5)
+    t = plan(model, s0, sT)
+    assert isinstance(t, torch.Tensor) and not t.requires_grad and model.training

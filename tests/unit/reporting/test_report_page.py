@@ -1,0 +1,66 @@
+"""reports/README.md assembled from the tables, figures and notes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from neuroplan.reporting.reference import load_reference
+from neuroplan.reporting.report import write_report
+
+REFERENCE = Path(__file__).resolve().parents[3] / "reports" / "reference"
+
+
+def test_report_contains_both_tables_figures_and_caveats(tmp_path: Path) -> None:
+    paper1, paper2 = load_reference(REFERENCE)
+    base = pd.DataFrame([dict(model="RRT-Connect", mode="cfg", setup="obstacle", metric="c", value=0.0)])
+    fig_dir = tmp_path / "reports" / "figures"
+    fig_dir.mkdir(parents=True)
+    fig = fig_dir / "tm_paths_3d.png"
+    fig.write_bytes(b"\x89PNG")
+    timing = pd.DataFrame([dict(planner="TM1", kind="single", median_ms=1.0, p95_ms=2.0, max_ms=3.0, n=5)])
+    geo = pd.DataFrame([dict(variant="TM1", setup="obstacle", metric="oscillation_frac", value=0.1)])
+    out = tmp_path / "reports"
+    readme = write_report(
+        out,
+        paper1 * 2,
+        pd.concat([paper2, base]),
+        timing,
+        geo,
+        [fig, tmp_path / "gone.png"],
+        REFERENCE,
+        {"profile": "tiny", "counts": {"D1 transitions": 600}, "episodes": 10, "caveats": ["tiny run"]},
+    )
+    text = readme.read_text()
+    assert readme == out / "README.md"
+    for heading in (
+        "What was run",
+        "Table 1",
+        "Table 2",
+        "Planning time",
+        "Geometric metrics",
+        "Figures",
+        "caveats",
+    ):
+        assert heading in text, heading
+    assert "0.030 (paper 0.015)" in text  # Table 1, FM theta
+    assert "14.5 (paper 14.5)" in text  # Table 2, TM1 cfg obstacle c
+    assert "| RRT-Connect | Cfg. |" in text
+    assert "![tm_paths_3d](figures/tm_paths_3d.png)" in text
+    assert "gone.png" in text and "tiny run" in text and "600" in text
+    assert "±15.8 points" in text  # 10 episodes
+    names = sorted(p.name for p in (out / "tables").iterdir())
+    assert names == sorted(
+        f"{n}.{e}"
+        for n in ("table1_fm_im", "table2_sim", "timing", "geometric")
+        for e in ("md", "csv", "tex")
+    )
+
+
+def test_report_without_results_still_shows_paper(tmp_path: Path) -> None:
+    readme = write_report(tmp_path, None, None, None, None, [], REFERENCE, {})
+    text = readme.read_text()
+    assert "-- (paper 0.015)" in text and "-- (paper 85.5)" in text
+    assert "Not measured in this run" in text and "No figures" in text
+    assert sorted(p.stem for p in (tmp_path / "tables").glob("*.md")) == ["table1_fm_im", "table2_sim"]

@@ -1,0 +1,87 @@
+"""sample_setup: validity over many seeds (property test) and seeded reproducibility."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from neuroplan.config import SceneConfig
+from neuroplan.errors import NeuroplanError
+from neuroplan.sim import Scene, Setup, sample_setup
+from neuroplan.sim.sampling import OBSTACLE_CUBE_MARGIN
+
+CFG = SceneConfig()
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    with Scene(CFG) as s:
+        yield s
+
+
+def _check_common(scene: Scene, setup: Setup) -> None:
+    goal = setup.goal_xyz
+    assert goal[2] == pytest.approx(CFG.cube_size / 2)
+    r, az = np.hypot(goal[0], goal[1]), np.arctan2(goal[1], goal[0])
+    assert CFG.goal_radius[0] <= r <= CFG.goal_radius[1] and abs(az) <= CFG.goal_azimuth
+    assert setup.goal_quat[0] == 0.0 and setup.goal_quat[1] == 0.0  # yaw only
+    assert np.all(setup.theta0 >= scene.lower) and np.all(setup.theta0 <= scene.upper)
+    ee0, _ = scene.fk(setup.theta0)
+    assert CFG.start_ee_height[0] <= ee0[2] <= CFG.start_ee_height[1]
+    ee_goal, q_goal = scene.fk(setup.theta_goal)
+    assert np.linalg.norm(ee_goal - goal) < CFG.magnet_radius
+    assert ee_goal[2] > goal[2] + CFG.cube_size / 2  # above the top face, not inside the cube
+    z_axis_down = 1 - 2 * (q_goal[0] ** 2 + q_goal[1] ** 2)  # R[2, 2] of the flange
+    assert z_axis_down < -0.99
+    scene.load_setup(setup)
+    assert scene.collision_free(setup.theta0) and scene.collision_free(setup.theta_goal)
+
+
+@settings(max_examples=50, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_obstacle_setups_are_valid(scene: Scene, seed: int) -> None:
+    setup = sample_setup(scene, np.random.default_rng(seed), with_obstacle=True)
+    _check_common(scene, setup)
+    half = np.array(CFG.obstacle_size) / 2
+    assert setup.obstacle_xyz[2] >= half[2] - 1e-12  # bottom at or above the table
+    assert setup.obstacle_quat[0] == 0.0 and setup.obstacle_quat[1] == 0.0
+    # start and goal keep the planning clearance from the box; the box keeps off the cube.
+    assert scene.obstacle_distance(setup.theta0) > CFG.clearance
+    assert scene.obstacle_distance(setup.theta_goal) > CFG.clearance
+    assert scene._box_cube_distance(1.0) >= OBSTACLE_CUBE_MARGIN
+    # near the start-EE / goal midpoint (dropped, jittered, maybe lifted onto the table)
+    ee0, _ = scene.fk(setup.theta0)
+    mid = (ee0 + setup.goal_xyz) / 2 - np.array([0.0, 0.0, CFG.obstacle_drop])
+    assert np.all(np.abs(setup.obstacle_xyz[:2] - mid[:2]) <= CFG.obstacle_jitter + 1e-12)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_free_setups_are_valid(scene: Scene, seed: int) -> None:
+    setup = sample_setup(scene, np.random.default_rng(seed), with_obstacle=False)
+    assert setup.obstacle_xyz is None and setup.obstacle_quat is None
+    _check_common(scene, setup)
+
+
+def test_same_seed_identical_setup_regardless_of_history(scene: Scene) -> None:
+    first = sample_setup(scene, np.random.default_rng(2024), with_obstacle=True)
+    for seed in range(5):
+        scene.load_setup(sample_setup(scene, np.random.default_rng(seed), with_obstacle=seed % 2 == 0))
+    again = sample_setup(scene, np.random.default_rng(2024), with_obstacle=True)
+    for name in ("theta0", "goal_xyz", "goal_quat", "obstacle_xyz", "obstacle_quat", "theta_goal"):
+        assert np.array_equal(getattr(first, name), getattr(again, name)), name
+
+
+def test_sampling_leaves_the_loaded_setup_in_the_query_copy(scene: Scene) -> None:
+    loaded = sample_setup(scene, np.random.default_rng(5), with_obstacle=True)
+    scene.load_setup(loaded)
+    before = scene.obstacle_distance(loaded.theta0)
+    sample_setup(scene, np.random.default_rng(6), with_obstacle=True)
+    assert scene.obstacle_distance(loaded.theta0) == before
+
+
+def test_impossible_params_raise_a_user_error() -> None:
+    with Scene(SceneConfig(start_ee_height=[5.0, 6.0])) as s, pytest.raises(NeuroplanError):
+        sample_setup(s, np.random.default_rng(0), with_obstacle=False)

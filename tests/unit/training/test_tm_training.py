@@ -1,0 +1,160 @@
+"""TM training phases on a tiny synthetic D3: losses fall, pass-through, checkpoints, seeding, NaN guard."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from neuroplan.codec import OBSTACLE_SLICE, REDUCED_INDEX, STATE, encode_state
+from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.data.tables import Trajectories
+from neuroplan.errors import TrainingError
+from neuroplan.training.tm import fit_tm_phase, load_tm, new_tm, train_tm_phase
+from neuroplan.training.tm_objectives import phase_loss, resample_all, resample_trajectory
+
+_TH, _MGT, _EF = STATE["theta"].slice, STATE["mgt"].slice, STATE["ef_xyz"].slice
+A = torch.tensor(np.random.default_rng(0).normal(scale=0.05, size=(3, 7)))
+
+
+class ToyFM(nn.Module):
+    """theta' = theta + dtheta, ef_xyz = A theta', everything else copied."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.A = nn.Parameter(A.float().clone())
+
+    def predict_state(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:  # (B, 29), (B, 8)
+        theta = s[:, _TH] + a[:, :7]
+        ef = theta @ self.A.T
+        mgt = (s[:, _MGT] + a[:, 7:]).clamp(0, 1)
+        return torch.cat([theta, mgt, ef, s[:, _EF.stop :]], dim=1)
+
+
+class ToyIM(nn.Module):
+    """Minimum-norm joint step that moves the EE to the target: dtheta = pinv(A) (ef' - ef)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.A = nn.Parameter(A.float().clone())
+
+    def forward(self, s: torch.Tensor, s_next_reduced: torch.Tensor) -> torch.Tensor:  # -> (B, 8)
+        ef_next = s_next_reduced[:, :3]
+        assert int(REDUCED_INDEX[0]) == _EF.start
+        dtheta = (ef_next - s[:, _EF]) @ torch.linalg.pinv(self.A).T
+        return torch.cat([dtheta, torch.zeros_like(dtheta[:, :1])], dim=1)
+
+
+def toy_d3(n: int = 24, seed: int = 0) -> Trajectories:
+    rng = np.random.default_rng(seed)
+    An = A.numpy()
+    states = []
+    for i in range(n):
+        th0, thT = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7)
+        L = int(rng.integers(6, 15))
+        obs = (np.array([0.5, 0.1, 0.1]), np.array([0, 0, 0, 1.0])) if i % 2 else (None, None)
+        rows = []
+        for j, u in enumerate(np.linspace(0, 1, L)):
+            th = (1 - u) * th0 + u * thT
+            rows.append(
+                encode_state(
+                    th, float(j == L - 1), An @ th, [0, 1, 0, 0], [0.6, 0, 0.025], [0, 0, 0, 1], *obs
+                )
+            )
+        states.append(np.stack(rows))
+    actions = [np.zeros((len(s) - 1, 8)) for s in states]
+    return Trajectories(np.arange(n), np.arange(n) % 2 == 1, states, actions)
+
+
+TM_CFG = TMConfig(n_timesteps=8, d_shared=16, lr=3e-3, batch_size=8, eval_every=2, eval_queries=6)
+VARIANT = VariantConfig(n_gru=1, d_gru=24, rectify_prior_scale=0.5)
+
+
+def _full_loss(phase: str, model: nn.Module, d3: Trajectories) -> float:
+    """The phase's loss on the whole of ``d3`` in one batch (deterministic: eval mode, no grad)."""
+    s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
+    gt = torch.as_tensor(resample_all(d3.states, TM_CFG.n_timesteps), dtype=torch.float32)
+    with torch.no_grad():
+        loss, _ = phase_loss(phase, model(s0, sT), s0, sT, TM_CFG, VARIANT, gt, ToyFM(), ToyIM())
+    return float(loss)
+
+
+@pytest.mark.parametrize("phase", ["supervised", "priors", "rectify"])
+def test_each_phase_lowers_its_loss(phase: str) -> None:
+    d3 = toy_d3()
+    model = new_tm(TM_CFG, VARIANT, d3)
+    before = _full_loss(phase, model, d3)
+    logged: list[tuple[dict, int]] = []
+    summary = fit_tm_phase(
+        phase,
+        model,
+        d3,
+        ToyFM(),
+        ToyIM(),
+        TM_CFG,
+        VARIANT,
+        epochs=12,
+        eval_set=toy_d3(8, 1),
+        on_metrics=lambda m, s: logged.append((m, s)),
+        progress=False,
+    )
+    assert len(summary["loss_history"]) == 12 and np.all(np.isfinite(summary["loss_history"]))
+    after = _full_loss(phase, model, d3)
+    assert after < 0.9 * before, (before, after)
+    evals = [m for m, _ in logged if any(k.startswith("tm_eval/") for k in m)]
+    assert (
+        len(evals) == 6 and "tm_eval/obstacle/d_goal" in evals[-1] and "tm_eval/none/angle_mean" in evals[-1]
+    )
+    assert summary["eval"]["all/n"] == 6
+    assert [s for m, s in logged if f"tm/{phase}/loss" in m] == list(range(1, 13))
+
+
+def test_phases_chain_through_checkpoints_and_zero_epochs_pass_through(tmp_path) -> None:
+    d3 = toy_d3(12)
+    p0 = tmp_path / "supervised.pt"
+    s = train_tm_phase("supervised", None, d3, None, None, TM_CFG, VARIANT, 0, None, None, p0, progress=False)
+    assert s["epochs"] == 0 and p0.is_file()
+    fresh = load_tm(p0, TM_CFG, VARIANT)
+    p1 = tmp_path / "rectify.pt"
+    train_tm_phase("rectify", p0, d3, ToyFM(), ToyIM(), TM_CFG, VARIANT, 2, None, None, p1, progress=False)
+    p2 = tmp_path / "passthrough.pt"
+    train_tm_phase("priors", p1, d3, None, None, TM_CFG, VARIANT, 0, None, None, p2, progress=False)
+    s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
+    a, b = load_tm(p1)(s0, sT), load_tm(p2)(s0, sT)
+    torch.testing.assert_close(a, b)
+    assert not torch.allclose(a, fresh(s0, sT))
+
+
+def test_training_is_seeded() -> None:
+    d3 = toy_d3(12)
+    runs = [
+        fit_tm_phase(
+            "priors", new_tm(TM_CFG, VARIANT, d3), d3, None, None, TM_CFG, VARIANT, 2, progress=False
+        )
+        for _ in range(2)
+    ]
+    assert runs[0]["loss_history"] == runs[1]["loss_history"]
+
+
+def test_non_finite_loss_is_a_training_error() -> None:
+    d3 = toy_d3(8)
+    d3.states[0][1:-1, 0] = np.nan  # poisons the resampled ground truth
+    with pytest.raises(TrainingError, match="non-finite loss"):
+        fit_tm_phase(
+            "supervised", new_tm(TM_CFG, VARIANT, d3), d3, None, None, TM_CFG, VARIANT, 1, progress=False
+        )
+
+
+def test_resampling() -> None:
+    states = toy_d3(1).states[0]
+    L = len(states)
+    out = resample_trajectory(states, 8)
+    assert out.shape == (8, 29)
+    u = np.arange(1, 9) / 9
+    th0, thT = states[0, _TH], states[-1, _TH]
+    np.testing.assert_allclose(out[:, _TH], (1 - u)[:, None] * th0 + u[:, None] * thT, atol=1e-9)
+    assert np.all(out[:, _MGT] == 0.0)  # the magnet switches on only at s_T
+    np.testing.assert_allclose(np.linalg.norm(out[:, STATE["ef_R"].slice], axis=-1), 1.0)
+    assert np.all(out[:, OBSTACLE_SLICE] == states[0, OBSTACLE_SLICE])
+    assert L >= 6
