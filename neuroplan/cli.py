@@ -9,11 +9,15 @@ from pathlib import Path
 
 import typer
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="Self-supervised neural trajectory planning.")
+app = typer.Typer(
+    add_completion=False, no_args_is_help=True, help="Self-supervised neural trajectory planning."
+)
 scene_app = typer.Typer(no_args_is_help=True, help="Look at the simulated scene.")
 app.add_typer(scene_app, name="scene")
 
-PARAMS = typer.Option(Path("params.yaml"), "--params", help="params file (a profile written by `neuroplan profile`)")
+PARAMS = typer.Option(
+    Path("params.yaml"), "--params", help="params file (a profile written by `neuroplan profile`)"
+)
 
 
 def _fail(exc: Exception) -> None:
@@ -63,7 +67,9 @@ def check(params: Path = PARAMS) -> None:
 
 @app.command()
 def repro(
-    stage: str = typer.Argument(None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate@TM1); all if omitted"),
+    stage: str = typer.Argument(
+        None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate@TM1); all if omitted"
+    ),
 ) -> None:
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent."""
     cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
@@ -126,7 +132,11 @@ def scene_render(
 
 
 @app.command()
-def inspect(path: Path = typer.Argument(..., help="a dataset folder (data/transitions/d1, data/trajectories/d3, ...)")) -> None:
+def inspect(
+    path: Path = typer.Argument(
+        ..., help="a dataset folder (data/transitions/d1, data/trajectories/d3, ...)"
+    ),
+) -> None:
     """Summarise a dataset: counts per category, ratios, length histogram."""
     from neuroplan.data.summary import summarise
 
@@ -135,7 +145,9 @@ def inspect(path: Path = typer.Argument(..., help="a dataset folder (data/transi
 
 @app.command()
 def plan(
-    model: Path = typer.Option(..., "--model", help="trajectory-model checkpoint (data/tm/<V>/final/model.pt)"),
+    model: Path = typer.Option(
+        ..., "--model", help="trajectory-model checkpoint (data/tm/<V>/final/model.pt)"
+    ),
     queries: Path = typer.Option(..., "--queries", help="query Parquet (see docs/PLANNING.md)"),
     out: Path = typer.Option(..., "--out", help="output Parquet of planned trajectories"),
     batch_size: int = typer.Option(256, "--batch-size"),

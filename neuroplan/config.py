@@ -20,7 +20,9 @@ import yaml
 from neuroplan.errors import ConfigError
 
 
-def _f(default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None) -> Any:
+def _f(
+    default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None
+) -> Any:
     """A field with a help text and an optional numeric range."""
     meta = {"help": help, "ge": ge, "le": le, "gt": gt}
     if isinstance(default, (dict, list)):
@@ -79,7 +81,9 @@ class DataConfig:
 class PlannerConfig:
     range: float = _f(0.5, "RRT-Connect max extension (rad)", gt=0, le=6)
     goal_bias: float = _f(0.1, "goal bias (OMPL RRTConnect ignores it; kept for other planners)", ge=0, le=1)
-    edge_resolution: float = _f(0.01, "joint-space distance between edge collision checks (rad)", gt=0, le=0.5)
+    edge_resolution: float = _f(
+        0.01, "joint-space distance between edge collision checks (rad)", gt=0, le=0.5
+    )
     timeout: float = _f(2.0, "planning time limit per query (s)", gt=0, le=600)
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
 
@@ -224,7 +228,11 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
         if not ok:
             raise ConfigError(f"{path}: expected {tp.__name__}, got {value!r}")
         value = tp(value)
-        for key, cmp, word in (("ge", lambda a, b: a >= b, ">="), ("le", lambda a, b: a <= b, "<="), ("gt", lambda a, b: a > b, ">")):
+        for key, cmp, word in (
+            ("ge", lambda a, b: a >= b, ">="),
+            ("le", lambda a, b: a <= b, "<="),
+            ("gt", lambda a, b: a > b, ">"),
+        ):
             bound = meta.get(key)
             if bound is not None and not cmp(value, bound):
                 raise ConfigError(f"{path}: {value!r} is out of range; must be {word} {bound}")
@@ -234,7 +242,9 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
             raise ConfigError(f"{path}: expected a non-empty string, got {value!r}")
         return value
     if tp is list:
-        if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        if not isinstance(value, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+        ):
             raise ConfigError(f"{path}: expected a list of numbers, got {value!r}")
         return tuple(float(v) if isinstance(v, float) else v for v in value)
     if tp is dict:
@@ -260,7 +270,7 @@ def build(cls: type, data: Any, path: str) -> Any:
         if name in data:
             kwargs[name] = _check_value(f"{path}.{name}", data[name], hints[name], dict(f.metadata))
     obj = cls(**kwargs)
-    for name, f in fields.items():
+    for name in fields:
         value = getattr(obj, name)
         if isinstance(value, list) and hints[name] is list:
             object.__setattr__(obj, name, tuple(value))
@@ -334,7 +344,11 @@ def params_hash(*sections: Any) -> str:
 def deep_merge(base: dict, override: dict) -> dict:
     out = dict(base)
     for k, v in override.items():
-        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "variants" else v
+        out[k] = (
+            deep_merge(out[k], v)
+            if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "variants"
+            else v
+        )
     return out
 
 
@@ -346,25 +360,27 @@ def profile_params(profiles_dir: str | Path, name: str) -> dict:
     path = Path(profiles_dir) / f"{name}.yaml"
     if not path.is_file():
         names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
-        raise ConfigError(f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}")
+        raise ConfigError(
+            f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}"
+        )
     merged = deep_merge(defaults, yaml.safe_load(path.read_text()) or {})
     # Round-trip through the typed config so that every variant is written out in full.
     return to_dict(params_from_dict(merged, source=f"profile {name}"))
 
 
 __all__ = [
-    "Params",
-    "SceneConfig",
     "DataConfig",
-    "PlannerConfig",
-    "TrainConfig",
+    "EvalConfig",
     "FMConfig",
     "IMConfig",
-    "TMConfig",
+    "Params",
+    "PlannerConfig",
     "PriorWeights",
-    "VariantConfig",
-    "EvalConfig",
+    "SceneConfig",
+    "TMConfig",
     "TrackingConfig",
+    "TrainConfig",
+    "VariantConfig",
     "load_params",
     "params_from_dict",
     "params_hash",

@@ -10,6 +10,8 @@ if __name__ == "__main__":
         __doc__,
         ["tm_test", "out", "metrics"],
         ["scene", "planner", "eval"],
-        lambda p, a, ctx: evaluate_baselines_stage(a.tm_test, p.scene, p.planner, p.eval, a.out, a.metrics, ctx),
+        lambda p, a, ctx: evaluate_baselines_stage(
+            a.tm_test, p.scene, p.planner, p.eval, a.out, a.metrics, ctx
+        ),
         os.environ.get("MLFLOW_TRACKING_URI"),
     )

@@ -15,9 +15,7 @@ if __name__ == "__main__":
         __doc__,
         ["data", "out", "metrics", "history"],
         ["{kind}"],
-        lambda p, a, ctx: train_model(
-            a.kind, getattr(p, a.kind), a.data, a.out, a.metrics, a.history, ctx
-        ),
+        lambda p, a, ctx: train_model(a.kind, getattr(p, a.kind), a.data, a.out, a.metrics, a.history, ctx),
         os.environ.get("MLFLOW_TRACKING_URI"),
         extra=_kind,
     )

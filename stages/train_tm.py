@@ -21,9 +21,19 @@ if __name__ == "__main__":
         ["d3", "tm_test", "out", "history"],
         ["tm"],
         lambda p, a, ctx: train_tm_stage(
-            a.phase, a.variant, p.tm, p.variants[a.variant], a.d3, a.tm_test,
-            None if a.init == "none" else Path(a.init), a.fm, a.im, a.out, a.history, ctx,
-        ),  # fmt: skip
+            a.phase,
+            a.variant,
+            p.tm,
+            p.variants[a.variant],
+            a.d3,
+            a.tm_test,
+            None if a.init == "none" else Path(a.init),
+            a.fm,
+            a.im,
+            a.out,
+            a.history,
+            ctx,
+        ),
         os.environ.get("MLFLOW_TRACKING_URI"),
         extra=_extra,
     )

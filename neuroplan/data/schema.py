@@ -62,7 +62,10 @@ def _write_table(path: Path, table: pa.Table, metadata: dict) -> Path:
     table = table.replace_schema_metadata(meta)
     # Fixed writer options so that identical data gives identical bytes.
     return atomic_write(
-        path, lambda tmp: pq.write_table(table, tmp, compression="zstd", use_dictionary=False, write_statistics=False)
+        path,
+        lambda tmp: pq.write_table(
+            table, tmp, compression="zstd", use_dictionary=False, write_statistics=False
+        ),
     )
 
 
@@ -84,7 +87,7 @@ def transitions_table(t: dict[str, np.ndarray]) -> pa.Table:
 
 
 def trajectories_table(rows: list[dict]) -> pa.Table:
-    """Arrow table from trajectory dicts: traj_id, has_obstacle, theta_goal, states (L,29), actions (L-1,8)."""
+    """Arrow table from trajectory dicts (traj_id, has_obstacle, theta_goal, states (L,29), actions (L-1,8))."""
     states = pa.array([r["states"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("states").type)
     actions = pa.array([r["actions"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("actions").type)
     cols = [
@@ -180,7 +183,10 @@ def read_trajectories(path: Path) -> Trajectories:
     s_split = np.split(flat_s, np.cumsum(lengths)[:-1])
     a_split = np.split(flat_a, np.cumsum(lengths - 1)[:-1])
     return Trajectories(
-        np.array(t["traj_id"].to_numpy()), np.array(t["has_obstacle"].to_numpy(zero_copy_only=False)), s_split, a_split
+        np.array(t["traj_id"].to_numpy()),
+        np.array(t["has_obstacle"].to_numpy(zero_copy_only=False)),
+        s_split,
+        a_split,
     )
 
 

@@ -18,7 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from neuroplan.data.schema import part_metadata, write_part
 
@@ -39,7 +46,9 @@ class ShardPlan:
 
 def shard_seed(base_seed: int, name: str, index: int) -> np.random.SeedSequence:
     """Seed of shard ``index`` of dataset ``name``: independent of every other shard."""
-    return np.random.SeedSequence([base_seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little"), index])
+    return np.random.SeedSequence(
+        [base_seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little"), index]
+    )
 
 
 def part_path(out_dir: Path, index: int) -> Path:

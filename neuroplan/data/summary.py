@@ -16,7 +16,10 @@ from neuroplan.errors import ArtifactError
 def _histogram(values: np.ndarray, bins: int = 10, width: int = 40) -> list[str]:
     counts, edges = np.histogram(values, bins=bins)
     top = max(counts.max(), 1)
-    return [f"  {edges[i]:6.1f}-{edges[i + 1]:6.1f} | {'#' * int(width * c / top):<{width}} {c}" for i, c in enumerate(counts)]
+    return [
+        f"  {edges[i]:6.1f}-{edges[i + 1]:6.1f} | {'#' * int(width * c / top):<{width}} {c}"
+        for i, c in enumerate(counts)
+    ]
 
 
 def summarise(path: Path) -> str:
@@ -56,7 +59,10 @@ def summarise(path: Path) -> str:
     if path.is_dir():
         try:
             meta = read_meta(path)
-            lines.append(f"  meta: schema v{meta['schema_version']}, params {meta['params_hash']}, seed {meta.get('seed')}")
+            lines.append(
+                f"  meta: schema v{meta['schema_version']}, params {meta['params_hash']}, "
+                f"seed {meta.get('seed')}"
+            )
         except ArtifactError as exc:
             lines.append(f"  meta: {exc}")
     return "\n".join(lines)

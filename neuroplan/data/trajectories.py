@@ -73,7 +73,9 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     return time_parameterise(path, scene.cfg.dq_max), "ok", res.time_s
 
 
-def execute_expert(scene, setup, waypoints: np.ndarray, max_states: int, settle_tol: float = 0.01) -> ExpertResult:
+def execute_expert(
+    scene, setup, waypoints: np.ndarray, max_states: int, settle_tol: float = 0.01
+) -> ExpertResult:
     """Execute (L, 7) waypoints one env step each, settle on the goal, switch the magnet on; record."""
     if len(waypoints) + 1 > max_states:
         return ExpertResult("too_long")
@@ -103,7 +105,9 @@ def execute_expert(scene, setup, waypoints: np.ndarray, max_states: int, settle_
     return ExpertResult(None, np.array(states), np.array(actions))
 
 
-def generate_trajectory_shard(job: TrajectoryJob, index: int, seed: np.random.SeedSequence) -> tuple[pa.Table, dict]:
+def generate_trajectory_shard(
+    job: TrajectoryJob, index: int, seed: np.random.SeedSequence
+) -> tuple[pa.Table, dict]:
     """Shard ``index``: (table, stats with kept counts, rejections by reason, plan times)."""
     from neuroplan.data.schema import trajectories_table
     from neuroplan.sim import Scene, sample_setup
@@ -118,7 +122,9 @@ def generate_trajectory_shard(job: TrajectoryJob, index: int, seed: np.random.Se
             attempts += 1
             if attempts > 100 * job.shard_size:
                 raise NeuroplanError(f"trajectory shard {index}: too many rejections {dict(rejected)}")
-            with_obstacle = left[True] > 0 and (left[False] == 0 or rng.random() < left[True] / sum(left.values()))
+            with_obstacle = left[True] > 0 and (
+                left[False] == 0 or rng.random() < left[True] / sum(left.values())
+            )
             try:
                 setup = sample_setup(scene, rng, with_obstacle=with_obstacle)
             except NeuroplanError:

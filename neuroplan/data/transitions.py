@@ -61,7 +61,9 @@ def category_fractions(obstacle_fraction: float, colliding_fraction: float) -> t
     return free, obstacle_fraction * (1 - colliding_fraction), obstacle_fraction * colliding_fraction
 
 
-def _random_action(rng: np.random.Generator, theta: np.ndarray, target: np.ndarray, dq_max: float) -> np.ndarray:
+def _random_action(
+    rng: np.random.Generator, theta: np.ndarray, target: np.ndarray, dq_max: float
+) -> np.ndarray:
     """Half the time a step towards ``target`` (as planners do), else a uniform random step."""
     if rng.random() < 0.5:
         step = np.clip(target - theta, -dq_max, dq_max) + rng.normal(0, 0.2 * dq_max, 7)
@@ -84,7 +86,9 @@ def _free_start(scene, rng: np.random.Generator, setup) -> np.ndarray:
     return setup.theta0
 
 
-def _contact_start(scene, rng: np.random.Generator, setup, dq_max: float) -> tuple[np.ndarray, np.ndarray] | None:
+def _contact_start(
+    scene, rng: np.random.Generator, setup, dq_max: float
+) -> tuple[np.ndarray, np.ndarray] | None:
     """A configuration just outside the obstacle (< one step away) and the unit direction back into it."""
     for _ in range(40):
         inside = _near_line(scene, rng, setup, 0.15)
@@ -125,15 +129,30 @@ def generate_transition_shard(
     rng = np.random.default_rng(seed)
     quotas = job.quotas(index)
     left = dict(quotas)
-    rows: dict[str, list] = {k: [] for k in ("setup_id", "step", "category", "s", "a", "a_real", "s_next",
-                                             "collided", "table_contact", "self_collision")}
+    rows: dict[str, list] = {
+        k: []
+        for k in (
+            "setup_id",
+            "step",
+            "category",
+            "s",
+            "a",
+            "a_real",
+            "s_next",
+            "collided",
+            "table_contact",
+            "self_collision",
+        )
+    }
     dq = job.scene.dq_max
     episodes, magnet_eps, contact_fail = 0, 0, 0
     with Scene(job.scene) as scene:
         while any(v > 0 for v in left.values()):
             episodes += 1
             if episodes > 50 * max(job.shard_size, 1):
-                raise NeuroplanError(f"transition shard {index}: cannot fill quotas {left}; check scene params")
+                raise NeuroplanError(
+                    f"transition shard {index}: cannot fill quotas {left}; check scene params"
+                )
             open_cats = [c for c in CATEGORIES if left[c] > 0]
             target = open_cats[int(rng.integers(len(open_cats)))]
             setup = sample_setup(scene, rng, with_obstacle=target != NO_OBSTACLE)
@@ -164,12 +183,18 @@ def generate_transition_shard(
                     elif scene.magnet_on and rng.random() < 0.15:
                         dmgt = -1
                 elif direction is not None:
-                    dtheta = np.clip(direction * dq * rng.uniform(0.5, 1.0) + rng.normal(0, 0.1 * dq, 7), -dq, dq)
+                    dtheta = np.clip(
+                        direction * dq * rng.uniform(0.5, 1.0) + rng.normal(0, 0.1 * dq, 7), -dq, dq
+                    )
                 else:
                     dtheta = _random_action(rng, theta, setup.theta_goal, dq)
                 a = encode_action(dtheta, dmgt)
                 res = scene.step(dtheta, dmgt)
-                cat = NO_OBSTACLE if setup.obstacle_xyz is None else (COLLIDING if res.collided else NON_COLLIDING)
+                cat = (
+                    NO_OBSTACLE
+                    if setup.obstacle_xyz is None
+                    else (COLLIDING if res.collided else NON_COLLIDING)
+                )
                 if left[cat] > 0:
                     left[cat] -= 1
                     _record(rows, setup_id, step, cat, s, a, res)

@@ -33,7 +33,9 @@ def time_tm(name: str, model, s0: np.ndarray, sT: np.ndarray, n: int, batch_size
     from neuroplan.training.tm import plan
 
     plan(model, s0[:1], sT[:1])  # warm-up: first call allocates
-    single = time_calls(lambda i: plan(model, s0[i % len(s0) : i % len(s0) + 1], sT[i % len(s0) : i % len(s0) + 1]), n)
+    single = time_calls(
+        lambda i: plan(model, s0[i % len(s0) : i % len(s0) + 1], sT[i % len(s0) : i % len(s0) + 1]), n
+    )
     reps = max(3, min(n, 20))
     idx = np.arange(batch_size) % len(s0)
     batched = [t / batch_size for t in time_calls(lambda _: plan(model, s0[idx], sT[idx]), reps)]

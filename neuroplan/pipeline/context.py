@@ -40,7 +40,6 @@ class StageContext:
             project_dir=self.project_dir,
         )
 
-
     def variant_run(self, stage: str, variant: str):
         """Log onto the variant's newest TM training run, so ``mlflow ui`` compares variants side by side."""
         from neuroplan.artifacts import git_commit

@@ -20,9 +20,13 @@ def _transition_jobs(scene: SceneConfig, data: DataConfig) -> dict[str, Transiti
     mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
     size = data.shard_transitions
     return {
-        "d1": TransitionJob(scene, data.d1_transitions, size, data.d1_steps_per_setup, mixed, data.magnet_fraction),
+        "d1": TransitionJob(
+            scene, data.d1_transitions, size, data.d1_steps_per_setup, mixed, data.magnet_fraction
+        ),
         "d2": TransitionJob(scene, data.d2_transitions, size, 1, mixed, data.magnet_fraction),
-        "test": TransitionJob(scene, data.test_transitions, size, 1, (1 / 3, 1 / 3, 1 / 3), data.magnet_fraction),
+        "test": TransitionJob(
+            scene, data.test_transitions, size, 1, (1 / 3, 1 / 3, 1 / 3), data.magnet_fraction
+        ),
     }
 
 
@@ -35,7 +39,9 @@ def generate_transitions(
         run.log_params({"scene": scene, "data": data})
         for name, job in _transition_jobs(scene, data).items():
             start = time.perf_counter()
-            job_hash = params_hash(scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction)
+            job_hash = params_hash(
+                scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
+            )
             plan = ShardPlan(name, generate_transition_shard, job, job.n_shards, job_hash, data.seed)
             stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
@@ -71,7 +77,9 @@ def generate_trajectories(
     """Generate D3 and the TM test set (half without obstacle) with the RRT-Connect expert."""
     size = data.shard_trajectories
     jobs = {
-        "d3": TrajectoryJob(scene, planner, data.d3_trajectories, size, data.obstacle_fraction, data.max_states),
+        "d3": TrajectoryJob(
+            scene, planner, data.d3_trajectories, size, data.obstacle_fraction, data.max_states
+        ),
         "tm_test": TrajectoryJob(scene, planner, data.tm_test_trajectories, size, 0.5, data.max_states),
     }
     metrics: dict[str, dict] = {}
@@ -79,7 +87,9 @@ def generate_trajectories(
         run.log_params({"scene": scene, "data": data, "planner": planner})
         for name, job in jobs.items():
             start = time.perf_counter()
-            job_hash = params_hash(scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states)
+            job_hash = params_hash(
+                scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states
+            )
             plan = ShardPlan(name, generate_trajectory_shard, job, job.n_shards, job_hash, data.seed)
             stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             lengths = np.concatenate([s["lengths"] for s in stats])
@@ -101,7 +111,15 @@ def generate_trajectories(
             }
             m["trajectories_per_s"] = kept / m["seconds"]
             hist = np.bincount(lengths, minlength=data.max_states + 1).tolist()
-            write_meta(outs[name], SCHEMA_VERSION, job_hash, counts=m, seed=data.seed, shards=job.n_shards, length_histogram=hist)
+            write_meta(
+                outs[name],
+                SCHEMA_VERSION,
+                job_hash,
+                counts=m,
+                seed=data.seed,
+                shards=job.n_shards,
+                length_histogram=hist,
+            )
             metrics[name] = m
             run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
     write_json(metrics_path, metrics)

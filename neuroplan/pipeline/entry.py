@@ -37,7 +37,9 @@ def stage_main(
             from neuroplan.errors import ConfigError
 
             if variant not in params.variants:
-                raise ConfigError(f"variants.{variant}: no such variant; defined: {', '.join(params.variants)}")
+                raise ConfigError(
+                    f"variants.{variant}: no such variant; defined: {', '.join(params.variants)}"
+                )
             picked.append(params.variants[variant])
         ctx = StageContext(
             tracking=params.tracking,

@@ -101,7 +101,13 @@ def figure_for_model(model_path: Path, dataset: Path, scene_cfg: SceneConfig, ou
     ef = STATE["ef_xyz"].slice
     obstacles = s0[:, STATE["o_xyz"].start : STATE["o_R"].start + 4]
     return plot_trajectories(
-        pred[..., ef], s0[:, ef], sT[:, ef], obstacles, scene_cfg.obstacle_size, out, Path(model_path).parent.parent.name
+        pred[..., ef],
+        s0[:, ef],
+        sT[:, ef],
+        obstacles,
+        scene_cfg.obstacle_size,
+        out,
+        Path(model_path).parent.parent.name,
     )
 
 
@@ -129,7 +135,14 @@ def evaluate_tm_stage(
     th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
     chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
     frame = run_episodes(
-        name, lambda i: (pred[i][:, th], pred[i][:, ef]), test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress
+        name,
+        lambda i: (pred[i][:, th], pred[i][:, ef]),
+        test,
+        theta_goal,
+        chosen,
+        scene_cfg,
+        eval_cfg,
+        ctx.show_progress,
     )
     _write_episodes(frame, out_dir)
     sim = summarise_episodes(frame)
@@ -139,10 +152,18 @@ def evaluate_tm_stage(
     fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
     obstacles = s0[fig_idx, STATE["o_xyz"].start : STATE["o_R"].start + 4]
     plot_trajectories(
-        pred[fig_idx][..., ef], s0[fig_idx, ef], sT[fig_idx, ef], obstacles, scene_cfg.obstacle_size, figure_path, name
+        pred[fig_idx][..., ef],
+        s0[fig_idx, ef],
+        sT[fig_idx, ef],
+        obstacles,
+        scene_cfg.obstacle_size,
+        figure_path,
+        name,
     )
     flat = {f"geo/{k}": v for k, v in geometric.items()}
-    flat.update({f"sim/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()})
+    flat.update(
+        {f"sim/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()}
+    )
     with ctx.variant_run("evaluate_tm", name) as run:
         run.log_metrics(flat)
         run.log_artifact(figure_path)
@@ -194,11 +215,22 @@ def evaluate_baselines_stage(
     with ctx.run("evaluate_baselines") as run:
         for name, m in metrics.items():
             run.log_metrics(
-                {f"{name}/{md}/{s}/{k}": v for md, d in m["sim"].items() for s, vals in d.items() for k, v in vals.items()}
+                {
+                    f"{name}/{md}/{s}/{k}": v
+                    for md, d in m["sim"].items()
+                    for s, vals in d.items()
+                    for k, v in vals.items()
+                }
             )
     write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
     write_json(metrics_path, metrics)
     return metrics
 
 
-__all__ = ["evaluate_baselines_stage", "evaluate_tm_stage", "figure_for_model", "has_obstacle", "select_episodes"]
+__all__ = [
+    "evaluate_baselines_stage",
+    "evaluate_tm_stage",
+    "figure_for_model",
+    "has_obstacle",
+    "select_episodes",
+]

@@ -16,7 +16,13 @@ CHECKPOINT_SCHEMA = 1
 
 
 def train_model(
-    kind: str, cfg: FMConfig | IMConfig, data: Path, out_dir: Path, metrics_path: Path, history_path: Path, ctx: StageContext
+    kind: str,
+    cfg: FMConfig | IMConfig,
+    data: Path,
+    out_dir: Path,
+    metrics_path: Path,
+    history_path: Path,
+    ctx: StageContext,
 ) -> dict:
     """Train the FM (on D1) or IM (on D2); writes ``out_dir/model.pt``, ``meta.json``, metrics, history."""
     from neuroplan.training.fm_im import train_fm, train_im
@@ -32,19 +38,27 @@ def train_model(
         history.write(history_path)
         run.log_metrics({f"final/{k}": v for k, v in summary.items()})
         run.log_artifact(out_dir / CHECKPOINT)
-    write_meta(out_dir, CHECKPOINT_SCHEMA, ctx.params_hash, counts={"samples": len(transitions)}, summary=summary)
+    write_meta(
+        out_dir, CHECKPOINT_SCHEMA, ctx.params_hash, counts={"samples": len(transitions)}, summary=summary
+    )
     write_json(metrics_path, summary)
     return summary
 
 
 def evaluate_fm_im_stage(
-    fm_dir: Path, im_dir: Path, test: Path, out_dir: Path, reference_dir: Path, metrics_path: Path, ctx: StageContext
+    fm_dir: Path,
+    im_dir: Path,
+    test: Path,
+    out_dir: Path,
+    reference_dir: Path,
+    metrics_path: Path,
+    ctx: StageContext,
 ) -> dict:
     """Table 1 on the FM/IM test set, written as Markdown/CSV/LaTeX beside the paper's values."""
-    from neuroplan.evaluation.fm_im import evaluate_fm_im
-    from neuroplan.models.checkpoint import load_checkpoint
     from dataclasses import replace
 
+    from neuroplan.evaluation.fm_im import evaluate_fm_im
+    from neuroplan.models.checkpoint import load_checkpoint
     from neuroplan.reporting.reference import load_table1
     from neuroplan.reporting.tables import render_table1, write_rendered
 
@@ -53,9 +67,13 @@ def evaluate_fm_im_stage(
     table = evaluate_fm_im(fm, im, read_transitions(test))
     rendered = render_table1(table, load_table1(Path(reference_dir) / "table1_fm_im.csv"))
     write_rendered(replace(rendered, name="table"), out_dir)
-    metrics = {row: {col: float(v) for col, v in vals.items()} for row, vals in table.to_dict(orient="index").items()}
+    metrics = {
+        row: {col: float(v) for col, v in vals.items()} for row, vals in table.to_dict(orient="index").items()
+    }
     metrics["counts"] = dict(table.attrs.get("counts", {}))
     with ctx.run("evaluate_fm_im") as run:
-        run.log_metrics({f"{r}/{c}": v for r, vals in metrics.items() if r != "counts" for c, v in vals.items()})
+        run.log_metrics(
+            {f"{r}/{c}": v for r, vals in metrics.items() if r != "counts" for c, v in vals.items()}
+        )
     write_json(metrics_path, metrics)
     return metrics

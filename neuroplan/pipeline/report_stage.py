@@ -10,6 +10,7 @@ import pandas as pd
 
 from neuroplan.errors import ArtifactError
 
+
 def _load_json(path: Path) -> dict:
     try:
         return json.loads(Path(path).read_text())
@@ -54,7 +55,9 @@ def table1_frame(fm_im_json: Path) -> pd.DataFrame:
     return pd.DataFrame.from_dict(data, orient="index")
 
 
-def report_stage(metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict) -> Path:
+def report_stage(
+    metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict
+) -> Path:
     """Write the report; ``notes`` carries the run description (profile, counts, machine)."""
     from neuroplan.reporting.report import write_report
 
@@ -65,7 +68,9 @@ def report_stage(metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_
     for name in ("transitions", "trajectories"):
         path = metrics_dir / f"{name}.json"
         if path.is_file():
-            data_counts.update({k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()})
+            data_counts.update(
+                {k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()}
+            )
     figures = sorted(Path(figures_dir).glob("*.png"))
     notes = {**notes, "counts": data_counts}
     return write_report(

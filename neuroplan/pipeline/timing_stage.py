@@ -12,7 +12,12 @@ from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, ti
 
 
 def timing_stage(
-    tm_root: Path, tm_test_path: Path, scene_cfg: SceneConfig, planner_cfg: PlannerConfig, eval_cfg: EvalConfig, out_csv: Path
+    tm_root: Path,
+    tm_test_path: Path,
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    out_csv: Path,
 ):
     """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n)."""
     from neuroplan.data.trajectories import expert_waypoints
@@ -39,7 +44,13 @@ def timing_stage(
 
         rows.append(row("rrt_connect", "single", time_calls(rrt, n)))
     rows.append(
-        row("interpolation", "single", time_calls(lambda i: interpolate(setups[i].theta0, setups[i].theta_goal, dq_max=scene_cfg.dq_max), n))
+        row(
+            "interpolation",
+            "single",
+            time_calls(
+                lambda i: interpolate(setups[i].theta0, setups[i].theta_goal, dq_max=scene_cfg.dq_max), n
+            ),
+        )
     )
     frame = timing_frame(rows)
     atomic_write(Path(out_csv), lambda tmp: frame.to_csv(tmp, index=False, float_format="%.4g"))

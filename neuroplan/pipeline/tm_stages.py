@@ -18,7 +18,11 @@ PHASE_ORDER = ("supervised", "priors", "rectify")
 
 def phase_epochs(variant: VariantConfig, phase: str) -> tuple[int, int]:
     """(epochs of this phase, epochs of the phases before it) for a variant."""
-    epochs = {"supervised": variant.supervised_epochs, "priors": variant.prior_epochs, "rectify": variant.rectify_epochs}
+    epochs = {
+        "supervised": variant.supervised_epochs,
+        "priors": variant.prior_epochs,
+        "rectify": variant.rectify_epochs,
+    }
     if phase not in epochs:
         raise ConfigError(f"--phase {phase!r}: use one of {', '.join(PHASE_ORDER)}")
     before = sum(epochs[p] for p in PHASE_ORDER[: PHASE_ORDER.index(phase)])

@@ -52,7 +52,9 @@ def resample_trajectory(states: np.ndarray, n: int) -> np.ndarray:
         qb = np.where((qa * qb).sum(-1, keepdims=True) < 0, -qb, qb)
         # Only real quaternions: the "no obstacle" sentinel (-2)*4 must stay the sentinel.
         unit = np.isclose(np.linalg.norm(qa, axis=-1), 1.0, atol=1e-3)[:, None]
-        out[:, head.slice] = np.where(unit, canonical_quat((1 - w) * qa + w * qb, QUAT_REFERENCE[head.name]), out[:, head.slice])
+        out[:, head.slice] = np.where(
+            unit, canonical_quat((1 - w) * qa + w * qb, QUAT_REFERENCE[head.name]), out[:, head.slice]
+        )
     nearest = np.clip(np.rint(pos).astype(int), min(1, last - 1), max(last - 1, 0))
     out[:, _MGT] = states[nearest, _MGT]
     return out
