@@ -297,6 +297,9 @@ stages:
       - ${paths.reference}
       - neuroplan/reporting
       - neuroplan/pipeline/report_stage.py
+    params:
+      - profile
+      - eval
     outs:
       - reports/README.md:
           cache: false

@@ -1,10 +1,11 @@
 # neuroplan params, profile 'default' (written by `neuroplan profile default`)
+profile: default
 scene:
   time_step: 0.004166666666666667
   gravity: -9.81
   action_repeat: 3
   dq_max: 0.0625
-  motor_force: 200.0
+  motor_force: 500.0
   max_velocity: 10.0
   position_gain: 0.7
   velocity_gain: 1.0
@@ -37,7 +38,7 @@ data:
   test_transitions: 6000
   obstacle_fraction: 0.9
   colliding_fraction: 0.8
-  magnet_fraction: 0.05
+  magnet_fraction: 0.1
   d3_trajectories: 1200
   tm_test_trajectories: 400
   max_states: 52

@@ -38,7 +38,9 @@ class SceneConfig:
     gravity: float = _f(-9.81, "gravity along z (m/s^2)", le=0)
     action_repeat: int = _f(3, "simulation steps per env step", ge=1, le=50)
     dq_max: float = _f(0.0625, "max commanded |dtheta| per joint per env step (rad)", gt=0, le=0.5)
-    motor_force: float = _f(200.0, "position-control max force (N m)", gt=0)
+    # The original 200 N m saturates under gravity: the arm then oscillates by ~0.1-0.2 rad while
+    # holding a target; 500 settles within ~8 env steps (docs/DECISIONS.md).
+    motor_force: float = _f(500.0, "position-control max force (N m)", gt=0)
     max_velocity: float = _f(10.0, "position-control max joint velocity (rad/s)", gt=0)
     position_gain: float = _f(0.7, "position-control position gain", gt=0, le=1)
     # The original setup's 0.3 makes joint 7 (light, carrying the magnet) oscillate by ~0.04 rad per
@@ -71,7 +73,7 @@ class DataConfig:
     test_transitions: int = _f(6000, "FM/IM test size, split evenly in 3 categories", ge=3)
     obstacle_fraction: float = _f(0.9, "share of transitions/trajectories in obstacle setups", ge=0, le=1)
     colliding_fraction: float = _f(0.8, "share of colliding among obstacle transitions", ge=0, le=1)
-    magnet_fraction: float = _f(0.05, "share of transitions near the cube with magnet switching", ge=0, le=1)
+    magnet_fraction: float = _f(0.1, "share of transitions near the cube with magnet switching", ge=0, le=1)
     d3_trajectories: int = _f(1200, "D3 size (TM training)", ge=1)
     tm_test_trajectories: int = _f(400, "TM test size (half without obstacle)", ge=2)
     max_states: int = _f(52, "max states per expert trajectory", ge=3, le=500)
@@ -185,6 +187,7 @@ class TrackingConfig:
 
 @dataclass(frozen=True)
 class Params:
+    profile: str = _f("default", "profile these params were written from (shown in the report)")
     scene: SceneConfig = _f(SceneConfig(), "simulation scene")
     data: DataConfig = _f(DataConfig(), "dataset generation")
     planner: PlannerConfig = _f(PlannerConfig(), "RRT-Connect expert / baseline")
@@ -195,8 +198,6 @@ class Params:
     eval: EvalConfig = _f(EvalConfig(), "evaluation")
     tracking: TrackingConfig = _f(TrackingConfig(), "experiment tracking")
 
-
-SECTION_TYPES: dict[str, type] = {f.name: f.type for f in dataclasses.fields(Params)}
 
 
 def _hints(cls: type) -> dict[str, Any]:
@@ -300,6 +301,7 @@ def _validate_params(p: Params) -> Params:
     for name in p.fm.head_weights:
         if name not in STATE:
             raise ConfigError(f"fm.head_weights.{name}: unknown head; allowed: {', '.join(STATE)}")
+        _check_value(f"fm.head_weights.{name}", p.fm.head_weights[name], float, {"ge": 0})
     return p
 
 
@@ -364,6 +366,7 @@ def profile_params(profiles_dir: str | Path, name: str) -> dict:
             f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}"
         )
     merged = deep_merge(defaults, yaml.safe_load(path.read_text()) or {})
+    merged["profile"] = name
     # Round-trip through the typed config so that every variant is written out in full.
     return to_dict(params_from_dict(merged, source=f"profile {name}"))
 

@@ -9,7 +9,7 @@ from neuroplan.pipeline.report_stage import report_stage
 
 def _notes(p, ctx) -> dict:
     return {
-        "profile": os.environ.get("NEUROPLAN_PROFILE", "see params.yaml header"),
+        "profile": p.profile,
         "params_hash": ctx.params_hash,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "episodes": p.eval.episodes,
