@@ -151,12 +151,15 @@ def plan(
     queries: Path = typer.Option(..., "--queries", help="query Parquet (see docs/PLANNING.md)"),
     out: Path = typer.Option(..., "--out", help="output Parquet of planned trajectories"),
     batch_size: int = typer.Option(256, "--batch-size"),
+    params: Path = PARAMS,
 ) -> None:
     """Plan trajectories for a batch of queries (start theta, goal pose, obstacle pose or none)."""
+    from neuroplan.config import load_params
     from neuroplan.planning.batch import plan_queries
 
     def run() -> None:
-        n = plan_queries(model, queries, out, batch_size)
+        scene = load_params(params).scene if params.is_file() else None
+        n = plan_queries(model, queries, out, batch_size, scene_cfg=scene)
         typer.echo(f"planned {n} queries -> {out}")
 
     _guard(run)

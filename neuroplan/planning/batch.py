@@ -1,0 +1,212 @@
+"""Batch planning with a trained trajectory model (SPEC §8): query Parquet in, plan Parquet out.
+
+:func:`plan_queries` reads and validates a query file (:mod:`neuroplan.planning.queries`), builds each
+query's start state ``s_0`` and goal state ``s_T`` (29) with the codec, using a
+:class:`neuroplan.sim.Scene` for FK and -- where a query gives no ``theta_goal`` -- IK of the
+magnet-down pose just above the cube, runs the TM in batches and writes one row per predicted
+waypoint (:data:`PLAN_SCHEMA`, long format) atomically. Formats and errors: ``docs/PLANNING.md``.
+
+pybullet stays under :mod:`neuroplan.sim`: the scene is imported inside the functions that need it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from rich.progress import Progress
+
+from neuroplan.artifacts import atomic_write
+from neuroplan.codec import STATE, encode_state
+from neuroplan.config import SceneConfig, to_dict
+from neuroplan.errors import ArtifactError, NeuroplanError
+from neuroplan.planning.queries import QueryBatch, read_queries
+
+if TYPE_CHECKING:
+    from neuroplan.sim import Scene
+
+PLAN_SCHEMA_VERSION = 1
+PLAN_KIND = "neuroplan-plans"
+METADATA_KEY = b"neuroplan"
+PLAN_SCHEMA = pa.schema(
+    [
+        pa.field("query_id", pa.int64(), nullable=False),
+        pa.field("waypoint", pa.int32(), nullable=False),
+        pa.field("theta", pa.list_(pa.float64(), 7), nullable=False),
+        pa.field("ef_xyz", pa.list_(pa.float64(), 3), nullable=False),
+        pa.field("mgt", pa.float64(), nullable=False),
+    ]
+)
+
+
+def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
+    """(7,) configuration with the EE point just above the cube centre ``goal_xyz`` (3,), magnet down.
+
+    The same IK problem as :func:`neuroplan.sim.sampling.sample_setup` solves for a sampled cube
+    (target, orientation, seed and tolerances are its constants); None when IK fails or the EE point
+    ends outside ``magnet_radius`` of the cube centre.
+    """
+    from neuroplan.sim.sampling import GOAL_HOVER, GOAL_IK_TOL, GOAL_ROT_TOL, down_quat, goal_rest_pose
+
+    cfg = scene.cfg
+    goal_xyz = np.asarray(goal_xyz, dtype=np.float64)
+    azimuth = float(np.arctan2(goal_xyz[1], goal_xyz[0]))
+    target = goal_xyz + np.array([0.0, 0.0, cfg.cube_size / 2.0 + GOAL_HOVER])
+    theta = scene.ik(
+        target, down_quat(azimuth), seed_theta=goal_rest_pose(azimuth), tol=GOAL_IK_TOL, rot_tol=GOAL_ROT_TOL
+    )
+    if theta is None:
+        return None
+    ee, _ = scene.fk(theta)
+    return theta if np.linalg.norm(ee - goal_xyz) <= cfg.magnet_radius else None
+
+
+def query_states(
+    scene: Scene, batch: QueryBatch, progress: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s0 (N, 29), sT (N, 29), theta_goal (N, 7))`` of validated queries.
+
+    ``s_0``: ``theta_start`` with its FK, magnet off. ``s_T``: :meth:`Scene.goal_state` (``theta_goal``
+    with its FK, magnet on, cube at its pose). A given ``theta_goal`` must put the EE point within
+    ``magnet_radius`` of the cube centre; a missing one is solved by :func:`goal_configuration`.
+    """
+    from neuroplan.sim import Setup
+
+    n = len(batch)
+    s0, sT, theta_goal = np.empty((n, 29)), np.empty((n, 29)), np.empty((n, 7))
+    radius = scene.cfg.magnet_radius
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task("query states (FK/IK)", total=n)
+        for i in range(n):
+            obs_xyz = batch.obstacle_xyz[i] if batch.has_obstacle[i] else None
+            obs_q = batch.obstacle_quat[i] if batch.has_obstacle[i] else None
+            if batch.has_theta_goal[i]:
+                tg = batch.theta_goal[i]
+                ee, _ = scene.fk(tg)
+                dist = float(np.linalg.norm(ee - batch.goal_xyz[i]))
+                if dist > radius:
+                    raise ArtifactError(
+                        f"{batch.where(i)}: theta_goal puts the end effector {dist:.3f} m from the cube "
+                        f"centre (more than magnet_radius {radius:g} m); fix it or leave it null to use IK"
+                    )
+            else:
+                tg = goal_configuration(scene, batch.goal_xyz[i])
+                if tg is None:
+                    raise ArtifactError(
+                        f"{batch.where(i)}: IK found no magnet-down configuration above goal_xyz "
+                        f"{np.round(batch.goal_xyz[i], 4).tolist()}; move the cube within reach or give "
+                        "theta_goal"
+                    )
+            ef_xyz, ef_q = scene.fk(batch.theta_start[i])
+            s0[i] = encode_state(
+                batch.theta_start[i], 0.0, ef_xyz, ef_q, batch.goal_xyz[i], batch.goal_quat[i], obs_xyz, obs_q
+            )
+            setup = Setup(batch.theta_start[i], batch.goal_xyz[i], batch.goal_quat[i], obs_xyz, obs_q, tg)
+            sT[i] = scene.goal_state(setup)
+            theta_goal[i] = tg
+            bar.advance(task)
+    return s0, sT, theta_goal
+
+
+def plans_table(query_id: np.ndarray, pred: np.ndarray, metadata: dict) -> pa.Table:
+    """Long-format plan table (PLAN_SCHEMA) from ``pred`` (N, T-1, 29) (mgt as probability)."""
+    n, k, _ = pred.shape
+    flat = pred.reshape(n * k, pred.shape[-1])
+
+    def fixed(name: str) -> pa.Array:
+        sl = STATE[name].slice
+        vals = np.ascontiguousarray(flat[:, sl], dtype=np.float64).reshape(-1)
+        return pa.FixedSizeListArray.from_arrays(pa.array(vals, pa.float64()), sl.stop - sl.start)
+
+    cols = [
+        pa.array(np.repeat(np.asarray(query_id, np.int64), k), pa.int64()),
+        pa.array(np.tile(np.arange(k, dtype=np.int32), n), pa.int32()),
+        fixed("theta"),
+        fixed("ef_xyz"),
+        pa.array(np.ascontiguousarray(flat[:, STATE["mgt"].start], dtype=np.float64), pa.float64()),
+    ]
+    meta = {METADATA_KEY: json.dumps(metadata, sort_keys=True).encode()}
+    return pa.Table.from_arrays(cols, schema=PLAN_SCHEMA.with_metadata(meta))
+
+
+def plan_metadata(path: str | Path) -> dict:
+    """The ``neuroplan`` metadata of a plan file (model, model_config, n_timesteps, ...)."""
+    path = Path(path)
+    try:
+        raw = pq.read_schema(path).metadata or {}
+        return json.loads(raw[METADATA_KEY])
+    except Exception:
+        raise ArtifactError(f"{path}: not a neuroplan plan file (no readable metadata)") from None
+
+
+def plan_queries(
+    model_path: str | Path,
+    queries_path: str | Path,
+    out_path: str | Path,
+    batch_size: int = 256,
+    scene_cfg: SceneConfig | None = None,
+    device: str | None = None,
+    progress: bool = True,
+) -> int:
+    """Plan every query of ``queries_path`` with the TM at ``model_path``; write ``out_path``.
+
+    ``scene_cfg``: the scene the model was trained in (FK/IK use its magnet tool and cube size);
+    default :class:`SceneConfig` (the default profile). ``device``: torch device for the TM
+    (default CPU). Returns the number of queries planned. Every user error is a one-line
+    :class:`NeuroplanError` / :class:`ArtifactError`; nothing is written unless all queries are valid.
+    """
+    from neuroplan.sim import Scene
+    from neuroplan.training.tm import load_tm, plan
+
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise NeuroplanError(f"batch size must be a positive integer, got {batch_size!r}")
+    model_path, queries_path, out_path = Path(model_path), Path(queries_path), Path(out_path)
+    scene_cfg = scene_cfg or SceneConfig()
+    model = load_tm(model_path)
+    if device is not None:
+        model.to(device)
+    with Scene(scene_cfg) as scene:
+        batch = read_queries(queries_path, scene.lower, scene.upper)
+        s0, sT, _ = query_states(scene, batch, progress)
+    n, k = len(batch), model.n_timesteps
+    pred = np.empty((n, k, 29))
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task("planning", total=n)
+        for start in range(0, n, batch_size):
+            stop = min(start + batch_size, n)
+            pred[start:stop] = plan(model, s0[start:stop], sT[start:stop])
+            bar.advance(task, stop - start)
+    if not np.all(np.isfinite(pred)):
+        raise ArtifactError(f"{model_path}: the model produced non-finite plans; the checkpoint is broken")
+    metadata = {
+        "schema_version": PLAN_SCHEMA_VERSION,
+        "kind": PLAN_KIND,
+        "model": str(model_path),
+        "model_config": model.config(),
+        "n_timesteps": k,
+        "n_queries": n,
+        "queries": str(queries_path),
+        "scene_config": to_dict(scene_cfg),
+    }
+    table = plans_table(batch.query_id, pred, metadata)
+    atomic_write(
+        out_path,
+        lambda tmp: pq.write_table(
+            table, tmp, compression="zstd", use_dictionary=False, write_statistics=False
+        ),
+    )
+    return n
+
+
+__all__ = [
+    "PLAN_SCHEMA",
+    "goal_configuration",
+    "plan_metadata",
+    "plan_queries",
+    "plans_table",
+    "query_states",
+]
