@@ -22,6 +22,10 @@ stages:
       --metrics ${paths.metrics}/transitions.json
     deps:
       - stages/transitions.py
+      - neuroplan/pipeline/data_stages.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
       - neuroplan/sim
       - neuroplan/data
       - neuroplan/codec.py
@@ -45,6 +49,10 @@ stages:
       --metrics ${paths.metrics}/trajectories.json
     deps:
       - stages/trajectories.py
+      - neuroplan/pipeline/data_stages.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
       - neuroplan/sim
       - neuroplan/data
       - neuroplan/planning
@@ -68,6 +76,13 @@ stages:
       --metrics ${paths.metrics}/fm.json --history ${paths.plots}/fm_history.csv
     deps:
       - stages/train_model.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.d1}
       - neuroplan/models
       - neuroplan/training/loop.py
@@ -90,6 +105,13 @@ stages:
       --metrics ${paths.metrics}/im.json --history ${paths.plots}/im_history.csv
     deps:
       - stages/train_model.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.d2}
       - neuroplan/models
       - neuroplan/training/loop.py
@@ -112,6 +134,12 @@ stages:
       --out reports/fm_im --reference ${paths.reference} --metrics ${paths.metrics}/fm_im.json
     deps:
       - stages/evaluate_fm_im.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.fm}
       - ${paths.im}
       - ${paths.fmim_test}
@@ -137,6 +165,13 @@ stages:
         --out ${paths.tm}/${key}/supervised --history ${paths.plots}/tm/${key}_supervised.csv
       deps:
         - stages/train_tm.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/artifacts.py
+        - neuroplan/config.py
+        - neuroplan/codec.py
         - ${paths.d3}
         - ${paths.tm_test}
         - neuroplan/models
@@ -174,6 +209,13 @@ stages:
         --out ${paths.tm}/${key}/priors --history ${paths.plots}/tm/${key}_priors.csv
       deps:
         - stages/train_tm.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/artifacts.py
+        - neuroplan/config.py
+        - neuroplan/codec.py
         - ${paths.tm}/${key}/supervised
         - ${paths.d3}
         - ${paths.tm_test}
@@ -210,6 +252,13 @@ stages:
         --out ${paths.tm}/${key}/final --history ${paths.plots}/tm/${key}_rectify.csv
       deps:
         - stages/train_tm.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/artifacts.py
+        - neuroplan/config.py
+        - neuroplan/codec.py
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
         - ${paths.im}
@@ -237,6 +286,14 @@ stages:
         --figure ${paths.figures}/trajectories_${key}.png
       deps:
         - stages/evaluate_tm.py
+        - neuroplan/pipeline/eval_stages.py
+        - neuroplan/training/tm.py
+        - neuroplan/models
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/artifacts.py
+        - neuroplan/config.py
+        - neuroplan/codec.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
         - neuroplan/sim
@@ -258,6 +315,13 @@ stages:
       --metrics ${paths.metrics}/eval/baselines.json
     deps:
       - stages/evaluate_baselines.py
+      - neuroplan/pipeline/eval_stages.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.tm_test}
       - neuroplan/sim
       - neuroplan/planning
@@ -276,6 +340,16 @@ stages:
     cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.metrics}/timing.csv
     deps:
       - stages/timing.py
+      - neuroplan/pipeline/timing_stage.py
+      - neuroplan/evaluation/timing.py
+      - neuroplan/training/tm.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/sim
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.tm}
       - ${paths.tm_test}
       - neuroplan/planning
@@ -293,6 +367,11 @@ stages:
       --reference ${paths.reference} --figures ${paths.figures} --out reports
     deps:
       - stages/report.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/artifacts.py
+      - neuroplan/config.py
+      - neuroplan/codec.py
       - ${paths.metrics}
       - ${paths.reference}
       - neuroplan/reporting
