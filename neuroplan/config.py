@@ -199,7 +199,6 @@ class Params:
     tracking: TrackingConfig = _f(TrackingConfig(), "experiment tracking")
 
 
-
 def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls, globalns=globals())
 

@@ -55,7 +55,6 @@ class ExpertResult:
     reason: str | None
     states: np.ndarray | None = None  # (L, 29)
     actions: np.ndarray | None = None  # (L-1, 8)
-    plan_time_s: float = 0.0
 
 
 def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.ndarray | None, str, float]:
@@ -116,7 +115,7 @@ def generate_trajectory_shard(
     n_obs, n_free = job.obstacle_quota(index)
     left = {True: n_obs, False: n_free}
     rejected: Counter[str] = Counter()
-    rows, plan_times, attempts = [], [], 0
+    rows, attempts = [], 0
     with Scene(job.scene) as scene:
         while left[True] > 0 or left[False] > 0:
             attempts += 1
@@ -130,8 +129,8 @@ def generate_trajectory_shard(
             except NeuroplanError:
                 rejected["no_ik"] += 1
                 continue
-            waypoints, status, t = expert_waypoints(scene, setup, job.planner, int(rng.integers(2**31)))
-            plan_times.append(t)
+            # Plan time is wall-clock: it stays out of the shard (whose bytes must be reproducible).
+            waypoints, status, _ = expert_waypoints(scene, setup, job.planner, int(rng.integers(2**31)))
             if waypoints is None:
                 rejected["planner_timeout" if status == "timeout" else "no_ik"] += 1
                 continue
@@ -154,7 +153,6 @@ def generate_trajectory_shard(
         "with_obstacle": n_obs,
         "attempts": attempts,
         "rejected": {r: int(rejected[r]) for r in REJECT_REASONS},
-        "plan_time_s_sum": float(np.sum(plan_times)),
         "lengths": [len(r["states"]) for r in rows],
     }
     return trajectories_table(rows), stats

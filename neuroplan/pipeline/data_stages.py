@@ -106,7 +106,6 @@ def generate_trajectories(
                 **{f"rejected_{r}": int(sum(s["rejected"][r] for s in stats)) for r in REJECT_REASONS},
                 "length_mean": float(lengths.mean()),
                 "length_max": int(lengths.max()),
-                "mean_plan_time_s": float(sum(s["plan_time_s_sum"] for s in stats) / max(attempts, 1)),
                 "seconds": time.perf_counter() - start,
             }
             m["trajectories_per_s"] = kept / m["seconds"]

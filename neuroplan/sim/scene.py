@@ -100,6 +100,13 @@ class Scene:
                 velocityGain=cfg.velocity_gain,
                 physicsClientId=self._sim.cid,
             )
+        # Register the tool-cube filter pairs now (enabled): _attach/_release toggle them, and a pair
+        # that exists steps contacts differently from one never set, which broke bit-for-bit replay
+        # of a used scene against a fresh one.
+        for link in (FLANGE_LINK, MAGNET_LINK):
+            pb.setCollisionFilterPair(
+                self._sim.robot, self._sim.cube, link, -1, 1, physicsClientId=self._sim.cid
+            )
         self._constraint: int | None = None
         self._magnet_on = False
         self._obs_xyz: np.ndarray | None = None

@@ -1,0 +1,325 @@
+"""End-to-end: a real ``dvc repro`` of the tiny profile in a throw-away copy of the project.
+
+One module-scoped fixture runs the three repros the checks need -- the first full run, a second
+run that must be a no-op, and a run after adding a TM6 variant in params.yaml only -- and the tests
+read what they left behind. The stage scripts import ``neuroplan`` from the editable install; the
+copied ``neuroplan/`` folder is there because dvc.yaml lists its files as stage dependencies.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5")
+DATA_STAGES = ("transitions", "trajectories", "train_fm", "train_im", "evaluate_fm_im", "evaluate_baselines")
+REPRO_TIMEOUT = 3600  # the tiny profile takes ~2-3 min on an idle 2-core machine
+
+pytestmark = pytest.mark.slow
+
+
+@dataclass
+class Repro:
+    returncode: int
+    output: str
+    seconds: float
+
+    @property
+    def ran(self) -> list[str]:
+        return re.findall(r"Running stage '([^']+)'", self.output)
+
+
+@dataclass
+class Project:
+    dir: Path
+    env: dict[str, str]
+    tracking_uri: str
+    first: Repro
+    second: Repro | None = None
+    status_after_second: str = ""
+    tm6: Repro | None = None
+
+    def run(self, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            list(args), cwd=self.dir, env=self.env, capture_output=True, text=True, timeout=timeout
+        )
+
+
+def _copy_project(dst: Path) -> None:
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for name in ("dvc.yaml", "params.yaml"):
+        shutil.copy2(ROOT / name, dst / name)
+    for name in ("profiles", "stages", "neuroplan"):
+        shutil.copytree(ROOT / name, dst / name, ignore=ignore)
+    shutil.copytree(ROOT / "reports" / "reference", dst / "reports" / "reference")
+    (dst / ".dvc").mkdir()
+    shutil.copy2(ROOT / ".dvc" / "config", dst / ".dvc" / "config")
+    (dst / ".gitignore").write_text("mlruns/\nmlartifacts/\n*.db\n")
+
+
+def _git(cwd: Path, *args: str) -> None:
+    ident = [
+        "-c",
+        "user.name=neuroplan-test",
+        "-c",
+        "user.email=test@example.invalid",
+        "-c",
+        "commit.gpgsign=false",
+    ]
+    subprocess.run(["git", *ident, *args], cwd=cwd, check=True, capture_output=True, timeout=60)
+
+
+def _repro(env: dict[str, str], cwd: Path) -> Repro:
+    start = time.perf_counter()
+    out = subprocess.run(
+        [str(BIN / "dvc"), "repro"],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        timeout=REPRO_TIMEOUT,
+    )
+    return Repro(out.returncode, out.stdout, time.perf_counter() - start)
+
+
+def _fail(what: str, r: Repro) -> None:
+    pytest.fail(f"{what} failed (exit {r.returncode}) after {r.seconds:.0f} s:\n{r.output[-6000:]}")
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory: pytest.TempPathFactory) -> Project:
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
+        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
+    root = tmp_path_factory.mktemp("pipeline")
+    proj = root / "project"
+    proj.mkdir()
+    _copy_project(proj)
+    uri = f"sqlite:///{root / 'mlflow.db'}"
+    env = {
+        **os.environ,
+        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",  # `python` in dvc.yaml = this venv
+        "MLFLOW_TRACKING_URI": uri,
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "DVC_NO_ANALYTICS": "1",
+        "DVC_SITE_CACHE_DIR": str(root / "dvc-site-cache"),
+    }
+    env.pop("VIRTUAL_ENV", None)
+    out = subprocess.run(
+        [str(BIN / "neuroplan"), "profile", "tiny"],
+        cwd=proj,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    _git(proj, "init", "-q")
+    _git(proj, "add", "-A")
+    _git(proj, "commit", "-q", "-m", "tiny project")
+
+    p = Project(proj, env, uri, _repro(env, proj))
+    if p.first.returncode != 0:
+        _fail("first dvc repro", p.first)
+
+    p.second = _repro(env, proj)
+    p.status_after_second = p.run(str(BIN / "dvc"), "status").stdout
+
+    params = yaml.safe_load((proj / "params.yaml").read_text())
+    params["variants"]["TM6"] = {**params["variants"]["TM1"], "d_gru": params["variants"]["TM1"]["d_gru"] + 8}
+    (proj / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    p.tm6 = _repro(env, proj)
+    print(
+        f"\ndvc repro timings: first {p.first.seconds:.0f} s, second {p.second.seconds:.0f} s, "
+        f"TM6 {p.tm6.seconds:.0f} s"
+    )
+    return p
+
+
+# ---------------------------------------------------------------- first repro
+
+
+def test_first_repro_runs_every_stage(project: Project) -> None:
+    ran = set(project.first.ran)
+    expected = {
+        *DATA_STAGES,
+        "timing",
+        "report",
+        *(f"{s}@{v}" for s in ("tm_supervised", "tm_priors", "tm_rectify", "evaluate_tm") for v in VARIANTS),
+    }
+    assert expected <= ran, sorted(expected - ran)
+    assert "Traceback" not in project.first.output
+
+
+def test_every_stage_output_exists(project: Project) -> None:
+    d = project.dir
+    expected = [
+        *(f"data/transitions/{n}/meta.json" for n in ("d1", "d2", "test")),
+        *(f"data/trajectories/{n}/meta.json" for n in ("d3", "tm_test")),
+        "data/models/fm/model.pt",
+        "data/models/im/model.pt",
+        *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
+        *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
+        *(f"reports/figures/trajectories_{v}.png" for v in VARIANTS),
+        "reports/metrics/eval/baselines.json",
+        "reports/metrics/transitions.json",
+        "reports/metrics/trajectories.json",
+        "reports/metrics/fm.json",
+        "reports/metrics/im.json",
+        "reports/metrics/fm_im.json",
+        "reports/metrics/timing.csv",
+        "reports/plots/fm_history.csv",
+        "reports/plots/im_history.csv",
+        "reports/fm_im/table.md",
+        "reports/fm_im/table.csv",
+        "reports/fm_im/table.tex",
+        "reports/README.md",
+        "reports/tables/table1_fm_im.md",
+        "reports/tables/table2_sim.md",
+        "dvc.lock",
+    ]
+    missing = [p for p in expected if not (d / p).is_file()]
+    assert not missing, missing
+    meta = json.loads((d / "data/transitions/d1/meta.json").read_text())
+    assert meta["counts"]["transitions"] == 400  # profiles/tiny.yaml
+    assert list((d / "data/transitions/d1").glob("part-*.parquet"))
+
+
+def test_metrics_files_hold_numbers(project: Project) -> None:
+    d = project.dir / "reports/metrics"
+    tm1 = json.loads((d / "eval/TM1.json").read_text())
+    assert set(tm1["sim"]) == {"cfg", "ee_ik"} or len(tm1["sim"]) == 2
+    for per_setup in tm1["sim"].values():
+        assert set(per_setup) == {"no_obstacle", "obstacle"}
+        for vals in per_setup.values():
+            assert 0 <= vals["c"] <= 100 and 0 <= vals["m"] <= 100
+    assert tm1["geometric"]
+    baselines = json.loads((d / "eval/baselines.json").read_text())
+    assert set(baselines) == {"rrt_connect", "interpolation"}
+
+
+def _table_rows(md: str) -> list[list[str]]:
+    """Body rows of every Markdown table in ``md`` (header and alignment rows left out)."""
+    rows = [
+        [c.strip() for c in line.strip().strip("|").split("|")]
+        for line in md.splitlines()
+        if line.startswith("|")
+    ]
+    return [r for r in rows if not all(set(c) <= set(":- ") for c in r)]
+
+
+def _sections(md: str) -> dict[str, list[list[str]]]:
+    """Table rows under each bold ``**Setup**`` heading."""
+    parts = re.split(r"^\*\*(.+?)\*\*\s*$", md, flags=re.M)
+    return {parts[i].strip().lower(): _table_rows(parts[i + 1]) for i in range(1, len(parts) - 1, 2)}
+
+
+def test_table2_has_every_paper_row(project: Project) -> None:
+    sections = _sections((project.dir / "reports/tables/table2_sim.md").read_text())
+    assert set(sections) == {"no obstacle", "obstacle"}, list(sections)
+    for setup, rows in sections.items():
+        cells = {(r[0], r[1].lower().rstrip(".")): r[2:] for r in rows[1:]}  # rows[0] is the header
+        for model in (*VARIANTS, "rrt_connect", "interpolation"):
+            for mode in ("cfg", "ee+ik"):
+                assert (model, mode) in cells, (setup, model, mode, sorted(cells))
+                values = cells[(model, mode)]
+                assert len(values) == len(rows[0]) - 2
+                assert all(re.match(r"-?\d", v) for v in values), (setup, model, mode, values)
+        # our value beside the paper's for the paper's own rows
+        assert "(paper " in " ".join(cells[("TM5", "cfg")])
+
+
+def test_table1_has_three_categories(project: Project) -> None:
+    rows = _table_rows((project.dir / "reports/tables/table1_fm_im.md").read_text())
+    header, body = rows[0], rows[1:]
+    assert [r[0].lower() for r in body] == ["no obstacle", "colliding", "non-colliding"]
+    assert any("θ" in h or "theta" in h.lower() for h in header) and any(h.startswith("IM") for h in header)
+    assert all("(paper " in r[1] for r in body)
+    assert _table_rows((project.dir / "reports/fm_im/table.md").read_text())
+
+
+def test_report_readme_contains_both_tables(project: Project) -> None:
+    readme = (project.dir / "reports/README.md").read_text()
+    t1 = (project.dir / "reports/tables/table1_fm_im.md").read_text()
+    t2 = (project.dir / "reports/tables/table2_sim.md").read_text()
+    for table in (t1, t2):
+        body = [line for line in table.splitlines() if line.startswith("|")]
+        assert body and all(line in readme for line in body[:3] + body[-2:])
+    for v in VARIANTS:
+        assert v in readme
+
+
+def test_dvc_metrics_show(project: Project) -> None:
+    out = project.run(str(BIN / "dvc"), "metrics", "show")
+    assert out.returncode == 0, out.stderr
+    for name in ("reports/metrics/fm.json", "reports/metrics/eval/TM1.json"):
+        assert name in out.stdout, out.stdout[:2000]
+
+
+def test_mlflow_runs_are_tagged(project: Project) -> None:
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=project.tracking_uri)
+    exp = client.get_experiment_by_name("neuroplan")
+    assert exp is not None
+    runs = client.search_runs([exp.experiment_id], max_results=1000)
+    assert runs
+    for run in runs:
+        assert {"stage", "params_hash"} <= set(run.data.tags), run.data.tags
+    stages = {r.data.tags["stage"] for r in runs}
+    assert {"transitions", "trajectories", "train_fm", "train_im", "train_tm", "evaluate_fm_im"} <= stages
+    tm_runs = [r for r in runs if r.data.tags["stage"] == "train_tm"]
+    assert all(r.data.tags.get("variant") for r in tm_runs)
+    for v in (*VARIANTS, "TM6"):
+        mine = [r for r in tm_runs if r.data.tags["variant"] == v]
+        assert mine, v
+        with_sim = [r for r in mine if any(k.startswith("sim/") for k in r.data.metrics)]
+        assert with_sim, f"{v}: no train_tm run carries the simulator metrics of evaluate_tm"
+        assert any(k.startswith("geo/") for k in with_sim[0].data.metrics)
+        assert "evaluate_tm.params_hash" in with_sim[0].data.tags
+
+
+# ---------------------------------------------------------------- second repro: nothing to do
+
+
+def test_second_repro_is_a_no_op(project: Project) -> None:
+    r = project.second
+    assert r is not None
+    if r.returncode != 0:
+        _fail("second dvc repro", r)
+    assert r.ran == [], f"second repro re-ran {r.ran}"
+    unchanged = set(re.findall(r"Stage '([^']+)' didn't change", r.output))
+    assert unchanged == set(project.first.ran), sorted(unchanged ^ set(project.first.ran))
+    assert "up to date" in project.status_after_second.lower(), project.status_after_second
+
+
+# ---------------------------------------------------------------- a TM6 variant added in params.yaml only
+
+
+def test_new_variant_trains_without_rerunning_data(project: Project) -> None:
+    r = project.tm6
+    assert r is not None
+    if r.returncode != 0:
+        _fail("dvc repro after adding TM6", r)
+    ran = set(r.ran)
+    assert {"tm_rectify@TM6", "evaluate_tm@TM6"} <= ran, sorted(ran)
+    assert not ran & set(DATA_STAGES), sorted(ran & set(DATA_STAGES))
+    assert not {x for x in ran if re.search(r"@TM[1-5]$", x)}, sorted(ran)
+    d = project.dir
+    assert (d / "data/tm/TM6/final/model.pt").is_file()
+    assert (d / "reports/metrics/eval/TM6.json").is_file()
+    assert "TM6" in (d / "reports/README.md").read_text()

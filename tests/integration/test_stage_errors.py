@@ -1,0 +1,71 @@
+"""A stage script given a corrupt input fails with one ``error:`` line and a non-zero exit (SPEC §9)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _stage(tmp_path: Path, script: str, *args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
+    return subprocess.run(
+        [sys.executable, str(ROOT / "stages" / script), "--params", str(ROOT / "params.yaml"), *args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def _one_error_line(out: subprocess.CompletedProcess) -> str:
+    assert out.returncode == 1, (out.returncode, out.stderr[-3000:])
+    assert "Traceback" not in out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), out.stderr[-3000:]
+    return lines[0]
+
+
+@pytest.fixture
+def garbage_dataset(tmp_path: Path) -> Path:
+    data = tmp_path / "d1"
+    data.mkdir()
+    (data / "part-00000.parquet").write_bytes(b"PAR1 this is not a parquet file")
+    (data / "meta.json").write_text(json.dumps({"schema_version": 1, "params_hash": "x", "counts": {}}))
+    return data
+
+
+def test_train_model_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -> None:
+    out = _stage(
+        tmp_path,
+        "train_model.py",
+        "--kind", "fm",
+        "--data", str(garbage_dataset),
+        "--out", str(tmp_path / "fm"),
+        "--metrics", str(tmp_path / "fm.json"),
+        "--history", str(tmp_path / "fm.csv"),
+    )  # fmt: skip
+    line = _one_error_line(out)
+    assert "part-00000.parquet" in line
+    assert not (tmp_path / "fm" / "model.pt").exists()
+    assert not (tmp_path / "fm.json").exists()
+
+
+def test_stage_with_bad_params(tmp_path: Path, garbage_dataset: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("fm:\n  train:\n    lrr: 0.1\n")
+    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "stages" / "train_model.py"), "--params", str(bad), "--kind", "fm",
+         "--data", str(garbage_dataset), "--out", str(tmp_path / "fm"), "--metrics", str(tmp_path / "m.json"),
+         "--history", str(tmp_path / "h.csv")],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert "fm.train.lrr" in _one_error_line(out)
