@@ -43,28 +43,6 @@ PLAN_SCHEMA = pa.schema(
 )
 
 
-def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
-    """(7,) configuration with the EE point just above the cube centre ``goal_xyz`` (3,), magnet down.
-
-    The same IK problem as :func:`neuroplan.sim.sampling.sample_setup` solves for a sampled cube
-    (target, orientation, seed and tolerances are its constants); None when IK fails or the EE point
-    ends outside ``magnet_radius`` of the cube centre.
-    """
-    from neuroplan.sim.sampling import GOAL_HOVER, GOAL_IK_TOL, GOAL_ROT_TOL, down_quat, goal_rest_pose
-
-    cfg = scene.cfg
-    goal_xyz = np.asarray(goal_xyz, dtype=np.float64)
-    azimuth = float(np.arctan2(goal_xyz[1], goal_xyz[0]))
-    target = goal_xyz + np.array([0.0, 0.0, cfg.cube_size / 2.0 + GOAL_HOVER])
-    theta = scene.ik(
-        target, down_quat(azimuth), seed_theta=goal_rest_pose(azimuth), tol=GOAL_IK_TOL, rot_tol=GOAL_ROT_TOL
-    )
-    if theta is None:
-        return None
-    ee, _ = scene.fk(theta)
-    return theta if np.linalg.norm(ee - goal_xyz) <= cfg.magnet_radius else None
-
-
 def query_states(
     scene: Scene, batch: QueryBatch, progress: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,9 +50,11 @@ def query_states(
 
     ``s_0``: ``theta_start`` with its FK, magnet off. ``s_T``: :meth:`Scene.goal_state` (``theta_goal``
     with its FK, magnet on, cube at its pose). A given ``theta_goal`` must put the EE point within
-    ``magnet_radius`` of the cube centre; a missing one is solved by :func:`goal_configuration`.
+    ``magnet_radius`` of the cube centre; a missing one is solved by
+    :func:`neuroplan.sim.sampling.goal_configuration`.
     """
     from neuroplan.sim import Setup
+    from neuroplan.sim.sampling import goal_configuration
 
     n = len(batch)
     s0, sT, theta_goal = np.empty((n, 29)), np.empty((n, 29)), np.empty((n, 7))
@@ -204,7 +184,6 @@ def plan_queries(
 
 __all__ = [
     "PLAN_SCHEMA",
-    "goal_configuration",
     "plan_metadata",
     "plan_queries",
     "plans_table",

@@ -48,14 +48,14 @@ def goal_rest_pose(azimuth: float) -> np.ndarray:
     return np.array([azimuth, 0.7, 0.0, -1.4, 0.0, 1.0, 0.0])
 
 
-def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Cube pose and a collision-free theta_goal above it, or None if IK fails."""
+def goal_configuration(scene: Scene, goal_xyz: np.ndarray, azimuth: float | None = None) -> np.ndarray | None:
+    """(7,) collision-agnostic IK with the EE point ``GOAL_HOVER`` above the top of the cube centred at
+    ``goal_xyz`` (3,), magnet straight down; None if IK fails or the EE point is outside
+    ``magnet_radius`` of the cube centre. ``azimuth`` defaults to the cube's direction from the base."""
     cfg = scene.cfg
-    radius = rng.uniform(cfg.goal_radius[0], cfg.goal_radius[1])
-    azimuth = rng.uniform(-cfg.goal_azimuth, cfg.goal_azimuth)
-    yaw = rng.uniform(-np.pi, np.pi)
-    goal_xyz = np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), cfg.cube_size / 2.0])
-    goal_quat = yaw_quat(yaw)
+    goal_xyz = np.asarray(goal_xyz, dtype=np.float64)
+    if azimuth is None:
+        azimuth = float(np.arctan2(goal_xyz[1], goal_xyz[0]))
     target = goal_xyz + np.array([0.0, 0.0, cfg.cube_size / 2.0 + GOAL_HOVER])
     theta_goal = scene.ik(
         target, down_quat(azimuth), seed_theta=goal_rest_pose(azimuth), tol=GOAL_IK_TOL, rot_tol=GOAL_ROT_TOL
@@ -63,9 +63,20 @@ def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np
     if theta_goal is None:
         return None
     ee, _ = scene.fk(theta_goal)
-    if np.linalg.norm(ee - goal_xyz) > cfg.magnet_radius:
+    return theta_goal if np.linalg.norm(ee - goal_xyz) <= cfg.magnet_radius else None
+
+
+def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Cube pose and theta_goal above it, or None if IK fails."""
+    cfg = scene.cfg
+    radius = rng.uniform(cfg.goal_radius[0], cfg.goal_radius[1])
+    azimuth = rng.uniform(-cfg.goal_azimuth, cfg.goal_azimuth)
+    yaw = rng.uniform(-np.pi, np.pi)
+    goal_xyz = np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), cfg.cube_size / 2.0])
+    theta_goal = goal_configuration(scene, goal_xyz, azimuth)
+    if theta_goal is None:
         return None
-    return goal_xyz, goal_quat, theta_goal
+    return goal_xyz, yaw_quat(yaw), theta_goal
 
 
 def _sample_start(
