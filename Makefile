@@ -21,7 +21,8 @@ install: $(STAMP)
 repro: $(STAMP)
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/neuroplan profile $(PROFILE); fi
 	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
-	$(BIN)/dvc repro
+	# Stage commands call `python`: put the venv first on PATH so they run inside it.
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -72,8 +72,12 @@ def repro(
     ),
 ) -> None:
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent."""
+    import os
+
     cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
-    raise typer.Exit(subprocess.call(cmd))
+    # dvc.yaml's stage commands call `python`: make it this interpreter.
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    raise typer.Exit(subprocess.call(cmd, env=env))
 
 
 @scene_app.command("sample")
