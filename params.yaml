@@ -105,14 +105,21 @@ variants:
   TM1:
     n_gru: 1
     d_gru: 64
+    supervised_epochs: 0
+    prior_epochs: 0
     rectify_epochs: 40
+    rectify_prior_scale: 0.0
   TM2:
     n_gru: 2
     d_gru: 256
+    supervised_epochs: 0
+    prior_epochs: 0
     rectify_epochs: 40
+    rectify_prior_scale: 0.0
   TM3:
     n_gru: 2
     d_gru: 256
+    supervised_epochs: 0
     prior_epochs: 10
     rectify_epochs: 30
     rectify_prior_scale: 1.0
@@ -120,11 +127,16 @@ variants:
     n_gru: 2
     d_gru: 256
     supervised_epochs: 10
+    prior_epochs: 0
     rectify_epochs: 30
+    rectify_prior_scale: 0.0
   TM5:
     n_gru: 2
     d_gru: 256
     supervised_epochs: 40
+    prior_epochs: 0
+    rectify_epochs: 0
+    rectify_prior_scale: 0.0
 eval:
   episodes: 100
   max_repeats: 20

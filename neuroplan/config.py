@@ -357,7 +357,8 @@ def profile_params(profiles_dir: str | Path, name: str) -> dict:
     """Defaults merged with ``profiles/<name>.yaml`` (variants are replaced whole, not merged)."""
     defaults = to_dict(Params())
     if name == "default":
-        return defaults
+        # Round-trip so that every variant is written out in full (DVC tracks each key).
+        return to_dict(params_from_dict(defaults, source="profile default"))
     path = Path(profiles_dir) / f"{name}.yaml"
     if not path.is_file():
         names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
