@@ -199,7 +199,7 @@ stages:
         - ${paths.plots}/tm/${key}_supervised.csv:
             cache: false
             x: epoch
-            y: loss
+            y: tm_supervised_loss
 
   tm_priors:
     foreach: ${variants}
@@ -242,7 +242,7 @@ stages:
         - ${paths.plots}/tm/${key}_priors.csv:
             cache: false
             x: epoch
-            y: loss
+            y: tm_priors_loss
 
   tm_rectify:
     foreach: ${variants}
@@ -276,7 +276,7 @@ stages:
         - ${paths.plots}/tm/${key}_rectify.csv:
             cache: false
             x: epoch
-            y: loss
+            y: tm_rectify_loss
 
   evaluate_tm:
     foreach: ${variants}
