@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from neuroplan.artifacts import atomic_write, write_json, write_meta
-from neuroplan.codec import STATE, has_obstacle
+from neuroplan.codec import OBSTACLE_SLICE, STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.data.tables import Trajectories
@@ -32,9 +32,6 @@ def select_episodes(test: Trajectories, n: int, seed: int) -> dict[str, np.ndarr
         idx = np.flatnonzero(mask)
         out[name] = np.sort(rng.permutation(idx)[:n])
     return out
-
-
-Planner = Callable[[object, object, int], tuple[np.ndarray, np.ndarray | None]]
 
 
 def run_episodes(
@@ -83,31 +80,51 @@ def summarise_episodes(frame: pd.DataFrame) -> dict:
     return out
 
 
+def flat_sim_metrics(sim: dict, prefix: str = "sim") -> dict[str, float]:
+    """``{mode: {setup: {metric: v}}}`` -> ``{"<prefix>/<mode>/<setup>/<metric>": v}`` for MLflow."""
+    return {
+        f"{prefix}/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()
+    }
+
+
+def _plot_plans(
+    pred: np.ndarray,
+    s0: np.ndarray,
+    sT: np.ndarray,
+    idx: np.ndarray,
+    scene_cfg: SceneConfig,
+    out: Path,
+    title: str,
+) -> Path:
+    """3D figure of the planned EE paths ``pred[idx]`` (N, T-1, 29) with their queries."""
+    from neuroplan.reporting.trajectory_figures import plot_trajectories
+
+    ef = STATE["ef_xyz"].slice
+    return plot_trajectories(
+        pred[idx][..., ef],
+        s0[idx, ef],
+        sT[idx, ef],
+        s0[idx, OBSTACLE_SLICE],
+        scene_cfg.obstacle_size,
+        out,
+        title,
+    )
+
+
 def _write_episodes(frame: pd.DataFrame, out_dir: Path) -> None:
     atomic_write(Path(out_dir) / "episodes.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
 
 
 def figure_for_model(model_path: Path, dataset: Path, scene_cfg: SceneConfig, out: Path, n: int) -> Path:
     """3D figure of a model's planned EE paths on ``n`` obstacle and ``n`` obstacle-free test setups."""
-    from neuroplan.reporting.trajectory_figures import plot_trajectories
     from neuroplan.training.tm import load_tm, plan
 
     test = read_trajectories(dataset)
-    chosen = select_episodes(test, n, 0)
-    idx = np.concatenate(list(chosen.values()))
-    sub = test.subset(idx)
-    s0, sT = sub.endpoints()
-    pred = plan(load_tm(model_path), s0, sT)
-    ef = STATE["ef_xyz"].slice
-    obstacles = s0[:, STATE["o_xyz"].start : STATE["o_R"].start + 4]
-    return plot_trajectories(
-        pred[..., ef],
-        s0[:, ef],
-        sT[:, ef],
-        obstacles,
-        scene_cfg.obstacle_size,
-        out,
-        Path(model_path).parent.parent.name,
+    idx = np.concatenate(list(select_episodes(test, n, 0).values()))
+    s0, sT = test.endpoints()
+    pred = plan(load_tm(model_path), s0[idx], sT[idx])
+    return _plot_plans(
+        pred, s0[idx], sT[idx], np.arange(len(idx)), scene_cfg, out, Path(model_path).parent.parent.name
     )
 
 
@@ -147,23 +164,9 @@ def evaluate_tm_stage(
     _write_episodes(frame, out_dir)
     sim = summarise_episodes(frame)
     metrics = {"geometric": geometric, "sim": sim}
-    from neuroplan.reporting.trajectory_figures import plot_trajectories
-
     fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
-    obstacles = s0[fig_idx, STATE["o_xyz"].start : STATE["o_R"].start + 4]
-    plot_trajectories(
-        pred[fig_idx][..., ef],
-        s0[fig_idx, ef],
-        sT[fig_idx, ef],
-        obstacles,
-        scene_cfg.obstacle_size,
-        figure_path,
-        name,
-    )
-    flat = {f"geo/{k}": v for k, v in geometric.items()}
-    flat.update(
-        {f"sim/{m}/{s}/{k}": v for m, d in sim.items() for s, vals in d.items() for k, v in vals.items()}
-    )
+    _plot_plans(pred, s0, sT, fig_idx, scene_cfg, figure_path, name)
+    flat = {f"geo/{k}": v for k, v in geometric.items()} | flat_sim_metrics(sim)
     with ctx.variant_run("evaluate_tm", name) as run:
         run.log_metrics(flat)
         run.log_artifact(figure_path)
@@ -214,14 +217,7 @@ def evaluate_baselines_stage(
     _write_episodes(pd.concat(frames, ignore_index=True), out_dir)
     with ctx.run("evaluate_baselines") as run:
         for name, m in metrics.items():
-            run.log_metrics(
-                {
-                    f"{name}/{md}/{s}/{k}": v
-                    for md, d in m["sim"].items()
-                    for s, vals in d.items()
-                    for k, v in vals.items()
-                }
-            )
+            run.log_metrics(flat_sim_metrics(m["sim"], prefix=name))
     write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
     write_json(metrics_path, metrics)
     return metrics
@@ -231,6 +227,5 @@ __all__ = [
     "evaluate_baselines_stage",
     "evaluate_tm_stage",
     "figure_for_model",
-    "has_obstacle",
     "select_episodes",
 ]
