@@ -107,33 +107,33 @@ variants:
     d_gru: 64
     supervised_epochs: 0
     prior_epochs: 0
-    rectify_epochs: 40
+    rectify_epochs: 80
     rectify_prior_scale: 0.0
   TM2:
     n_gru: 2
     d_gru: 256
     supervised_epochs: 0
     prior_epochs: 0
-    rectify_epochs: 40
+    rectify_epochs: 80
     rectify_prior_scale: 0.0
   TM3:
     n_gru: 2
     d_gru: 256
     supervised_epochs: 0
-    prior_epochs: 10
-    rectify_epochs: 30
+    prior_epochs: 20
+    rectify_epochs: 60
     rectify_prior_scale: 1.0
   TM4:
     n_gru: 2
     d_gru: 256
-    supervised_epochs: 10
+    supervised_epochs: 20
     prior_epochs: 0
-    rectify_epochs: 30
+    rectify_epochs: 60
     rectify_prior_scale: 0.0
   TM5:
     n_gru: 2
     d_gru: 256
-    supervised_epochs: 40
+    supervised_epochs: 80
     prior_epochs: 0
     rectify_epochs: 0
     rectify_prior_scale: 0.0
