@@ -127,7 +127,8 @@ def read_checkpoint(path: str | Path) -> dict:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
         raise ArtifactError(
-            f"{path}: corrupt or unreadable checkpoint ({_reason(exc)}); retrain to rewrite it"
+            # torch's own message for a non-checkpoint file is a multi-line bug-report request.
+            f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__}); retrain to rewrite it"
         ) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ArtifactError(f"{path}: not a neuroplan checkpoint; retrain to rewrite it")
