@@ -14,20 +14,17 @@ import torch
 from torch import Tensor, nn
 
 from neuroplan.codec import ACTION, STATE, reduce_state
-from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING, Transitions
+from neuroplan.data.tables import CATEGORY_NAMES, Transitions
 from neuroplan.models.losses import geodesic_angle
+from neuroplan.reporting.reference import CATEGORIES, TABLE1_COLUMNS
 
 # Row order as in the paper's Table 1.
-ROWS: tuple[tuple[str, int], ...] = (
-    ("no_obstacle", NO_OBSTACLE),
-    ("colliding", COLLIDING),
-    ("non_colliding", NON_COLLIDING),
-)
+# Row order and column names of the paper's Table 1 are defined once, with the reference numbers.
+_CODES = {name: code for code, name in CATEGORY_NAMES.items()}
+ROWS: tuple[tuple[str, int], ...] = tuple((name, _CODES[name]) for name in CATEGORIES)
 FM_MAE_HEADS = ("theta", "ef_xyz", "g_xyz", "o_xyz")
 FM_ANGLE_HEADS = ("ef_R", "g_R", "o_R")
-COLUMNS: tuple[str, ...] = (
-    "fm_theta", "fm_ef_xyz", "fm_ef_R", "fm_g_xyz", "fm_g_R", "fm_o_xyz", "fm_o_R", "im_dtheta", "im_dmgt",
-)  # fmt: skip
+COLUMNS: tuple[str, ...] = TABLE1_COLUMNS
 
 
 @torch.no_grad()
