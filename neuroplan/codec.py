@@ -10,6 +10,7 @@ effector it is the magnet-down pose ``(1, 0, 0, 0)``: with ``w >= 0`` every goal
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -86,6 +87,12 @@ QUAT_REFERENCE = {"ef_R": (1.0, 0.0, 0.0, 0.0), "g_R": W_UP, "o_R": W_UP}
 def canonical_quat(q: np.ndarray, ref: tuple[float, float, float, float] = W_UP) -> np.ndarray:
     """Normalise ``q`` (..., 4) xyzw and pick the sign with ``q . ref >= 0`` (default: ``w >= 0``)."""
     q = np.asarray(q, dtype=np.float64)
+    if q.shape == (4,):  # the simulator's hot path: scalar arithmetic beats ufunc dispatch here
+        x, y, z, w = q.tolist()
+        inv = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+        if (x * ref[0] + y * ref[1] + z * ref[2] + w * ref[3]) < 0:
+            inv = -inv
+        return np.array((x * inv, y * inv, z * inv, w * inv))
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where((q @ np.asarray(ref))[..., None] < 0, -q, q)
 

@@ -21,6 +21,7 @@ from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
 from neuroplan.errors import NeuroplanError
 
 CATEGORIES = (NO_OBSTACLE, NON_COLLIDING, COLLIDING)
+BACK_OFF_MAX = 64  # longest back-off from a penetrating configuration, in resolution units
 
 
 @dataclass(frozen=True)
@@ -92,18 +93,35 @@ def _contact_start(
     """A configuration just outside the obstacle (< one step away) and the unit direction back into it."""
     for _ in range(40):
         inside = _near_line(scene, rng, setup, 0.15)
-        if scene.obstacle_distance(inside) > 0.0:
+        if not scene.penetrates(inside):
             continue
         direction = rng.normal(0, 1, 7) + (setup.theta_goal - setup.theta0) / 2
         direction /= np.abs(direction).max()
-        theta = inside
-        # Back off in quarter steps until the arm just clears the box (not the planning clearance:
-        # the step back in must be able to reach it).
-        for _ in range(60):
-            theta = np.clip(theta - 0.25 * dq_max * direction, scene.lower, scene.upper)
-            if scene.obstacle_distance(theta) > 0.0:
-                return theta, direction
+        found = _back_off(scene, inside, direction, 0.25 * dq_max)
+        if found is not None:
+            return found, direction
     return None
+
+
+def _back_off(scene, inside: np.ndarray, direction: np.ndarray, resolution: float) -> np.ndarray | None:
+    """(7,) first clear configuration (to ``resolution`` rad) on the ray ``inside - t * direction``.
+
+    The arm must just clear the box (not the planning clearance): the step back in must reach it.
+    Doubling then bisection needs ~2 log2(depth / resolution) queries instead of depth / resolution.
+    """
+
+    def at(t: float) -> np.ndarray:
+        return np.clip(inside - t * direction, scene.lower, scene.upper)
+
+    lo, hi = 0.0, resolution
+    while scene.penetrates(at(hi)):
+        lo, hi = hi, 2.0 * hi
+        if hi > BACK_OFF_MAX * resolution:
+            return None
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if scene.penetrates(at(mid)) else (lo, mid)
+    return at(hi)
 
 
 def _record(rows: dict, setup_id: int, step: int, cat: int, s, a, res) -> None:

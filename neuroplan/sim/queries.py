@@ -18,6 +18,11 @@ from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, buil
 TOUCH_TOL = 0.0
 # Range (m) of the obstacle-distance query; farther than this reads as ``inf``.
 DISTANCE_RANGE = 5.0
+# Points per link on the chain of link frames (base top, joint origins, EE point): every one lies
+# inside the robot's collision geometry (tests/unit/sim/test_queries.py checks it), so a box within
+# ``clearance`` of one of them is certainly within ``clearance`` of the robot.
+AXIS_POINTS_PER_LINK = 5
+BASE_TOP = (0.0, 0.0, 0.1575)  # joint-1 origin in the base frame (kuka_iiwa/model.urdf)
 IK_ROUNDS = 4  # pybullet IK restarts from its own result; a few rounds remove its residual
 IK_ITERATIONS = 200
 ID_QUAT = (0.0, 0.0, 0.0, 1.0)
@@ -45,6 +50,20 @@ def quat_angle(q1: np.ndarray, q2: np.ndarray) -> float:
     return float(2.0 * np.arccos(np.clip(abs(float(np.dot(q1, q2))), 0.0, 1.0)))
 
 
+def yaw_box_distance(points: np.ndarray, box_xyz: np.ndarray, yaw: float, half_extents: np.ndarray) -> float:
+    """Smallest Euclidean distance (m) of ``points`` (N, 3) to a solid box (0 if one is inside).
+
+    The box is centred at ``box_xyz`` (3,), rotated by ``yaw`` (rad) about world z, with
+    ``half_extents`` (3,) along its own axes.
+    """
+    c, s = np.cos(yaw), np.sin(yaw)
+    d = np.asarray(points) - box_xyz  # (N, 3)
+    ex = np.maximum(np.abs(c * d[:, 0] + s * d[:, 1]) - half_extents[0], 0.0)
+    ey = np.maximum(np.abs(c * d[:, 1] - s * d[:, 0]) - half_extents[1], 0.0)
+    ez = np.maximum(np.abs(d[:, 2]) - half_extents[2], 0.0)
+    return float(np.sqrt((ex * ex + ey * ey + ez * ez).min()))
+
+
 class QueryWorld:
     """Static (no gravity, mass-0 cube) copy of the scene used only for queries."""
 
@@ -70,7 +89,20 @@ class QueryWorld:
 
     def set_theta(self, theta: np.ndarray) -> None:
         w = self.world
-        pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, [[float(x)] for x in theta], physicsClientId=w.cid)
+        targets = np.asarray(theta, dtype=np.float64).reshape(-1, 1).tolist()
+        pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, targets, physicsClientId=w.cid)
+
+    def axis_points(self, theta: np.ndarray) -> np.ndarray:
+        """(M, 3) points along the robot's link-frame chain at ``theta`` (7,), all inside the robot."""
+        w = self.world
+        self.set_theta(theta)
+        states = pb.getLinkStates(
+            w.robot, range(MAGNET_LINK + 1), computeForwardKinematics=1, physicsClientId=w.cid
+        )
+        chain = np.array([BASE_TOP] + [st[4] for st in states], dtype=np.float64)  # (9, 3)
+        t = np.linspace(0.0, 1.0, AXIS_POINTS_PER_LINK, endpoint=False)[None, :, None]
+        inner = chain[:-1, None, :] + t * (chain[1:] - chain[:-1])[:, None, :]
+        return np.concatenate([inner.reshape(-1, 3), chain[-1:]])
 
     def fk(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """EE point (3,) and flange quaternion xyzw (4,, w >= 0) at ``theta`` (7,)."""
@@ -119,16 +151,22 @@ class QueryWorld:
         pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.robot, physicsClientId=w.cid)
         return any(pt[8] <= TOUCH_TOL for pt in pts)
 
+    def clear_of_obstacle(self, theta: np.ndarray) -> bool:
+        """Whether the robot at ``theta`` (7,) is farther than ``clearance`` from the obstacle (or none)."""
+        if not self.has_obstacle:
+            return True
+        w = self.world
+        self.set_theta(theta)
+        return not pb.getClosestPoints(w.robot, w.obstacle, self.cfg.clearance, physicsClientId=w.cid)
+
     def collision_free(self, theta: np.ndarray) -> bool:
         """Obstacle distance > clearance, no robot link (base excepted) on the table, no self contact."""
         w = self.world
         cid, robot = w.cid, w.robot
-        self.set_theta(theta)
         # Cheapest decisive test first: one closest-points query against the box.
-        if self.has_obstacle and pb.getClosestPoints(
-            robot, w.obstacle, self.cfg.clearance, physicsClientId=cid
-        ):
+        if not self.clear_of_obstacle(theta):
             return False
+        self.set_theta(theta)  # clear_of_obstacle skips it when there is no box
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
             if pt[8] > TOUCH_TOL:
@@ -149,6 +187,19 @@ class QueryWorld:
         self.set_theta(theta)
         pts = pb.getClosestPoints(w.robot, w.obstacle, DISTANCE_RANGE, physicsClientId=w.cid)
         return min((pt[8] for pt in pts), default=float("inf"))
+
+    def penetrates(self, theta: np.ndarray) -> bool:
+        """Whether the robot at ``theta`` (7,) touches or penetrates the obstacle (distance <= 0).
+
+        Same answer as ``obstacle_distance(theta) <= 0`` at a fraction of the cost: a zero query
+        range lets the broadphase drop every link pair that is apart.
+        """
+        if not self.has_obstacle:
+            return False
+        w = self.world
+        self.set_theta(theta)
+        pts = pb.getClosestPoints(w.robot, w.obstacle, 0.0, physicsClientId=w.cid)
+        return any(pt[8] <= 0.0 for pt in pts)
 
     def cube_distance(self, theta: np.ndarray, limit: float) -> float:
         """Robot-cube distance (m) at ``theta``, capped at ``limit``."""

@@ -10,13 +10,21 @@ from __future__ import annotations
 import numpy as np
 
 from neuroplan.errors import NeuroplanError
+from neuroplan.sim.queries import quat_angle, yaw_box_distance
 from neuroplan.sim.scene import Scene, Setup
+from neuroplan.sim.world import tool_offset
 
 # EE point above the cube's top face at the goal (m): inside magnet_radius of the cube centre
 # (cube_size / 2 + 0.01 = 0.035 m for the reference 5 cm cube) without touching the cube.
 GOAL_HOVER = 0.01
 GOAL_IK_TOL = 0.003  # m
 GOAL_ROT_TOL = 0.05  # rad, magnet axis vs straight down
+# Planar chain of kuka_iiwa/model.urdf with joints 3, 5, 7 at zero (joint origins, m).
+SHOULDER_Z = 0.1575 + 0.2025  # base to the joint-2 axis
+UPPER_ARM = 0.2045 + 0.2155  # joint 2 to joint 4
+FOREARM = 0.1845 + 0.2155  # joint 4 to joint 6
+WRIST_TO_FLANGE = 0.081  # joint 6 to the link-7 frame
+JOINT_2_4_6_LIMIT = 2.094  # rad (URDF: +-2.0944)
 # Start configurations are drawn within this many radians of theta_goal per joint (and the joint
 # limits): an expert then needs at most ~START_SPREAD / dq_max steps per joint, which keeps expert
 # trajectories inside max_states (52) with room for a detour around the obstacle.
@@ -26,6 +34,7 @@ START_CUBE_CLEARANCE = 0.05  # m, start arm to cube
 OBSTACLE_CUBE_MARGIN = 0.03  # m, box to cube: the cube stays graspable and never overlaps
 START_ATTEMPTS = 200
 OBSTACLE_ATTEMPTS = 40
+PREFILTER_SLACK = 1e-4  # m: the point prefilter rejects only boxes clearly within clearance
 SETUP_ATTEMPTS = 60
 
 
@@ -38,31 +47,52 @@ def down_quat(yaw: float) -> np.ndarray:
     """(4,) xyzw flange orientation with its z axis (the magnet axis) pointing straight down.
 
     ``yaw_quat(yaw) * Ry(pi)``: the flange x axis points back toward the base for a goal at
-    azimuth ``yaw``, which is what :func:`goal_rest_pose` gives with joint 7 at 0 (no wrist twist).
+    azimuth ``yaw``, which is what :func:`reach_down_ik` gives (joint 7 at 0, no wrist twist).
     """
     return np.array([-np.sin(yaw / 2.0), np.cos(yaw / 2.0), 0.0, 0.0])
 
 
-def goal_rest_pose(azimuth: float) -> np.ndarray:
-    """(7,) elbow-up reach-down posture facing ``azimuth``: IK seed and null-space rest pose."""
-    return np.array([azimuth, 0.7, 0.0, -1.4, 0.0, 1.0, 0.0])
+def reach_down_ik(target: np.ndarray, flange_to_ee: float) -> np.ndarray | None:
+    """(7,) closed-form configuration with the EE point at ``target`` (3,) and the magnet straight down.
+
+    With joints 3, 5 and 7 at zero the iiwa is a planar 3R arm in the vertical plane at azimuth
+    ``theta_1`` (every link offset of ``kuka_iiwa/model.urdf`` lies along its link); pointing the
+    tool down fixes the third link, leaving the two-link elbow-up triangle. ``flange_to_ee`` (m) is
+    the link-7 joint-to-EE-point length beyond the wrist. None if out of reach or joint limits.
+    """
+    x, y, z = (float(v) for v in target)
+    wx = float(np.hypot(x, y))
+    wz = z + WRIST_TO_FLANGE + flange_to_ee - SHOULDER_Z  # wrist centre relative to the shoulder
+    cos_elbow = (wx * wx + wz * wz - UPPER_ARM**2 - FOREARM**2) / (2.0 * UPPER_ARM * FOREARM)
+    if abs(cos_elbow) > 1.0:
+        return None
+    elbow = float(np.arccos(cos_elbow))  # > 0: elbow up
+    inner = np.arctan2(FOREARM * np.sin(elbow), UPPER_ARM + FOREARM * np.cos(elbow))
+    upper = float(np.arctan2(wx, wz) - inner)
+    # Link directions from vertical are theta_2, theta_2 - theta_4 and theta_2 - theta_4 + theta_6.
+    theta = np.array([np.arctan2(y, x), upper, 0.0, -elbow, 0.0, np.pi - upper - elbow, 0.0])
+    if np.any(np.abs(theta[[1, 3, 5]]) > JOINT_2_4_6_LIMIT):
+        return None
+    return theta
 
 
-def goal_configuration(scene: Scene, goal_xyz: np.ndarray, azimuth: float | None = None) -> np.ndarray | None:
-    """(7,) collision-agnostic IK with the EE point ``GOAL_HOVER`` above the top of the cube centred at
-    ``goal_xyz`` (3,), magnet straight down; None if IK fails or the EE point is outside
-    ``magnet_radius`` of the cube centre. ``azimuth`` defaults to the cube's direction from the base."""
+def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
+    """(7,) configuration with the EE point ``GOAL_HOVER`` above the top of the cube centred at
+    ``goal_xyz`` (3,), magnet straight down, collision-agnostic; None if unreachable.
+
+    Closed form (:func:`reach_down_ik`), checked by the simulator's FK: position within
+    ``GOAL_IK_TOL``, magnet axis within ``GOAL_ROT_TOL`` of straight down, EE point inside
+    ``magnet_radius`` of the cube centre.
+    """
     cfg = scene.cfg
     goal_xyz = np.asarray(goal_xyz, dtype=np.float64)
-    if azimuth is None:
-        azimuth = float(np.arctan2(goal_xyz[1], goal_xyz[0]))
     target = goal_xyz + np.array([0.0, 0.0, cfg.cube_size / 2.0 + GOAL_HOVER])
-    theta_goal = scene.ik(
-        target, down_quat(azimuth), seed_theta=goal_rest_pose(azimuth), tol=GOAL_IK_TOL, rot_tol=GOAL_ROT_TOL
-    )
+    theta_goal = reach_down_ik(target, tool_offset(cfg))
     if theta_goal is None:
         return None
-    ee, _ = scene.fk(theta_goal)
+    ee, q = scene.fk(theta_goal)
+    if np.linalg.norm(ee - target) > GOAL_IK_TOL or quat_angle(q, down_quat(theta_goal[0])) > GOAL_ROT_TOL:
+        return None
     return theta_goal if np.linalg.norm(ee - goal_xyz) <= cfg.magnet_radius else None
 
 
@@ -73,7 +103,7 @@ def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np
     azimuth = rng.uniform(-cfg.goal_azimuth, cfg.goal_azimuth)
     yaw = rng.uniform(-np.pi, np.pi)
     goal_xyz = np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), cfg.cube_size / 2.0])
-    theta_goal = goal_configuration(scene, goal_xyz, azimuth)
+    theta_goal = goal_configuration(scene, goal_xyz)
     if theta_goal is None:
         return None
     return goal_xyz, yaw_quat(yaw), theta_goal
@@ -112,16 +142,24 @@ def _sample_obstacle(
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Box pose near the start-EE/goal midpoint keeping start, goal and cube clear, or None."""
     cfg = scene.cfg
-    half_z = cfg.obstacle_size[2] / 2.0
+    half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0
     centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
+    # Points inside the arm at the goal and at the start: a box near one of them is certainly too
+    # close, which rejects most draws without a collision query (same decisions, several x cheaper).
+    inside = np.concatenate([scene.axis_points(theta_goal), scene.axis_points(theta0)])
     for _ in range(OBSTACLE_ATTEMPTS):
         xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=3)
-        quat = yaw_quat(rng.uniform(-np.pi, np.pi))
-        xyz[2] = max(xyz[2], half_z)  # the box stands on (or floats above) the table, never below it
-        scene._set_query_scene(goal_xyz, goal_quat, xyz, quat)
-        if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) < OBSTACLE_CUBE_MARGIN:
+        yaw = rng.uniform(-np.pi, np.pi)
+        xyz[2] = max(xyz[2], half[2])  # the box stands on (or floats above) the table, never below it
+        if yaw_box_distance(inside, xyz, yaw, half) < cfg.clearance - PREFILTER_SLACK:
             continue
-        if scene.collision_free(theta0) and scene.collision_free(theta_goal):
+        quat = yaw_quat(yaw)
+        scene._set_query_scene(goal_xyz, goal_quat, xyz, quat)
+        # Table and self contact of both configurations were checked without the box; only the box
+        # is new. Most likely rejection first: the arm reaching down to the cube.
+        if not scene.clear_of_obstacle(theta_goal) or not scene.clear_of_obstacle(theta0):
+            continue
+        if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) >= OBSTACLE_CUBE_MARGIN:
             return xyz, quat
     return None
 
@@ -139,6 +177,8 @@ def sample_setup(scene: Scene, rng: np.random.Generator, with_obstacle: bool) ->
                 continue
             goal_xyz, goal_quat, theta_goal = goal
             scene._set_query_scene(goal_xyz, goal_quat, None, None)
+            if not scene.collision_free(theta_goal):  # table or self contact; the box comes later
+                continue
             start = _sample_start(scene, rng, theta_goal, goal_xyz)
             if start is None:
                 continue

@@ -328,6 +328,18 @@ class Scene:
         """Minimum robot-obstacle distance (m) at ``theta`` (7,); negative = penetration, inf = none."""
         return self._qry.obstacle_distance(theta)
 
+    def clear_of_obstacle(self, theta: np.ndarray) -> bool:
+        """Whether the robot at ``theta`` (7,) is farther than ``clearance`` from the box (static copy)."""
+        return self._qry.clear_of_obstacle(theta)
+
+    def axis_points(self, theta: np.ndarray) -> np.ndarray:
+        """(M, 3) points inside the robot along its link-frame chain at ``theta`` (7,)."""
+        return self._qry.axis_points(theta)
+
+    def penetrates(self, theta: np.ndarray) -> bool:
+        """Whether the robot at ``theta`` (7,) touches or penetrates the obstacle (static copy)."""
+        return self._qry.penetrates(theta)
+
     def _self_contact(self, theta: np.ndarray) -> bool:
         return self._qry.self_contact(theta)
 

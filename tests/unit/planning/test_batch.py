@@ -96,10 +96,17 @@ def test_plan_queries(model_path: Path, query_path: Path, rows: list[dict], tmp_
     # An untrained TM proposes the evenly spaced start->goal joint line: waypoint 0 is near theta_start.
     first = np.stack(df[df["waypoint"] == 0]["theta"])
     np.testing.assert_allclose(first[0], rows[0]["theta_start"], atol=0.5)
-    # Same inputs -> byte-identical output; the batch size does not change the plans.
+    # Same inputs and batch size -> byte-identical output.
+    again = tmp_path / "again.parquet"
+    plan_queries(model_path, query_path, again, batch_size=3, progress=False)
+    assert out.read_bytes() == again.read_bytes()
+    # Another batch size changes the plans only within float32 rounding (GEMM blocking differs).
     out2 = tmp_path / "plans2.parquet"
     plan_queries(model_path, query_path, out2, batch_size=256, progress=False)
-    assert out.read_bytes() == out2.read_bytes()
+    df2 = pq.read_table(out2).to_pandas()
+    for col in ("theta", "ef_xyz"):
+        np.testing.assert_allclose(np.stack(df2[col]), np.stack(df[col]), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(df2["mgt"], df["mgt"], rtol=0, atol=1e-6)
     assert not list(tmp_path.glob("*.tmp"))
 
 
