@@ -54,6 +54,7 @@ fm:
   head_hidden: 128
   activation: tanh
   head_weights: {}
+  cube_gate: true
   train:
     lr: 0.001
     weight_decay: 0.0001

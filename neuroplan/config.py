@@ -108,6 +108,7 @@ class FMConfig:
     head_hidden: int = _f(128, "hidden width of each output head", ge=1)
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
     head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
+    cube_gate: bool = _f(True, "scale the cube heads' change by a learned gate: a resting cube is copied")
     train: TrainConfig = _f(TrainConfig(), "optimisation")
 
 

@@ -16,6 +16,11 @@ Each ``delta`` is ``mean_r + std_r * head_output`` with per-element residual sta
 std_r)`` from the training split (buffers, saved in checkpoints). The last layer of every head starts
 at zero, so training starts from the identity dynamics.
 
+The cube moves only while attached or pushed, yet its residual spread comes from those rows. With
+``cube_gate`` the ``g_xyz`` and ``g_R`` changes are multiplied by ``sigmoid(gate)``, one learned logit
+per row from the trunk: the model can switch the cube's change off and copy a resting cube exactly,
+instead of having to output an exact zero on a scale set by the moving cubes.
+
 Obstacle presence never changes within a step, so rows whose input carries the "no obstacle"
 sentinel get the sentinel ``-2`` back in all seven obstacle slots, exactly; those slots are then not
 unit quaternions (the losses normalise both sides, so they score 0).
@@ -51,6 +56,7 @@ _MAX_HEAD = max(h.size for h in STATE_HEADS)
 _THETA, _MGT, _DTHETA = STATE["theta"].slice, STATE["mgt"].slice, ACTION["dtheta"].slice
 _O_COLS = np.arange(OBSTACLE_SLICE.start, OBSTACLE_SLICE.stop)
 _O_COLS_T = torch.as_tensor(_O_COLS)
+_CUBE_COLS = torch.as_tensor([i for h in ("g_xyz", "g_R") for i in range(STATE_DIM)[STATE[h].slice]])
 
 
 def obstacle_mask(s: Tensor) -> Tensor:
@@ -102,6 +108,11 @@ class ForwardModel(nn.Module):
         self.head_b = nn.Parameter(torch.zeros(n_heads, _MAX_HEAD))
         flat = [i * _MAX_HEAD + j for i, h in enumerate(STATE_HEADS) for j in range(h.size)]
         self.register_buffer("_flat_index", torch.tensor(flat), persistent=False)
+        # Zero weights, zero bias: the gate starts half open for every row.
+        self.cube_gate = nn.Linear(d, 1) if cfg.cube_gate else None
+        if self.cube_gate is not None:
+            nn.init.zeros_(self.cube_gate.weight)
+            nn.init.zeros_(self.cube_gate.bias)
 
     @torch.no_grad()
     def fit_normalization(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> ForwardModel:
@@ -123,11 +134,17 @@ class ForwardModel(nn.Module):
         lead = s.shape[:-1]
         s2, a2 = s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM)
         x = self.in_norm(torch.cat([s2, a2], dim=-1))  # (N, 37)
-        h = self.head_act(self.head_hidden(self.trunk(x)))  # (N, H * hh)
+        z = self.trunk(x)  # (N, d)
+        h = self.head_act(self.head_hidden(z))  # (N, H * hh)
         h = h.view(h.shape[0], self.head_w.shape[0], -1)  # (N, H, hh)
         out = torch.einsum("nhk,hkm->nhm", h, self.head_w) + self.head_b  # (N, H, max_size)
         out = out.flatten(1).index_select(1, self._flat_index)  # (N, 29) head-ordered = state order
-        y = _base(s2, a2) + self.res_norm.inverse(out)  # (N, 29)
+        delta = self.res_norm.inverse(out)  # (N, 29)
+        if self.cube_gate is not None:
+            scale = torch.ones_like(delta)
+            scale[:, _CUBE_COLS] = torch.sigmoid(self.cube_gate(z))  # (N, 1) broadcast over 7 columns
+            delta = delta * scale
+        y = _base(s2, a2) + delta  # (N, 29)
         parts = []
         for hd in STATE_HEADS:
             part = y[:, hd.slice]

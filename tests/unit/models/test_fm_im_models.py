@@ -87,3 +87,25 @@ def test_normalisation_buffers_in_state_dict() -> None:
     assert (fm.in_norm.std > 0).all()
     with pytest.raises(ValueError):
         fm.in_norm.set_stats(torch.zeros(37), torch.zeros(37))
+
+
+def test_closed_cube_gate_copies_the_cube_and_leaves_other_heads() -> None:
+    s, a, s_next = random_batch(48, seed=3)
+    s_next[:, STATE["g_xyz"].slice] += 0.01  # moving cubes set a non-zero residual mean and spread
+    torch.manual_seed(0)
+    gated, plain = ForwardModel(SMALL_FM), ForwardModel(FMConfig(trunk=[32], head_hidden=16, cube_gate=False))
+    plain.load_state_dict({k: v for k, v in gated.state_dict().items() if not k.startswith("cube_gate")})
+    for fm in (gated, plain):
+        fm.fit_normalization(s, a, s_next)
+    with torch.no_grad():
+        gated.cube_gate.bias.fill_(-60.0)  # gate shut: sigmoid = 1e-26
+    st, at = torch.as_tensor(s).float(), torch.as_tensor(a).float()
+    out_g, out_p = gated(st, at).detach(), plain(st, at).detach()
+    cube = np.r_[STATE["g_xyz"].slice, STATE["g_R"].slice]
+    ref = torch.as_tensor(s[:, cube]).float()
+    torch.testing.assert_close(out_g[:, cube[:3]], ref[:, :3], atol=1e-6, rtol=0)
+    torch.testing.assert_close(out_g[:, cube[3:]], torch.nn.functional.normalize(ref[:, 3:], dim=-1))
+    assert (out_p[:, cube[:3]] - ref[:, :3]).abs().max() > 5e-3  # ungated: the residual mean is added
+    others = np.setdiff1d(np.arange(STATE_DIM), cube)
+    torch.testing.assert_close(out_g[:, others], out_p[:, others])
+    assert not any(k.startswith("cube_gate") for k in plain.state_dict())
