@@ -10,6 +10,8 @@ run resumes without redoing finished work. ``meta.json`` is written only after e
 from __future__ import annotations
 
 import os
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -29,6 +31,7 @@ from rich.progress import (
 
 from neuroplan.data.schema import part_metadata, write_part
 
+PARENT_POLL_S = 0.2  # how often a worker checks that its parent is still alive
 ShardFn = Callable[[Any, int, np.random.SeedSequence], tuple[Any, dict]]
 
 
@@ -82,6 +85,21 @@ def _clean(plan: ShardPlan, out_dir: Path) -> None:
         f.unlink()
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker as soon as the parent is gone (SIGTERM, SIGKILL, crash).
+
+    Without it a killed parent's workers would finish their current shard first. Their unfinished
+    shard is only a temp file, which the next run deletes.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True) -> list[dict]:
     """Generate every missing shard in parallel; returns per-shard stats in index order."""
     out_dir = Path(out_dir)
@@ -111,7 +129,12 @@ def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: 
                 progress.advance(task)
         else:
             # spawn: PyBullet clients and OMPL do not survive a fork of a parent that holds them.
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            with ProcessPoolExecutor(
+                workers,
+                mp_context=get_context("spawn"),
+                initializer=_exit_with_parent,
+                initargs=(os.getpid(),),
+            ) as pool:
                 pending = {pool.submit(run_shard, plan, out_dir, i): i for i in todo}
                 try:
                     while pending:

@@ -109,6 +109,27 @@ gen_trajectories(tiny_params(), Path({root!r}))
 """
 
 
+def _children(pid: int) -> list[int]:
+    """PIDs whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Running (not gone, not a zombie waiting to be reaped)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_path):
     """SIGKILL a real generation process after its first shard, then rerun: nothing finished is
     redone, nothing partial survives, and the datasets equal the uninterrupted fixture run."""
@@ -146,3 +167,38 @@ def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_p
         assert not list((tmp_path / name).glob(".*.tmp"))
     for name, ident in kept.items():
         assert _ident(d3 / name) == ident, f"finished shard {name} was regenerated"
+
+
+_POOL_RUN = """
+from pathlib import Path
+from neuroplan.config import SceneConfig
+from neuroplan.data.shards import ShardPlan, run_shards
+from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+job = TransitionJob(SceneConfig(), 4000, 1000, 1, category_fractions(0.9, 0.8), 0.05)
+plan = ShardPlan("d2", generate_transition_shard, job, job.n_shards, "orphans", 7)
+run_shards(plan, Path({out!r}), workers=2, show_progress=False)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: signal.Signals) -> None:
+    """No orphans: a killed parent's pool workers stop within seconds, not after their shard."""
+    code = textwrap.dedent(_POOL_RUN).format(out=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=PROJECT, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers := [p for p in _children(proc.pid) if _alive(p)]) < 2:
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            assert time.monotonic() < deadline, "no worker pool within 60 s"
+            time.sleep(0.05)
+        time.sleep(2.0)  # the workers are now inside their first shard (~2-4 s each)
+        os.kill(proc.pid, sig)
+    finally:
+        proc.wait(30)
+        proc.stderr.close()
+    assert proc.returncode == -sig
+    deadline = time.monotonic() + 5
+    while alive := [p for p in workers if _alive(p)]:
+        assert time.monotonic() < deadline, f"workers {alive} outlived their killed parent"
+        time.sleep(0.05)
+    assert not list(tmp_path.glob("part-*.parquet")), "the kill should land before any shard finished"
