@@ -53,6 +53,7 @@ from neuroplan.models.normalization import (
 )
 
 _MAX_HEAD = max(h.size for h in STATE_HEADS)
+CUBE_GATE_INIT_LOGIT = -4.0  # sigmoid = 0.018
 _THETA, _MGT, _DTHETA = STATE["theta"].slice, STATE["mgt"].slice, ACTION["dtheta"].slice
 _O_COLS = np.arange(OBSTACLE_SLICE.start, OBSTACLE_SLICE.stop)
 _O_COLS_T = torch.as_tensor(_O_COLS)
@@ -108,11 +109,13 @@ class ForwardModel(nn.Module):
         self.head_b = nn.Parameter(torch.zeros(n_heads, _MAX_HEAD))
         flat = [i * _MAX_HEAD + j for i, h in enumerate(STATE_HEADS) for j in range(h.size)]
         self.register_buffer("_flat_index", torch.tensor(flat), persistent=False)
-        # Zero weights, zero bias: the gate starts half open for every row.
+        # The gate starts nearly shut for every row (zero weights): most cubes rest, so "copy the
+        # cube" is the right start, and the moving rows open it. Half open (logit 0) trained to
+        # g_R errors ~5x larger on the default profile (docs/DECISIONS.md).
         self.cube_gate = nn.Linear(d, 1) if cfg.cube_gate else None
         if self.cube_gate is not None:
             nn.init.zeros_(self.cube_gate.weight)
-            nn.init.zeros_(self.cube_gate.bias)
+            nn.init.constant_(self.cube_gate.bias, CUBE_GATE_INIT_LOGIT)
 
     @torch.no_grad()
     def fit_normalization(self, s: np.ndarray, a: np.ndarray, s_next: np.ndarray) -> ForwardModel:
