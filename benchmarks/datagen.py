@@ -75,7 +75,7 @@ def main() -> None:
             if name not in args.only:
                 continue
             fn = generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
-            plan = ShardPlan(name, fn, job, 1, f"bench-{name}", args.seed)
+            plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
             seconds = _timed(plan, Path(tmp) / name, procs)
             rates[name] = job.n_total / (seconds * procs)
     console = Console()

@@ -19,7 +19,7 @@ TOUCH_TOL = 0.0
 # Range (m) of the obstacle-distance query; farther than this reads as ``inf``.
 DISTANCE_RANGE = 5.0
 # Points per link on the chain of link frames (base top, joint origins, EE point): every one lies
-# inside the robot's collision geometry (tests/unit/sim/test_queries.py checks it), so a box within
+# inside the robot's collision geometry (tests/unit/sim/test_sim_queries.py checks it), so a box within
 # ``clearance`` of one of them is certainly within ``clearance`` of the robot.
 AXIS_POINTS_PER_LINK = 5
 BASE_TOP = (0.0, 0.0, 0.1575)  # joint-1 origin in the base frame (kuka_iiwa/model.urdf)
@@ -163,10 +163,11 @@ class QueryWorld:
         """Obstacle distance > clearance, no robot link (base excepted) on the table, no self contact."""
         w = self.world
         cid, robot = w.cid, w.robot
+        self.set_theta(theta)
         # Cheapest decisive test first: one closest-points query against the box.
-        if not self.clear_of_obstacle(theta):
+        clearance = self.cfg.clearance
+        if self.has_obstacle and pb.getClosestPoints(robot, w.obstacle, clearance, physicsClientId=cid):
             return False
-        self.set_theta(theta)  # clear_of_obstacle skips it when there is no box
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
             if pt[8] > TOUCH_TOL:

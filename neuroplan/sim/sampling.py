@@ -57,8 +57,9 @@ def reach_down_ik(target: np.ndarray, flange_to_ee: float) -> np.ndarray | None:
 
     With joints 3, 5 and 7 at zero the iiwa is a planar 3R arm in the vertical plane at azimuth
     ``theta_1`` (every link offset of ``kuka_iiwa/model.urdf`` lies along its link); pointing the
-    tool down fixes the third link, leaving the two-link elbow-up triangle. ``flange_to_ee`` (m) is
-    the link-7 joint-to-EE-point length beyond the wrist. None if out of reach or joint limits.
+    tool down fixes the third link, leaving the two-link elbow-up triangle. ``flange_to_ee`` (m):
+    link-7 frame to the EE point along the tool axis (:func:`~neuroplan.sim.world.tool_offset`).
+    None if out of reach or beyond the joint limits.
     """
     x, y, z = (float(v) for v in target)
     wx = float(np.hypot(x, y))
