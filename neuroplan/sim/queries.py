@@ -50,18 +50,22 @@ def quat_angle(q1: np.ndarray, q2: np.ndarray) -> float:
     return float(2.0 * np.arccos(np.clip(abs(float(np.dot(q1, q2))), 0.0, 1.0)))
 
 
-def yaw_box_distance(points: np.ndarray, box_xyz: np.ndarray, yaw: float, half_extents: np.ndarray) -> float:
-    """Smallest Euclidean distance (m) of ``points`` (N, 3) to a solid box (0 if one is inside).
+def yaw_box_distance(
+    points: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, half_extents: np.ndarray
+) -> np.ndarray:
+    """(B,) smallest Euclidean distance (m) of ``points`` (N, 3) to each of B solid boxes (0 inside).
 
-    The box is centred at ``box_xyz`` (3,), rotated by ``yaw`` (rad) about world z, with
+    Box b is centred at ``box_xyz[b]`` (B, 3), rotated by ``yaw[b]`` (B,) rad about world z, with
     ``half_extents`` (3,) along its own axes.
     """
-    c, s = np.cos(yaw), np.sin(yaw)
-    d = np.asarray(points) - box_xyz  # (N, 3)
-    ex = np.maximum(np.abs(c * d[:, 0] + s * d[:, 1]) - half_extents[0], 0.0)
-    ey = np.maximum(np.abs(c * d[:, 1] - s * d[:, 0]) - half_extents[1], 0.0)
-    ez = np.maximum(np.abs(d[:, 2]) - half_extents[2], 0.0)
-    return float(np.sqrt((ex * ex + ey * ey + ez * ez).min()))
+    pts = np.asarray(points, dtype=np.float64)
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]  # (B, 1)
+    dx = pts[None, :, 0] - box_xyz[:, 0, None]  # (B, N)
+    dy = pts[None, :, 1] - box_xyz[:, 1, None]
+    ex = np.maximum(np.abs(c * dx + s * dy) - half_extents[0], 0.0)
+    ey = np.maximum(np.abs(c * dy - s * dx) - half_extents[1], 0.0)
+    ez = np.maximum(np.abs(pts[None, :, 2] - box_xyz[:, 2, None]) - half_extents[2], 0.0)
+    return np.sqrt((ex * ex + ey * ey + ez * ez).min(axis=1))
 
 
 class QueryWorld:

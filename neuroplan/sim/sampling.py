@@ -145,23 +145,23 @@ def _sample_obstacle(
     cfg = scene.cfg
     half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0
     centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
-    # Points inside the arm at the goal and at the start: a box near one of them is certainly too
-    # close, which rejects most draws without a collision query (same decisions, several x cheaper).
-    inside = np.concatenate([scene.axis_points(theta_goal), scene.axis_points(theta0)])
-    for _ in range(OBSTACLE_ATTEMPTS):
-        xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=3)
-        yaw = rng.uniform(-np.pi, np.pi)
-        xyz[2] = max(xyz[2], half[2])  # the box stands on (or floats above) the table, never below it
-        if yaw_box_distance(inside, xyz, yaw, half) < cfg.clearance - PREFILTER_SLACK:
-            continue
-        quat = yaw_quat(yaw)
-        scene._set_query_scene(goal_xyz, goal_quat, xyz, quat)
+    # All draws at once, then a numpy prefilter: points inside the arm at the goal (where ~9 in 10
+    # draws hit it), and a box within clearance of one of them is certainly too close. Only the
+    # survivors get collision queries; the decisions are the same as querying every draw.
+    n = OBSTACLE_ATTEMPTS
+    xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=(n, 3))
+    xyz[:, 2] = np.maximum(xyz[:, 2], half[2])  # the box stands on (or floats above) the table
+    yaw = rng.uniform(-np.pi, np.pi, size=n)
+    near = yaw_box_distance(scene.axis_points(theta_goal), xyz, yaw, half) < cfg.clearance - PREFILTER_SLACK
+    for k in np.flatnonzero(~near):
+        quat = yaw_quat(yaw[k])
+        scene._set_query_scene(goal_xyz, goal_quat, xyz[k], quat)
         # Table and self contact of both configurations were checked without the box; only the box
         # is new. Most likely rejection first: the arm reaching down to the cube.
         if not scene.clear_of_obstacle(theta_goal) or not scene.clear_of_obstacle(theta0):
             continue
         if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) >= OBSTACLE_CUBE_MARGIN:
-            return xyz, quat
+            return xyz[k].copy(), quat
     return None
 
 

@@ -83,10 +83,19 @@ def test_yaw_box_distance_is_point_to_box_distance() -> None:
     inside = centre + 0.9 * half @ axes
     face = centre + (half[0] + 0.03) * axes[0]  # 3 cm beyond the +x face
     corner = centre + (half + 0.01) @ axes  # 1 cm beyond a corner along each box axis
-    assert yaw_box_distance(inside[None], centre, yaw, half) == 0.0
-    assert yaw_box_distance(face[None], centre, yaw, half) == pytest.approx(0.03)
-    assert yaw_box_distance(corner[None], centre, yaw, half) == pytest.approx(np.sqrt(3) * 0.01)
-    assert yaw_box_distance(np.stack([face, corner]), centre, yaw, half) == pytest.approx(np.sqrt(3) * 0.01)
+
+    def dist(points: np.ndarray) -> float:
+        return float(yaw_box_distance(np.atleast_2d(points), centre[None], np.array([yaw]), half)[0])
+
+    assert dist(inside) == 0.0
+    assert dist(face) == pytest.approx(0.03)
+    assert dist(corner) == pytest.approx(np.sqrt(3) * 0.01)
+    assert dist(np.stack([face, corner])) == pytest.approx(np.sqrt(3) * 0.01)
+    # B boxes at once: the same box shifted 1 m up is 1 m - 0.1 m above the face point's height.
+    many = yaw_box_distance(
+        face[None], np.stack([centre, centre + np.array([0, 0, 1.0])]), np.array([yaw, yaw]), half
+    )
+    assert many == pytest.approx([0.03, np.hypot(0.03, 0.9)])
 
 
 def test_prefilter_changes_no_sampling_decision(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
