@@ -3,8 +3,10 @@
 The expert plans collision-free in joint space with OMPL RRT-Connect (edges checked every
 ``edge_resolution`` rad), shortcut-smooths the path, time-parameterises it into env steps with
 |dtheta| <= dq_max, executes it in the simulator one env step per waypoint and finishes with a
-magnet-on step. A trajectory is kept only if the executed run never touches the obstacle, ends
-with the cube attached and has at most ``max_states`` states; rejections are counted by reason.
+magnet-on step. A trajectory is kept only if the executed run never touches the obstacle, leaves
+the cube where it lies until the magnet step (position control lags the plan, and about one run in
+ten grazed the cube on the final descent and pushed it), ends with the cube attached and has at
+most ``max_states`` states; rejections are counted by reason.
 """
 
 from __future__ import annotations
@@ -15,11 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from neuroplan.codec import encode_action
+from neuroplan.codec import STATE, encode_action
 from neuroplan.config import PlannerConfig, SceneConfig
 from neuroplan.errors import NeuroplanError
 
-REJECT_REASONS = ("no_ik", "planner_timeout", "too_long", "collision", "not_attached")
+REJECT_REASONS = ("no_ik", "planner_timeout", "too_long", "collision", "cube_disturbed", "not_attached")
+_G_XYZ = STATE["g_xyz"].slice
+CUBE_DISTURB_TOL = 1e-3  # m: the cube centre may move this much (contact jitter) before the magnet step
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,9 @@ def execute_expert(
     while len(states) < max_states - 1 and np.abs(states[-1][:7] - goal).max() > settle_tol:
         if not advance(goal, 0):
             return ExpertResult("collision")
+    cube = np.array([st[_G_XYZ] for st in states])  # (L, 3)
+    if np.linalg.norm(cube - setup.goal_xyz, axis=1).max() > CUBE_DISTURB_TOL:
+        return ExpertResult("cube_disturbed")
     if not advance(goal, 1):
         return ExpertResult("collision")
     if not scene.attached:

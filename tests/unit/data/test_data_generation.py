@@ -11,8 +11,10 @@ from neuroplan.artifacts import read_meta
 from neuroplan.codec import ACTION_DIM, OBSTACLE_SLICE, STATE, STATE_DIM
 from neuroplan.data.schema import SCHEMA_VERSION, TRAJECTORY_SCHEMA, TRANSITION_SCHEMA
 from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
+from neuroplan.data.trajectories import CUBE_DISTURB_TOL
 
 MGT = STATE["mgt"].start
+G_XYZ = STATE["g_xyz"].slice
 TRANSITION_SETS = ("d1", "d2", "test")
 TRAJECTORY_SETS = ("d3", "tm_test")
 
@@ -157,4 +159,7 @@ def test_trajectory_datasets_shape_ratios_and_endings(trajectories, raw_tables, 
             assert np.array_equal(
                 states[:, OBSTACLE_SLICE], np.repeat(states[:1, OBSTACLE_SLICE], len(states), 0)
             )
+            # The arm never pushed the cube: it lies where the setup put it until the magnet step.
+            cube = states[:-1, G_XYZ]
+            assert np.linalg.norm(cube - cube[0], axis=1).max() <= CUBE_DISTURB_TOL + 1e-4, f"{name}[{i}]"
     assert d.obstacle_fraction == 0.9  # the D3 quota above is 9:1 (floor over the dataset)

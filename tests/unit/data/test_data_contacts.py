@@ -1,4 +1,5 @@
-"""The contact search behind colliding transitions: a clear start less than a step from the box."""
+"""Contact handling in data generation: the contact search behind colliding transitions, and the
+expert's rejection of runs that push the cube."""
 
 from __future__ import annotations
 
@@ -6,8 +7,12 @@ import numpy as np
 import pytest
 
 from neuroplan.config import SceneConfig
+from neuroplan.data.trajectories import execute_expert
 from neuroplan.data.transitions import _back_off, _contact_start
+from neuroplan.planning import time_parameterise
 from neuroplan.sim import Scene, sample_setup
+from neuroplan.sim.sampling import reach_down_ik
+from neuroplan.sim.world import tool_offset
 
 CFG = SceneConfig()
 
@@ -52,3 +57,16 @@ def test_back_off_bisects_to_the_resolution() -> None:
     out = _back_off(Wall(), np.zeros(7), e0, 0.01)
     assert 0.3 <= -out[0] <= 0.31
     assert _back_off(Wall(), np.zeros(7), -e0, 0.01) is None  # moving away from the exit never clears
+
+
+def test_expert_run_that_pushes_the_cube_is_rejected(scene: Scene) -> None:
+    """Driving the magnet down beside the cube's centre, through its top face, moves the cube."""
+    setup = sample_setup(scene, np.random.default_rng(3), with_obstacle=False)
+    push = reach_down_ik(setup.goal_xyz + np.array([0.02, 0.0, 0.01]), tool_offset(CFG))
+    assert push is not None
+    above = reach_down_ik(setup.goal_xyz + np.array([0.02, 0.0, 0.12]), tool_offset(CFG))
+    waypoints = time_parameterise(np.stack([setup.theta0, above, push]), CFG.dq_max)
+    assert execute_expert(scene, setup, waypoints, max_states=200).reason == "cube_disturbed"
+    # The same run ending above the cube leaves it alone, and is rejected only for not attaching.
+    waypoints = time_parameterise(np.stack([setup.theta0, above]), CFG.dq_max)
+    assert execute_expert(scene, setup, waypoints, max_states=200).reason == "not_attached"
