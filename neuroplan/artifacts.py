@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +73,21 @@ def git_commit(project_dir: Path | None = None) -> str | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def source_hash(paths: Iterable[Path]) -> str:
+    """Short hash of the ``*.py`` files under ``paths`` (files or folders), names and bytes.
+
+    Shards record it next to the params hash: a shard made by different generation code is stale
+    even when the params match, so a resumed run regenerates it instead of mixing code versions.
+    """
+    digest = hashlib.sha256()
+    for root in sorted(Path(p) for p in paths):
+        files = [root] if root.is_file() else sorted(root.rglob("*.py"))
+        for f in files:
+            digest.update(f"{f.relative_to(root.parent)}\0".encode())
+            digest.update(f.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def write_meta(out_dir: Path, schema_version: int, params_hash: str, counts: dict, **extra: Any) -> Path:

@@ -7,13 +7,17 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroplan.artifacts import write_json, write_meta
+from neuroplan.artifacts import source_hash, write_json, write_meta
 from neuroplan.config import DataConfig, PlannerConfig, SceneConfig, params_hash
 from neuroplan.data.schema import SCHEMA_VERSION
 from neuroplan.data.shards import ShardPlan, run_shards
 from neuroplan.data.trajectories import REJECT_REASONS, TrajectoryJob, generate_trajectory_shard
 from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
 from neuroplan.pipeline.context import StageContext
+
+_PACKAGE = Path(__file__).resolve().parents[1]  # the neuroplan package
+# The code a shard's bytes depend on (the planner too, for trajectories); see source_hash.
+_GENERATOR_SOURCES = (_PACKAGE / "sim", _PACKAGE / "data", _PACKAGE / "codec.py")
 
 
 def _transition_jobs(scene: SceneConfig, data: DataConfig) -> dict[str, TransitionJob]:
@@ -42,7 +46,10 @@ def generate_transitions(
             job_hash = params_hash(
                 scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
             )
-            plan = ShardPlan(name, generate_transition_shard, job, job.n_shards, job_hash, data.seed)
+            code = source_hash(_GENERATOR_SOURCES)
+            plan = ShardPlan(
+                name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
+            )
             stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
             n = sum(counts.values())
@@ -59,7 +66,15 @@ def generate_transitions(
                 "seconds": time.perf_counter() - start,
             }
             m["transitions_per_s"] = n / m["seconds"]
-            write_meta(outs[name], SCHEMA_VERSION, job_hash, counts=m, seed=data.seed, shards=job.n_shards)
+            write_meta(
+                outs[name],
+                SCHEMA_VERSION,
+                job_hash,
+                counts=m,
+                seed=data.seed,
+                shards=job.n_shards,
+                code_hash=code,
+            )
             metrics[name] = m
             run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
     write_json(metrics_path, metrics)
@@ -90,7 +105,10 @@ def generate_trajectories(
             job_hash = params_hash(
                 scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states
             )
-            plan = ShardPlan(name, generate_trajectory_shard, job, job.n_shards, job_hash, data.seed)
+            code = source_hash((*_GENERATOR_SOURCES, _PACKAGE / "planning"))
+            plan = ShardPlan(
+                name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
+            )
             stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             lengths = np.concatenate([s["lengths"] for s in stats])
             kept = int(sum(s["kept"] for s in stats))
@@ -117,6 +135,7 @@ def generate_trajectories(
                 counts=m,
                 seed=data.seed,
                 shards=job.n_shards,
+                code_hash=code,
                 length_histogram=hist,
             )
             metrics[name] = m

@@ -52,7 +52,9 @@ def test_every_dataset_has_expected_counts_shards_and_meta(tiny_data, raw_tables
         assert meta["seed"] == d.seed and meta["shards"] == len(parts)
         for p in parts:  # every shard carries its own metadata (job hash, index, stats)
             own = json.loads(pq.read_schema(p).metadata[b"neuroplan"])
-            assert own["job_hash"] == meta["params_hash"] and own["schema_version"] == SCHEMA_VERSION
+            # params and generator code: a shard from other code is stale even with the same params
+            assert own["job_hash"] == f"{meta['params_hash']}-{meta['code_hash']}"
+            assert own["schema_version"] == SCHEMA_VERSION
     for name in TRANSITION_SETS:
         assert raw_tables[name].schema == TRANSITION_SCHEMA
         assert tiny_data.transition_metrics[name]["transitions"] == sizes[name]
