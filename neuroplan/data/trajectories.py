@@ -4,8 +4,8 @@ The expert plans collision-free in joint space with OMPL RRT-Connect (edges chec
 ``edge_resolution`` rad), shortcut-smooths the path, time-parameterises it into env steps with
 |dtheta| <= dq_max, executes it in the simulator one env step per waypoint and finishes with a
 magnet-on step. A trajectory is kept only if the executed run never touches the obstacle, leaves
-the cube where it lies until the magnet step (position control lags the plan, and about one run in
-ten grazed the cube on the final descent and pushed it), ends with the cube attached and has at
+the cube where it lies until the magnet step (position control lags the plan, and 17 % of runs on
+the default profile grazed the cube on the final descent and pushed it), ends with the cube attached and has at
 most ``max_states`` states; rejections are counted by reason.
 """
 
