@@ -155,22 +155,26 @@ class QueryWorld:
         pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.robot, physicsClientId=w.cid)
         return any(pt[8] <= TOUCH_TOL for pt in pts)
 
+    def _near_box(self) -> bool:
+        """Whether the robot, as currently set, is within ``clearance`` of the obstacle (False if none)."""
+        w = self.world
+        return self.has_obstacle and bool(
+            pb.getClosestPoints(w.robot, w.obstacle, self.cfg.clearance, physicsClientId=w.cid)
+        )
+
     def clear_of_obstacle(self, theta: np.ndarray) -> bool:
         """Whether the robot at ``theta`` (7,) is farther than ``clearance`` from the obstacle (or none)."""
         if not self.has_obstacle:
             return True
-        w = self.world
         self.set_theta(theta)
-        return not pb.getClosestPoints(w.robot, w.obstacle, self.cfg.clearance, physicsClientId=w.cid)
+        return not self._near_box()
 
     def collision_free(self, theta: np.ndarray) -> bool:
         """Obstacle distance > clearance, no robot link (base excepted) on the table, no self contact."""
         w = self.world
         cid, robot = w.cid, w.robot
         self.set_theta(theta)
-        # Cheapest decisive test first: one closest-points query against the box.
-        clearance = self.cfg.clearance
-        if self.has_obstacle and pb.getClosestPoints(robot, w.obstacle, clearance, physicsClientId=cid):
+        if self._near_box():  # cheapest decisive test first: one closest-points query against the box
             return False
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
