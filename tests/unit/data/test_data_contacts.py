@@ -17,12 +17,6 @@ from neuroplan.sim.world import tool_offset
 CFG = SceneConfig()
 
 
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
-
-
 def test_contact_start_is_clear_and_one_step_from_penetration(scene: Scene) -> None:
     rng = np.random.default_rng(0)
     found = 0

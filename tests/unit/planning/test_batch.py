@@ -33,12 +33,6 @@ N_TIMESTEPS = 5
 
 
 @pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
-
-
-@pytest.fixture(scope="module")
 def setups(scene: Scene) -> list:
     return [sample_setup(scene, np.random.default_rng(i), with_obstacle=i % 2 == 0) for i in range(4)]
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from neuroplan.config import SceneConfig
 from neuroplan.sim import Scene, Setup
@@ -13,12 +12,6 @@ ID_QUAT = np.array([0.0, 0.0, 0.0, 1.0])
 GOAL = np.array([0.6, -0.4, CFG.cube_size / 2])
 # Forward reach, EE at about (0.62, 0, 0.29); rotating joint 1 sweeps the EE sideways.
 THETA_REACH = np.array([0.0, 0.7, 0.0, -1.4, 0.0, 1.0, 0.0])
-
-
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
 
 
 def _box_at(scene: Scene, theta: np.ndarray) -> Setup:

@@ -16,12 +16,6 @@ from neuroplan.sim.world import tool_offset
 CFG = SceneConfig()
 
 
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
-
-
 def _line_configs(scene: Scene, rng: np.random.Generator, n: int, seed: int) -> tuple[list, object]:
     setup = sample_setup(scene, np.random.default_rng(seed), with_obstacle=True)
     scene.load_setup(setup)

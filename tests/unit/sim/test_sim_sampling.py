@@ -15,12 +15,6 @@ from neuroplan.sim.sampling import OBSTACLE_CUBE_MARGIN
 CFG = SceneConfig()
 
 
-@pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
-
-
 def _check_common(scene: Scene, setup: Setup) -> None:
     goal = setup.goal_xyz
     assert goal[2] == pytest.approx(CFG.cube_size / 2)

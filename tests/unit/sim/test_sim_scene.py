@@ -15,12 +15,6 @@ CFG = SceneConfig()
 
 
 @pytest.fixture(scope="module")
-def scene() -> Scene:
-    with Scene(CFG) as s:
-        yield s
-
-
-@pytest.fixture(scope="module")
 def free_setup(scene: Scene) -> Setup:
     return sample_setup(scene, np.random.default_rng(11), with_obstacle=False)
 
