@@ -94,6 +94,7 @@ tm:
   grad_clip: 2.0
   eval_every: 10
   eval_queries: 200
+  val_fraction: 0.1
   seed: 0
   priors:
     spacing: 1.0

@@ -24,7 +24,8 @@ from neuroplan.config import FMConfig, IMConfig, TMConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.models.fm import ForwardModel
 from neuroplan.models.im import InverseModel
-from neuroplan.training.tm import fit_tm_phase, new_tm, plan
+from neuroplan.models.tm_inference import plan
+from neuroplan.training.tm import fit_tm_phase, new_tm
 
 SIZES = {"small 1x64": (1, 64), "large 2x256": (2, 256), "paper 2x768": (2, 768)}
 

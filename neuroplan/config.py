@@ -145,8 +145,13 @@ class TMConfig:
     grad_clip: float = _f(2.0, "gradient-norm clip", gt=0)
     eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
     eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
+    val_fraction: float = _f(0.1, "share of D3 trajectories held out for the validation loss", gt=0, le=0.5)
     seed: int = _f(0, "training seed", ge=0)
     priors: PriorWeights = _f(PriorWeights(), "geometric prior weights")
+
+
+# The TM training phases, in the order a variant runs them (each is one cached DVC stage).
+TM_PHASES: tuple[str, ...] = ("supervised", "priors", "rectify")
 
 
 @dataclass(frozen=True)
@@ -157,6 +162,12 @@ class VariantConfig:
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
+
+    def phase_epochs(self, phase: str) -> int:
+        """Epochs of ``phase`` (one of ``TM_PHASES``)."""
+        return {"supervised": self.supervised_epochs, "priors": self.prior_epochs}.get(
+            phase, self.rectify_epochs
+        )
 
 
 _DEFAULT_VARIANTS = {

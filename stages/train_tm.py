@@ -3,12 +3,13 @@
 import os
 from pathlib import Path
 
+from neuroplan.config import TM_PHASES
 from neuroplan.pipeline.entry import stage_main
 from neuroplan.pipeline.tm_stages import train_tm_stage
 
 
 def _extra(parser) -> None:
-    parser.add_argument("--phase", choices=["supervised", "priors", "rectify"], required=True)
+    parser.add_argument("--phase", choices=TM_PHASES, required=True)
     parser.add_argument("--variant", required=True)
     parser.add_argument("--init", default="none", help="previous phase's folder, or 'none'")
     parser.add_argument("--fm", type=Path, default=None)

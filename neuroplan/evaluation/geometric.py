@@ -23,9 +23,14 @@ numpy (torch tensors are accepted and converted).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+import torch
 
 from neuroplan.codec import STATE, has_obstacle
+from neuroplan.data.tables import Trajectories
+from neuroplan.models.tm_inference import plan
 
 MOVE_THRESHOLD_M = 0.002  # a step below 2 mm counts as "not moving"
 _ZERO_LEN = 1e-9  # m; below this a segment has no direction
@@ -123,4 +128,36 @@ def geometric_metrics(
     return aggregate(per, has_obstacle(s0))
 
 
-__all__ = ["METRICS", "MOVE_THRESHOLD_M", "aggregate", "geometric_metrics", "path_metrics"]
+def evaluate_tm(model: torch.nn.Module, eval_set: Trajectories, n_queries: int) -> dict[str, float]:
+    """Geometric metrics of ``model``'s plans for the first ``n_queries`` of ``eval_set``."""
+    sub = eval_set.subset(np.arange(min(n_queries, len(eval_set))))
+    s0, sT = sub.endpoints()
+    return geometric_metrics(plan(model, s0, sT), s0, sT)
+
+
+def tm_eval_fn(
+    eval_set: Trajectories | None, n_queries: int, every: int, last_epoch: int
+) -> Callable[[torch.nn.Module, int], dict[str, float]] | None:
+    """The training loop's ``eval_fn``: ``tm_eval/<setup>/<metric>`` every ``every`` epochs and after
+    ``last_epoch`` (with no epochs: once, before training). ``None`` without an evaluation set."""
+    if eval_set is None or len(eval_set) == 0:
+        return None
+
+    def eval_fn(model: torch.nn.Module, epoch: int) -> dict[str, float]:
+        due = epoch == last_epoch or (epoch > 0 and epoch % every == 0)
+        if not due:
+            return {}
+        return {f"tm_eval/{k}": v for k, v in evaluate_tm(model, eval_set, n_queries).items()}
+
+    return eval_fn
+
+
+__all__ = [
+    "METRICS",
+    "MOVE_THRESHOLD_M",
+    "aggregate",
+    "evaluate_tm",
+    "geometric_metrics",
+    "path_metrics",
+    "tm_eval_fn",
+]

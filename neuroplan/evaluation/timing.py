@@ -30,7 +30,7 @@ def time_calls(fn: Callable[[int], object], n: int) -> list[float]:
 
 def time_tm(name: str, model, s0: np.ndarray, sT: np.ndarray, n: int, batch_size: int) -> list[dict]:
     """Single-query latency and per-query time within a batch of ``batch_size`` (B, 29) queries."""
-    from neuroplan.training.tm import plan
+    from neuroplan.models.tm_inference import plan
 
     plan(model, s0[:1], sT[:1])  # warm-up: first call allocates
     single = time_calls(

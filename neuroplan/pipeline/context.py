@@ -24,6 +24,7 @@ class StageContext:
     params_hash: str
     workers: int = 0
     show_progress: bool = True
+    device: str | None = None  # torch device for training ("cpu", "cuda", ...); None: CUDA if available
 
     def run(self, stage: str, variant: str | None = None):
         """An MLflow run for this stage execution (no-op when tracking is disabled)."""
@@ -39,6 +40,16 @@ class StageContext:
             tracking_uri=self.tracking_uri,
             project_dir=self.project_dir,
         )
+
+    def preflight(self) -> None:
+        """Check the tracking store before any work (seconds; one-line error naming the fix).
+
+        DVC has already removed the stage's outputs when the command starts, so failing fast here
+        loses no computed result; the cached outputs come back with ``dvc checkout``.
+        """
+        from neuroplan.tracking import check_store
+
+        check_store(self.tracking, self.tracking_uri, self.project_dir)
 
     def variant_run(self, stage: str, variant: str):
         """Log onto the variant's newest TM training run, so ``mlflow ui`` compares variants side by side."""

@@ -24,6 +24,9 @@ def stage_main(
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
     for name in paths:
         parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=Path, required=True)
+    parser.add_argument(
+        "--device", default=None, help="torch device for training (default: CUDA if available, else CPU)"
+    )
     if extra:
         extra(parser)
     args = parser.parse_args()
@@ -47,7 +50,17 @@ def stage_main(
             project_dir=Path.cwd(),
             params_hash=params_hash(*picked),
             workers=params.data.workers,
+            device=args.device,
         )
+        ctx.preflight()  # an unusable tracking store fails here, in seconds, before any work
         call(params, args, ctx)
 
     exit_on_user_error(run)
+
+
+def runtime_option(parser: argparse.ArgumentParser) -> None:
+    """``--runtime PATH``: where a stage writes its run-time figures (seconds, rates, git commit).
+
+    Kept out of meta.json and the metrics files, which identical work must reproduce byte for byte.
+    """
+    parser.add_argument("--runtime", type=Path, default=None, help="JSON file for run-time figures")

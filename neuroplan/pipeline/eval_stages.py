@@ -117,7 +117,7 @@ def _write_episodes(frame: pd.DataFrame, out_dir: Path) -> None:
 
 def figure_for_model(model_path: Path, dataset: Path, scene_cfg: SceneConfig, out: Path, n: int) -> Path:
     """3D figure of a model's planned EE paths on ``n`` obstacle and ``n`` obstacle-free test setups."""
-    from neuroplan.training.tm import load_tm, plan
+    from neuroplan.models.tm_inference import load_tm, plan
 
     test = read_trajectories(dataset)
     idx = np.concatenate(list(select_episodes(test, n, 0).values()))
@@ -141,7 +141,7 @@ def evaluate_tm_stage(
 ) -> dict:
     """Geometric metrics on the whole TM test set, simulator metrics on the fixed episodes, figure."""
     from neuroplan.evaluation.geometric import geometric_metrics
-    from neuroplan.training.tm import load_tm, plan
+    from neuroplan.models.tm_inference import load_tm, plan
 
     test = read_trajectories(tm_test_path)
     theta_goal = read_theta_goal(tm_test_path)
@@ -167,11 +167,12 @@ def evaluate_tm_stage(
     fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
     _plot_plans(pred, s0, sT, fig_idx, scene_cfg, figure_path, name)
     flat = {f"geo/{k}": v for k, v in geometric.items()} | flat_sim_metrics(sim)
+    # Outputs first: a tracking failure must not cost the stage what it computed.
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame)}, variant=name)
+    write_json(metrics_path, metrics)
     with ctx.variant_run("evaluate_tm", name) as run:
         run.log_metrics(flat)
         run.log_artifact(figure_path)
-    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame)}, variant=name)
-    write_json(metrics_path, metrics)
     return metrics
 
 
@@ -215,11 +216,12 @@ def evaluate_baselines_stage(
             frames.append(frame)
             metrics[name] = {"sim": summarise_episodes(frame)}
     _write_episodes(pd.concat(frames, ignore_index=True), out_dir)
+    # Outputs first: a tracking failure must not cost the stage what it computed.
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
+    write_json(metrics_path, metrics)
     with ctx.run("evaluate_baselines") as run:
         for name, m in metrics.items():
             run.log_metrics(flat_sim_metrics(m["sim"], prefix=name))
-    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
-    write_json(metrics_path, metrics)
     return metrics
 
 

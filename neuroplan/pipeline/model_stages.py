@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from neuroplan.artifacts import write_json, write_meta
+from neuroplan.artifacts import is_runtime_key, write_json, write_meta, write_runtime
 from neuroplan.config import FMConfig, IMConfig, to_dict
 from neuroplan.data.schema import read_transitions
 from neuroplan.errors import ConfigError
@@ -23,8 +23,13 @@ def train_model(
     metrics_path: Path,
     history_path: Path,
     ctx: StageContext,
+    runtime_path: Path | None = None,
 ) -> dict:
-    """Train the FM (on D1) or IM (on D2); writes ``out_dir/model.pt``, ``meta.json``, metrics, history."""
+    """Train the FM (on D1) or IM (on D2); writes ``out_dir/model.pt``, ``meta.json``, metrics, history.
+
+    Wall-clock figures (train_seconds, samples_per_s) go to MLflow and ``runtime_path`` only, so that
+    retraining to a byte-identical model leaves meta.json and the metrics file unchanged.
+    """
     from neuroplan.training.fm_im import train_fm, train_im
 
     if kind not in ("fm", "im"):
@@ -34,14 +39,18 @@ def train_model(
         run.log_params({kind: to_dict(cfg)})
         history = History(run)
         train = train_fm if kind == "fm" else train_im
-        summary = train(transitions, cfg, out_dir, on_metrics=history, progress=ctx.show_progress)
+        summary = train(
+            transitions, cfg, out_dir, on_metrics=history, progress=ctx.show_progress, device=ctx.device
+        )
         history.write(history_path)
         run.log_metrics({f"final/{k}": v for k, v in summary.items()})
         run.log_artifact(out_dir / CHECKPOINT)
+    stable = {k: v for k, v in summary.items() if not is_runtime_key(k)}
     write_meta(
-        out_dir, CHECKPOINT_SCHEMA, ctx.params_hash, counts={"samples": len(transitions)}, summary=summary
+        out_dir, CHECKPOINT_SCHEMA, ctx.params_hash, counts={"samples": len(transitions)}, summary=stable
     )
-    write_json(metrics_path, summary)
+    write_json(metrics_path, stable)
+    write_runtime(runtime_path, {k: v for k, v in summary.items() if is_runtime_key(k)}, ctx.project_dir)
     return summary
 
 
@@ -71,9 +80,9 @@ def evaluate_fm_im_stage(
         row: {col: float(v) for col, v in vals.items()} for row, vals in table.to_dict(orient="index").items()
     }
     metrics["counts"] = dict(table.attrs.get("counts", {}))
+    write_json(metrics_path, metrics)  # before logging: a tracking failure must not cost the result
     with ctx.run("evaluate_fm_im") as run:
         run.log_metrics(
             {f"{r}/{c}": v for r, vals in metrics.items() if r != "counts" for c, v in vals.items()}
         )
-    write_json(metrics_path, metrics)
     return metrics

@@ -21,9 +21,9 @@ def timing_stage(
 ):
     """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n)."""
     from neuroplan.data.trajectories import expert_waypoints
+    from neuroplan.models.tm_inference import load_tm
     from neuroplan.planning import interpolate
     from neuroplan.sim import Scene, Setup
-    from neuroplan.training.tm import load_tm
 
     test = read_trajectories(tm_test_path)
     theta_goal = read_theta_goal(tm_test_path)

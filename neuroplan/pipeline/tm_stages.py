@@ -6,27 +6,20 @@ from __future__ import annotations
 from pathlib import Path
 
 from neuroplan.artifacts import write_meta
-from neuroplan.config import TMConfig, VariantConfig, to_dict
+from neuroplan.config import TM_PHASES, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
 from neuroplan.pipeline.context import TM_TRAIN_STAGE, StageContext
 from neuroplan.pipeline.history import History
 from neuroplan.pipeline.model_stages import CHECKPOINT, CHECKPOINT_SCHEMA
 
-PHASE_ORDER = ("supervised", "priors", "rectify")
-
 
 def phase_epochs(variant: VariantConfig, phase: str) -> tuple[int, int]:
     """(epochs of this phase, epochs of the phases before it) for a variant."""
-    epochs = {
-        "supervised": variant.supervised_epochs,
-        "priors": variant.prior_epochs,
-        "rectify": variant.rectify_epochs,
-    }
-    if phase not in epochs:
-        raise ConfigError(f"--phase {phase!r}: use one of {', '.join(PHASE_ORDER)}")
-    before = sum(epochs[p] for p in PHASE_ORDER[: PHASE_ORDER.index(phase)])
-    return epochs[phase], before
+    if phase not in TM_PHASES:
+        raise ConfigError(f"--phase {phase!r}: use one of {', '.join(TM_PHASES)}")
+    before = sum(variant.phase_epochs(p) for p in TM_PHASES[: TM_PHASES.index(phase)])
+    return variant.phase_epochs(phase), before
 
 
 def train_tm_stage(
@@ -44,6 +37,7 @@ def train_tm_stage(
     ctx: StageContext,
 ) -> dict:
     """Run one phase of variant ``name``; writes ``out_dir/model.pt`` + ``meta.json`` and a history CSV."""
+    from neuroplan.evaluation.geometric import tm_eval_fn
     from neuroplan.models.checkpoint import load_checkpoint
     from neuroplan.training.tm import train_tm_phase
 
@@ -61,9 +55,10 @@ def train_tm_stage(
         run.set_tags({"phase": phase})
         run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant)})
         history = History(run)
+        eval_fn = tm_eval_fn(tm_test, tm_cfg.eval_queries, tm_cfg.eval_every, epochs)
         summary = train_tm_phase(
-            phase, init, d3, fm, im, tm_cfg, variant, epochs, tm_test, history, out_dir / CHECKPOINT,
-            step_offset=offset, progress=ctx.show_progress,
+            phase, init, d3, fm, im, tm_cfg, variant, epochs, eval_fn, history, out_dir / CHECKPOINT,
+            step_offset=offset, progress=ctx.show_progress, device=ctx.device,
         )  # fmt: skip
         history.write(history_path)
         final = {k: v for k, v in summary.items() if isinstance(v, (int, float))}

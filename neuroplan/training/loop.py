@@ -1,11 +1,13 @@
-"""A small generic minibatch trainer shared by the FM and IM (and usable by anything array-shaped).
+"""The one minibatch trainer: the FM, the IM and every TM phase train through :func:`fit`.
 
 - AdamW, gradient-norm clipping, seeded shuffling (``torch.Generator``), whole dataset on the device
   (the tables are small: 500k x 66 float32 is 130 MB) so batches are index gathers, no DataLoader.
 - Epoch 0 is an evaluation of the untrained model; its checkpoint is written first, so a checkpoint
   is on disk before any step can go wrong. After that only improvements of the validation loss are
   checkpointed ("best"), and the model returned holds the best weights.
-- Early stopping after ``patience`` epochs without improvement (0 = off).
+- Early stopping after ``patience`` epochs without improvement (0 = off). With ``keep_best=False``
+  (the TM phases: a later phase starts from where this one ended) the last weights are kept instead.
+- ``eval_fn(model, epoch)`` adds metrics of its own after an epoch (the TM's geometric metrics).
 - A non-finite loss or gradient norm stops training with a one-line TrainingError; the best
   checkpoint already written stays as it is and the in-memory model is reset to it.
 - Metrics per epoch go to ``on_metrics(metrics, epoch)``: ``train/loss``, ``val/loss``,
@@ -31,6 +33,8 @@ from neuroplan.errors import TrainingError
 LossFn = Callable[[nn.Module, tuple[Tensor, ...]], tuple[Tensor, dict[str, Tensor]]]
 MetricsFn = Callable[[dict[str, float], int], None]
 CheckpointFn = Callable[[nn.Module, dict[str, float]], None]
+# eval_fn(model, epoch) -> extra metrics for that epoch ({} when it has nothing to add).
+EvalFn = Callable[[nn.Module, int], dict[str, float]]
 
 EVAL_BATCH = 8192  # validation needs no gradients, so larger batches are free
 
@@ -105,6 +109,8 @@ def fit(
     device: torch.device | str | None = None,
     progress: bool = True,
     name: str = "model",
+    eval_fn: EvalFn | None = None,
+    keep_best: bool = True,
 ) -> FitResult:
     """Train ``model`` in place (it ends holding the best-validation weights) and report.
 
@@ -116,7 +122,9 @@ def fit(
         cfg: optimisation settings (lr, weight_decay, batch_size, epochs, grad_clip, patience, seed).
         on_metrics: per-epoch metrics callback (step = epoch, 0 = before training).
         checkpoint_fn: ``checkpoint_fn(model, {"epoch", "val_loss"})`` on every new best epoch.
-        name: used in progress and error messages ("fm", "im").
+        name: used in progress and error messages ("fm", "im", "tm supervised").
+        eval_fn: extra metrics after epoch 0 and every epoch (merged into that epoch's metrics).
+        keep_best: end with the best-validation weights (else the last epoch's).
     """
     device = torch.device(device) if device is not None else default_device()
     model.to(device)
@@ -141,6 +149,8 @@ def fit(
     if not math.isfinite(val0["loss"]):
         raise TrainingError(f"{name}: validation loss of the untrained model is not finite; check the data")
     m0 = {f"val/{k}": v for k, v in val0.items()}
+    if eval_fn is not None:
+        m0.update(eval_fn(model, 0))
     history = [m0]
     emit(m0, 0)
     best_loss, best_epoch, best_metrics = val0["loss"], 0, m0
@@ -198,6 +208,8 @@ def fit(
                     "samples_per_s": n_train / max(epoch_s, 1e-9),
                 }
             )
+            if eval_fn is not None:
+                metrics.update(eval_fn(model, epoch))
             history.append(metrics)
             emit(metrics, epoch)
             epochs_run = epoch
@@ -213,7 +225,8 @@ def fit(
                 stopped_early = True
                 break
     train_s = time.perf_counter() - t_start
-    model.load_state_dict(best_state)
+    if keep_best:
+        model.load_state_dict(best_state)
     return FitResult(
         best_val_loss=best_loss,
         best_epoch=best_epoch,

@@ -1,4 +1,4 @@
-"""Trajectory-model training phases and inference (SPEC §5–6).
+"""Trajectory-model training phases (SPEC §5–6), trained by the one loop in :mod:`.loop`.
 
 A variant trains in up to three phases, each cached separately by the pipeline:
 
@@ -7,35 +7,32 @@ A variant trains in up to three phases, each cached separately by the pipeline:
 - ``rectify``: ``L_TM`` through the frozen FM/IM (+ ``rectify_prior_scale`` x priors).
 
 Objectives and the resampling decision are documented in :mod:`neuroplan.training.tm_objectives`.
-:func:`train_tm_phase` takes a model or a checkpoint path (or nothing: a fresh, seeded model whose input
-normalisation is fitted on D3's queries), trains, evaluates the geometric metrics (SPEC §7.2) every
-``eval_every`` epochs and at the end through ``on_metrics``, and writes a ``kind="tm"`` checkpoint.
+A phase holds out ``tm.val_fraction`` of D3's trajectories (seeded) and logs the same loss on them
+every epoch, so over- and under-fitting show. Unlike the FM/IM, a phase keeps its *last* weights:
+the next phase continues from where this one ended. Evaluation (the geometric metrics) is the
+caller's ``eval_fn``: training does not import the evaluation layer.
 """
 
 from __future__ import annotations
 
-import math
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import torch
-from rich.progress import Progress
+from torch import Tensor, nn
 
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import TM_PHASES, TMConfig, TrainConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import TrainingError
-from neuroplan.evaluation.geometric import geometric_metrics
-from neuroplan.models.checkpoint import load_checkpoint, save_checkpoint
 from neuroplan.models.tm import TrajectoryModel
+from neuroplan.models.tm_inference import load_tm, save_tm
+from neuroplan.seeding import derive_seed
+from neuroplan.training.fm_im import split_by_setup
+from neuroplan.training.loop import EvalFn, LossFn, MetricsFn, fit
 from neuroplan.training.tm_objectives import phase_loss, resample_all
 
 Phase = Literal["supervised", "priors", "rectify"]
-PHASES: tuple[str, ...] = ("supervised", "priors", "rectify")
-MetricsCallback = Callable[[dict[str, float], int], None]
-TM_KIND = "tm"
 
 
 def new_tm(tm_cfg: TMConfig, variant: VariantConfig, d3: Trajectories | None = None) -> TrajectoryModel:
@@ -48,154 +45,124 @@ def new_tm(tm_cfg: TMConfig, variant: VariantConfig, d3: Trajectories | None = N
     return model
 
 
-def load_tm(
-    path: str | Path, tm_cfg: TMConfig | None = None, variant: VariantConfig | None = None
-) -> TrajectoryModel:
-    """Load a ``kind="tm"`` checkpoint; with configs given, a size mismatch is an ``ArtifactError``."""
-    expected = None
-    if tm_cfg is not None and variant is not None:
-        expected = _model_cfg(tm_cfg, variant)
-    model = load_checkpoint(path, TM_KIND, expected, build=TrajectoryModel.from_config)
-    assert isinstance(model, TrajectoryModel)
-    return model
+def phase_train_config(tm_cfg: TMConfig, phase: str, epochs: int) -> TrainConfig:
+    """The loop's settings for one phase; its seed (shuffling, split) is derived per phase."""
+    return TrainConfig(
+        lr=tm_cfg.lr,
+        weight_decay=tm_cfg.weight_decay,
+        batch_size=tm_cfg.batch_size,
+        epochs=epochs,
+        grad_clip=tm_cfg.grad_clip,
+        val_fraction=tm_cfg.val_fraction,
+        patience=0,
+        seed=derive_seed(tm_cfg.seed, "tm", phase),
+    )
 
 
-def save_tm(path: str | Path, model: TrajectoryModel, extra: dict | None = None) -> None:
-    """Write ``model`` as a self-contained ``kind="tm"`` checkpoint."""
-    save_checkpoint(path, model, TM_KIND, model.config(), extra or {})
+def phase_arrays(phase: str, d3: Trajectories, n_timesteps: int) -> tuple[np.ndarray, ...]:
+    """Row-aligned training arrays: ``(s0, sT)`` (N, 29) each, plus the resampled ground truth
+    (N, T-1, 29) for the supervised phase. Non-finite values are a one-line TrainingError."""
+    s0, sT = d3.endpoints()
+    arrays: tuple[np.ndarray, ...] = (s0, sT)
+    if phase == "supervised":
+        arrays = (s0, sT, resample_all(d3.states, n_timesteps))
+    for what, x in zip(("queries", "queries", "ground truth"), arrays, strict=False):
+        if not np.isfinite(x).all():
+            raise TrainingError(f"tm {phase}: D3 {what} contain non-finite values; regenerate D3")
+    return arrays
 
 
-def _model_cfg(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
-    return {
-        "n_gru": variant.n_gru,
-        "d_gru": variant.d_gru,
-        "d_shared": tm_cfg.d_shared,
-        "n_timesteps": tm_cfg.n_timesteps,
-    }
+def phase_loss_fn(
+    phase: str, tm_cfg: TMConfig, variant: VariantConfig, fm: nn.Module | None, im: nn.Module | None
+) -> LossFn:
+    """``loss_fn(model, (s0, sT[, gt]))`` for the loop."""
+
+    def loss_fn(model: nn.Module, batch: tuple[Tensor, ...]) -> tuple[Tensor, dict[str, Tensor]]:
+        s0, sT = batch[0], batch[1]
+        gt = batch[2] if len(batch) > 2 else None
+        return phase_loss(phase, model(s0, sT), s0, sT, tm_cfg, variant, gt, fm, im)
+
+    return loss_fn
 
 
-@torch.no_grad()
-def plan(
-    model: TrajectoryModel, s0: np.ndarray | torch.Tensor, sT: np.ndarray | torch.Tensor
-) -> np.ndarray | torch.Tensor:
-    """Plan ``(B, T-1, 29)`` intermediate states for queries ``s0``, ``sT`` (B, 29); mgt as probability.
+def _phase_metrics(phase: str, emit: MetricsFn, step_offset: int) -> MetricsFn:
+    """Loop metrics -> ``tm/<phase>/<term>`` (validation: ``tm/<phase>/val_<term>``) at the global step."""
 
-    Returns numpy when given numpy, else a tensor. Runs in eval mode and restores the training flag.
-    """
-    as_numpy = isinstance(s0, np.ndarray)
-    dtype, dev = model.in_norm.mean.dtype, model.in_norm.mean.device
-    s0_t = torch.as_tensor(s0, dtype=dtype, device=dev)
-    sT_t = torch.as_tensor(sT, dtype=dtype, device=dev)
-    was_training = model.training
-    model.eval()
-    try:
-        out = model.predict_states(s0_t, sT_t)
-    finally:
-        model.train(was_training)
-    return out.cpu().numpy().astype(np.float64) if as_numpy else out
+    def on_metrics(metrics: dict[str, float], epoch: int) -> None:
+        out: dict[str, float] = {}
+        for k, v in metrics.items():
+            if k.startswith("train/"):
+                out[f"tm/{phase}/{k.removeprefix('train/')}"] = v
+            elif k.startswith("val/"):
+                out[f"tm/{phase}/val_{k.removeprefix('val/')}"] = v
+            elif "/" in k:
+                out[k] = v  # already namespaced (the eval_fn's tm_eval/...)
+            else:
+                out[f"tm/{phase}/{k}"] = v
+        emit(out, step_offset + epoch)
 
-
-def evaluate_tm(model: TrajectoryModel, eval_set: Trajectories, n_queries: int) -> dict[str, float]:
-    """Geometric metrics (SPEC §7.2) of ``model``'s plans for the first ``n_queries`` of ``eval_set``."""
-    sub = eval_set.subset(np.arange(min(n_queries, len(eval_set))))
-    s0, sT = sub.endpoints()
-    pred = plan(model, s0, sT)
-    return geometric_metrics(pred, s0, sT)
+    return on_metrics
 
 
 def fit_tm_phase(
     phase: Phase,
     model: TrajectoryModel,
     d3: Trajectories,
-    fm: torch.nn.Module | None,
-    im: torch.nn.Module | None,
+    fm: nn.Module | None,
+    im: nn.Module | None,
     tm_cfg: TMConfig,
     variant: VariantConfig,
     epochs: int,
-    eval_set: Trajectories | None = None,
-    on_metrics: MetricsCallback | None = None,
+    eval_fn: EvalFn | None = None,
+    on_metrics: MetricsFn | None = None,
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
 ) -> dict:
     """Train ``model`` in place for ``epochs`` epochs of ``phase``; returns a JSON-friendly summary.
 
-    Metrics go to ``on_metrics`` with step ``step_offset + epoch`` (1-based): ``tm/<phase>/<term>`` every
-    epoch, ``tm_eval/<setup>/<metric>`` every ``eval_every`` epochs and after the last one.
-    ``device``: where to train (default: where ``model`` is); the model and the FM/IM are moved there.
+    Metrics go to ``on_metrics`` with step ``step_offset + epoch``: ``tm/<phase>/<term>`` and
+    ``tm/<phase>/val_<term>`` every epoch (epoch 0: validation only), plus whatever ``eval_fn`` returns.
+    ``device``: where to train (default: CUDA if available); the FM/IM are moved there too.
     """
-    if phase not in PHASES:
-        raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(PHASES)}")
+    if phase not in TM_PHASES:
+        raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(TM_PHASES)}")
     if phase == "rectify" and epochs > 0 and (fm is None or im is None):
         raise ValueError("the rectify phase needs the FM and IM")
-    emit = on_metrics or (lambda metrics, step: None)
+    cfg = phase_train_config(tm_cfg, phase, epochs)
+    arrays = phase_arrays(phase, d3, tm_cfg.n_timesteps)
+    tr, va = split_by_setup(np.asarray(d3.traj_id), cfg.val_fraction, cfg.seed)
     if device is not None:
-        for m in (model, fm, im):
+        for m in (fm, im):
             if m is not None:
                 m.to(device)
-    dev = model.in_norm.mean.device
-    dtype = model.in_norm.mean.dtype
-    s0_np, sT_np = d3.endpoints()
-    s0 = torch.as_tensor(s0_np, dtype=dtype, device=dev)  # (N, 29)
-    sT = torch.as_tensor(sT_np, dtype=dtype, device=dev)
-    gt = None
-    if phase == "supervised":
-        gt = torch.as_tensor(
-            resample_all(d3.states, tm_cfg.n_timesteps), dtype=dtype, device=dev
-        )  # (N, T-1, 29)
-    if not (torch.isfinite(s0).all() and torch.isfinite(sT).all()):
-        raise TrainingError(f"tm {phase}: D3 queries contain non-finite values")
-    opt = torch.optim.AdamW(model.parameters(), lr=tm_cfg.lr, weight_decay=tm_cfg.weight_decay)
-    # One generator per phase so a phase's shuffling does not depend on what ran before it.
-    gen = torch.Generator().manual_seed(tm_cfg.seed * 10 + PHASES.index(phase))
-    n = len(s0)
-    history: list[float] = []
-    evals: dict[str, float] = {}
-    t_train = 0.0
-    model.train()
-    with Progress(disable=not progress, transient=True) as bar:
-        task = bar.add_task(f"TM {phase}", total=epochs * math.ceil(n / tm_cfg.batch_size))
-        for epoch in range(1, epochs + 1):
-            t0 = time.perf_counter()
-            perm = torch.randperm(n, generator=gen).to(dev)
-            sums: dict[str, float] = {}
-            n_batches = 0
-            for b, start in enumerate(range(0, n, tm_cfg.batch_size)):
-                idx = perm[start : start + tm_cfg.batch_size]
-                pred = model(s0[idx], sT[idx])  # (B, T-1, 29)
-                loss, logs = phase_loss(
-                    phase, pred, s0[idx], sT[idx], tm_cfg, variant, None if gt is None else gt[idx], fm, im
-                )
-                if not torch.isfinite(loss):
-                    raise TrainingError(
-                        f"tm {phase}: non-finite loss at epoch {epoch} batch {b}; lower tm.lr"
-                    )
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), tm_cfg.grad_clip)
-                opt.step()
-                for k, v in logs.items():
-                    sums[k] = sums.get(k, 0.0) + v
-                n_batches += 1
-                bar.advance(task)
-            t_train += time.perf_counter() - t0
-            means = {k: v / max(n_batches, 1) for k, v in sums.items()}
-            history.append(means["loss"])
-            emit({f"tm/{phase}/{k}": v for k, v in means.items()}, step_offset + epoch)
-            if eval_set is not None and len(eval_set) and (epoch % tm_cfg.eval_every == 0 or epoch == epochs):
-                evals = evaluate_tm(model, eval_set, tm_cfg.eval_queries)
-                emit({f"tm_eval/{k}": v for k, v in evals.items()}, step_offset + epoch)
-    if epochs == 0 and eval_set is not None and len(eval_set):
-        evals = evaluate_tm(model, eval_set, tm_cfg.eval_queries)
-        emit({f"tm_eval/{k}": v for k, v in evals.items()}, step_offset)
+    res = fit(
+        model,
+        phase_loss_fn(phase, tm_cfg, variant, fm, im),
+        [x[tr] for x in arrays],
+        [x[va] for x in arrays],
+        cfg,
+        on_metrics=_phase_metrics(phase, on_metrics or (lambda m, s: None), step_offset),
+        device=device,
+        progress=progress,
+        name=f"tm {phase}",
+        eval_fn=eval_fn,
+        keep_best=False,
+    )
+    last = res.history[-1]
+    evals = next((h for h in reversed(res.history) if any(k.startswith("tm_eval/") for k in h)), {})
     return {
         "phase": phase,
         "epochs": epochs,
-        "loss_history": history,
-        "final_loss": history[-1] if history else float("nan"),
-        "train_seconds": t_train,
-        "trajectories_per_s": (epochs * n / t_train) if t_train > 0 else float("nan"),
-        "eval": evals,
+        "loss_history": [h["train/loss"] for h in res.history[1:]],
+        "val_history": [h["val/loss"] for h in res.history],
+        "final_loss": last.get("train/loss", float("nan")),
+        "final_val_loss": last["val/loss"],
+        "train_seconds": res.train_seconds,
+        "trajectories_per_s": res.samples_per_s,
+        "n_train": len(tr),
+        "n_val": len(va),
+        "eval": {k.removeprefix("tm_eval/"): v for k, v in evals.items() if k.startswith("tm_eval/")},
     }
 
 
@@ -203,13 +170,13 @@ def train_tm_phase(
     phase: Phase,
     model_or_ckpt_in: TrajectoryModel | str | Path | None,
     d3: Trajectories,
-    fm: torch.nn.Module | None,
-    im: torch.nn.Module | None,
+    fm: nn.Module | None,
+    im: nn.Module | None,
     tm_cfg: TMConfig,
     variant: VariantConfig,
     epochs: int,
-    eval_set: Trajectories | None,
-    on_metrics: MetricsCallback | None,
+    eval_fn: EvalFn | None,
+    on_metrics: MetricsFn | None,
     out_path: str | Path | None,
     step_offset: int = 0,
     progress: bool = True,
@@ -228,7 +195,7 @@ def train_tm_phase(
     else:
         model = load_tm(model_or_ckpt_in, tm_cfg, variant)
     summary = fit_tm_phase(
-        phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_set, on_metrics, step_offset, progress, device
+        phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_fn, on_metrics, step_offset, progress, device
     )
     if out_path is not None:
         extra = {"phase": phase, "epochs": epochs, "final_loss": summary["final_loss"]}
@@ -237,14 +204,4 @@ def train_tm_phase(
     return summary
 
 
-__all__ = [
-    "PHASES",
-    "TM_KIND",
-    "evaluate_tm",
-    "fit_tm_phase",
-    "load_tm",
-    "new_tm",
-    "plan",
-    "save_tm",
-    "train_tm_phase",
-]
+__all__ = ["fit_tm_phase", "new_tm", "phase_train_config", "train_tm_phase"]

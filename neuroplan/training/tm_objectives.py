@@ -94,8 +94,10 @@ def phase_loss(
     gt: torch.Tensor | None = None,
     fm: torch.nn.Module | None = None,
     im: torch.nn.Module | None = None,
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """Loss of one batch for ``phase`` in {"supervised", "priors", "rectify"} -> (scalar, logged terms).
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Loss of one batch for ``phase`` in {"supervised", "priors", "rectify"} -> (scalar, its terms).
+
+    The terms are detached scalar tensors (no host sync per batch); the total is not among them.
 
     ``pred`` (B, T-1, 29) raw TM output; ``gt`` (B, T-1, 29) resampled ground truth (supervised only);
     ``fm``/``im`` the frozen pair (rectify only).
@@ -103,14 +105,14 @@ def phase_loss(
     s0, sT = s0.to(pred), sT.to(pred)
     l_init, l_goal = endpoint_losses(pred, s0, sT, tm_cfg.w_ef)
     total = tm_cfg.w_init * l_init + tm_cfg.w_goal * l_goal
-    logs = {"l_init": float(l_init.detach()), "l_goal": float(l_goal.detach())}
+    logs = {"l_init": l_init.detach(), "l_goal": l_goal.detach()}
     prior_scale = 0.0
     if phase == "supervised":
         if gt is None:
             raise ValueError("supervised phase needs resampled ground truth")
         l_s, _ = state_loss(pred, _clamp_mgt(gt.to(pred)))
         total = total + l_s
-        logs["l_state"] = float(l_s.detach())
+        logs["l_state"] = l_s.detach()
     elif phase == "priors":
         prior_scale = 1.0
     elif phase == "rectify":
@@ -119,7 +121,7 @@ def phase_loss(
         rect = rectify(pred, s0, fm, im, stop_gradient=tm_cfg.stop_gradient)
         l_rect, _ = state_loss(pred, _clamp_mgt(rect.states.to(pred)))
         total = total + l_rect
-        logs["l_rect"] = float(l_rect.detach())
+        logs["l_rect"] = l_rect.detach()
         prior_scale = variant.rectify_prior_scale
     else:
         raise ValueError(f"unknown TM phase {phase!r}; use supervised, priors or rectify")
@@ -127,9 +129,8 @@ def phase_loss(
         path = ee_path_with_endpoints(pred[..., _EF], s0[:, _EF], sT[:, _EF])  # (B, T+1, 3)
         l_prior, terms = geometric_prior_loss(path, tm_cfg.priors, scale=prior_scale)
         total = total + l_prior
-        logs["l_prior"] = float(l_prior.detach())
-        logs.update({f"prior_{k}": float(v.detach()) for k, v in terms.items()})
-    logs["loss"] = float(total.detach())
+        logs["l_prior"] = l_prior.detach()
+        logs.update({f"prior_{k}": v.detach() for k, v in terms.items()})
     return total, logs
 
 

@@ -8,7 +8,7 @@ import torch
 from neuroplan.codec import OBSTACLE_SLICE, QUAT_HEADS, STATE
 from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.tm import TrajectoryModel
-from neuroplan.training.tm import load_tm, plan, save_tm
+from neuroplan.models.tm_inference import load_tm, plan, save_tm
 
 
 def _queries(B: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:

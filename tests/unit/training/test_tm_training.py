@@ -11,7 +11,9 @@ from neuroplan.codec import OBSTACLE_SLICE, REDUCED_INDEX, STATE, encode_state
 from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import TrainingError
-from neuroplan.training.tm import fit_tm_phase, load_tm, new_tm, train_tm_phase
+from neuroplan.evaluation.geometric import tm_eval_fn
+from neuroplan.models.tm_inference import load_tm
+from neuroplan.training.tm import fit_tm_phase, new_tm, train_tm_phase
 from neuroplan.training.tm_objectives import phase_loss, resample_all, resample_trajectory
 
 _TH, _MGT, _EF = STATE["theta"].slice, STATE["mgt"].slice, STATE["ef_xyz"].slice
@@ -95,11 +97,14 @@ def test_each_phase_lowers_its_loss(phase: str) -> None:
         TM_CFG,
         VARIANT,
         epochs=12,
-        eval_set=toy_d3(8, 1),
+        eval_fn=tm_eval_fn(toy_d3(8, 1), TM_CFG.eval_queries, TM_CFG.eval_every, 12),
         on_metrics=lambda m, s: logged.append((m, s)),
         progress=False,
     )
     assert len(summary["loss_history"]) == 12 and np.all(np.isfinite(summary["loss_history"]))
+    # Validation on held-out D3 trajectories: logged before training and after every epoch.
+    assert len(summary["val_history"]) == 13 and summary["n_val"] >= 1
+    assert [s for m, s in logged if f"tm/{phase}/val_loss" in m] == list(range(13))
     after = _full_loss(phase, model, d3)
     assert after < 0.9 * before, (before, after)
     evals = [m for m, _ in logged if any(k.startswith("tm_eval/") for k in m)]
@@ -137,13 +142,27 @@ def test_training_is_seeded() -> None:
     assert runs[0]["loss_history"] == runs[1]["loss_history"]
 
 
-def test_non_finite_loss_is_a_training_error() -> None:
+def test_non_finite_data_or_loss_is_a_training_error() -> None:
     d3 = toy_d3(8)
     d3.states[0][1:-1, 0] = np.nan  # poisons the resampled ground truth
-    with pytest.raises(TrainingError, match="non-finite loss"):
+    with pytest.raises(TrainingError, match="ground truth contain non-finite"):
         fit_tm_phase(
             "supervised", new_tm(TM_CFG, VARIANT, d3), d3, None, None, TM_CFG, VARIANT, 1, progress=False
         )
+    d3 = toy_d3(8)
+    model = new_tm(TM_CFG, VARIANT, d3)
+    with torch.no_grad():
+        model.shared.weight[0, 0] = float("nan")  # the loop's guard: a non-finite loss stops training
+    with pytest.raises(TrainingError, match="not finite"):
+        fit_tm_phase("supervised", model, d3, None, None, TM_CFG, VARIANT, 1, progress=False)
+
+
+def test_phase_trains_on_the_device_it_is_given() -> None:
+    d3 = toy_d3(8)
+    dev = "cuda" if torch.cuda.is_available() else "cpu"
+    model, fm, im = new_tm(TM_CFG, VARIANT, d3), ToyFM(), ToyIM()
+    fit_tm_phase("rectify", model, d3, fm, im, TM_CFG, VARIANT, 1, progress=False, device=dev)
+    assert {p.device.type for m in (model, fm, im) for p in m.parameters()} == {dev}
 
 
 def test_resampling() -> None:

@@ -17,16 +17,17 @@ from neuroplan.codec import STATE
 from neuroplan.config import SceneConfig, TMConfig, VariantConfig
 from neuroplan.data.schema import trajectories_table, write_part
 from neuroplan.errors import ArtifactError, NeuroplanError
-from neuroplan.planning.batch import PLAN_SCHEMA, plan_metadata, plan_queries, query_states
-from neuroplan.planning.queries import (
+from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries, query_states
+from neuroplan.inference.queries import (
     QUERY_SCHEMA,
     make_queries_from_dataset,
     queries_table,
     read_queries,
     write_queries,
 )
+from neuroplan.models.tm_inference import save_tm
 from neuroplan.sim import Scene, sample_setup
-from neuroplan.training.tm import new_tm, save_tm
+from neuroplan.training.tm import new_tm
 
 CFG = SceneConfig()
 N_TIMESTEPS = 5

@@ -1,6 +1,6 @@
 """Batch planning with a trained trajectory model (SPEC §8): query Parquet in, plan Parquet out.
 
-:func:`plan_queries` reads and validates a query file (:mod:`neuroplan.planning.queries`), builds each
+:func:`plan_queries` reads and validates a query file (:mod:`neuroplan.inference.queries`), builds each
 query's start state ``s_0`` and goal state ``s_T`` (29) with the codec, using a
 :class:`neuroplan.sim.Scene` for FK and -- where a query gives no ``theta_goal`` -- IK of the
 magnet-down pose just above the cube, runs the TM in batches and writes one row per predicted
@@ -24,7 +24,7 @@ from neuroplan.artifacts import atomic_write
 from neuroplan.codec import STATE, encode_state
 from neuroplan.config import SceneConfig, to_dict
 from neuroplan.errors import ArtifactError, NeuroplanError
-from neuroplan.planning.queries import QueryBatch, read_queries
+from neuroplan.inference.queries import QueryBatch, read_queries
 
 if TYPE_CHECKING:
     from neuroplan.sim import Scene
@@ -139,8 +139,8 @@ def plan_queries(
     (default CPU). Returns the number of queries planned. Every user error is a one-line
     :class:`NeuroplanError` / :class:`ArtifactError`; nothing is written unless all queries are valid.
     """
+    from neuroplan.models.tm_inference import load_tm, plan
     from neuroplan.sim import Scene
-    from neuroplan.training.tm import load_tm, plan
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise NeuroplanError(f"batch size must be a positive integer, got {batch_size!r}")

@@ -6,7 +6,7 @@ the canonical schema. The reader also accepts what pandas writes (``list<double>
 ``fixed_size_list``, an all-null column typed ``null``) and checks every row's size instead.
 
 No pybullet here: checks that need the robot (joint limits) take the limits as arrays; IK and FK
-happen in :mod:`neuroplan.planning.batch` through :class:`neuroplan.sim.Scene`.
+happen in :mod:`neuroplan.inference.batch` through :class:`neuroplan.sim.Scene`.
 """
 
 from __future__ import annotations
