@@ -28,12 +28,12 @@ import numpy as np
 
 from neuroplan.codec import STATE
 from neuroplan.config import EvalConfig
+from neuroplan.names import MODES
 
 if TYPE_CHECKING:  # keeps this module (and sim_metrics) free of a pybullet import
     from neuroplan.sim import Scene, Setup
 
 Mode = Literal["cfg", "ee_ik"]
-MODES: tuple[str, ...] = ("cfg", "ee_ik")
 _THETA = STATE["theta"].slice
 _EF = STATE["ef_xyz"].slice
 

@@ -16,7 +16,7 @@ from torch import Tensor, nn
 from neuroplan.codec import ACTION, STATE, reduce_state
 from neuroplan.data.tables import CATEGORY_NAMES, Transitions
 from neuroplan.models.losses import geodesic_angle
-from neuroplan.reporting.reference import CATEGORIES, TABLE1_COLUMNS
+from neuroplan.names import CATEGORIES, TABLE1_COLUMNS
 
 # Row order as in the paper's Table 1.
 # Row order and column names of the paper's Table 1 are defined once, with the reference numbers.

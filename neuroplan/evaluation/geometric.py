@@ -31,6 +31,7 @@ import torch
 from neuroplan.codec import STATE, has_obstacle
 from neuroplan.data.tables import Trajectories
 from neuroplan.models.tm_inference import plan
+from neuroplan.names import ALL_SETUPS, SETUPS
 
 MOVE_THRESHOLD_M = 0.002  # a step below 2 mm counts as "not moving"
 _ZERO_LEN = 1e-9  # m; below this a segment has no direction
@@ -107,7 +108,8 @@ def aggregate(per_traj: dict[str, np.ndarray], obstacle: np.ndarray) -> dict[str
     """Mean of each per-trajectory metric (NaNs ignored) per setup -> ``{"obstacle/d_goal": ...}``."""
     obstacle = np.asarray(obstacle, dtype=bool)
     out: dict[str, float] = {}
-    for setup, mask in (("obstacle", obstacle), ("none", ~obstacle), ("all", np.ones_like(obstacle))):
+    masks = {"no_obstacle": ~obstacle, "obstacle": obstacle, ALL_SETUPS: np.ones_like(obstacle)}
+    for setup, mask in ((s, masks[s]) for s in (*SETUPS, ALL_SETUPS)):
         if not mask.any():
             continue
         out[f"{setup}/n"] = float(mask.sum())

@@ -14,18 +14,16 @@ from neuroplan.codec import OBSTACLE_SLICE, STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.data.tables import Trajectories
+from neuroplan.names import CHECKPOINT, MODES, SIM_METRIC_KEYS
 from neuroplan.pipeline.context import StageContext
+from neuroplan.seeding import seed_sequence
 
 EVAL_SCHEMA = 1
-SETUPS = ("no_obstacle", "obstacle")
-# sim_metrics keys -> the short names of the paper's Table 2 (reports/reference/table2_sim.csv).
-METRIC_KEYS = {"c%": "c", "m_raw%": "m_raw", "m%": "m", "w%": "w", "r": "r", "d_goal": "d_goal",
-               "s_bar": "s", "alpha_bar": "alpha", "d_exec": "d_exec"}  # fmt: skip
 
 
 def select_episodes(test: Trajectories, n: int, seed: int) -> dict[str, np.ndarray]:
     """The fixed episodes: ``n`` TM-test indices per setup kind, drawn with ``seed``."""
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 7203]))
+    rng = np.random.default_rng(seed_sequence(seed, "episodes"))
     obstacle = np.asarray(test.has_obstacle, bool)
     out = {}
     for name, mask in (("no_obstacle", ~obstacle), ("obstacle", obstacle)):
@@ -47,7 +45,7 @@ def run_episodes(
     """Execute ``waypoints_for(i) -> (theta (T,7), ef_xyz (T,3))`` of every chosen episode in both modes."""
     from rich.progress import Progress
 
-    from neuroplan.evaluation.execution import MODES, execute
+    from neuroplan.evaluation.execution import execute
     from neuroplan.evaluation.sim_metrics import episodes_frame
     from neuroplan.sim import Scene, Setup
 
@@ -75,7 +73,7 @@ def summarise_episodes(frame: pd.DataFrame) -> dict:
     for row in sim_metrics_table(frame, by=["mode", "setup"]).to_dict(orient="records"):
         out.setdefault(row["mode"], {})[row["setup"]] = {
             "episodes": int(row["episodes"]),
-            **{short: float(row[key]) for key, short in METRIC_KEYS.items()},
+            **{short: float(row[key]) for key, short in SIM_METRIC_KEYS.items()},
         }
     return out
 
@@ -145,7 +143,7 @@ def evaluate_tm_stage(
 
     test = read_trajectories(tm_test_path)
     theta_goal = read_theta_goal(tm_test_path)
-    model = load_tm(Path(model_dir) / "model.pt")
+    model = load_tm(Path(model_dir) / CHECKPOINT)
     s0, sT = test.endpoints()
     pred = plan(model, s0, sT)  # (N, T-1, 29)
     geometric = geometric_metrics(pred, s0, sT)

@@ -8,10 +8,10 @@ from neuroplan.artifacts import is_runtime_key, write_json, write_meta, write_ru
 from neuroplan.config import FMConfig, IMConfig, to_dict
 from neuroplan.data.schema import read_transitions
 from neuroplan.errors import ConfigError
+from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import StageContext
 from neuroplan.pipeline.history import History
 
-CHECKPOINT = "model.pt"
 CHECKPOINT_SCHEMA = 1
 
 

@@ -9,9 +9,10 @@ from neuroplan.artifacts import write_meta
 from neuroplan.config import TM_PHASES, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
+from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import TM_TRAIN_STAGE, StageContext
 from neuroplan.pipeline.history import History
-from neuroplan.pipeline.model_stages import CHECKPOINT, CHECKPOINT_SCHEMA
+from neuroplan.pipeline.model_stages import CHECKPOINT_SCHEMA
 
 
 def phase_epochs(variant: VariantConfig, phase: str) -> tuple[int, int]:

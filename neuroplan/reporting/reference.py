@@ -18,26 +18,15 @@ import numpy as np
 import pandas as pd
 
 from neuroplan.errors import ArtifactError
+from neuroplan.names import CATEGORIES, MODES, SETUPS, TABLE1_COLUMNS, TABLE2_METRICS
+
+# Re-exported: the reporting code and its tests name them through this module.
+__all__ = ["CATEGORIES", "MODES", "SETUPS", "TABLE1_COLUMNS", "TABLE2_METRICS"]
 
 TABLE1_FILE = "table1_fm_im.csv"
 TABLE2_FILE = "table2_sim.csv"
 
-CATEGORIES = ("no_obstacle", "colliding", "non_colliding")
-TABLE1_COLUMNS = (
-    "fm_theta",
-    "fm_ef_xyz",
-    "fm_ef_R",
-    "fm_g_xyz",
-    "fm_g_R",
-    "fm_o_xyz",
-    "fm_o_R",
-    "im_dtheta",
-    "im_dmgt",
-)
 MODELS = ("TM1", "TM2", "TM3", "TM4", "TM5")
-MODES = ("cfg", "ee_ik")
-SETUPS = ("no_obstacle", "obstacle")
-TABLE2_METRICS = ("c", "m_raw", "m", "w", "r", "d_goal", "s", "alpha", "d_exec")
 TABLE2_KEYS = ("model", "mode", "setup", "metric")
 
 

@@ -23,9 +23,8 @@ from neuroplan.models.checkpoint import save_checkpoint
 from neuroplan.models.fm import ForwardModel
 from neuroplan.models.im import InverseModel
 from neuroplan.models.losses import action_loss, state_loss
+from neuroplan.names import CHECKPOINT
 from neuroplan.training.loop import FitResult, MetricsFn, fit
-
-CHECKPOINT_NAME = "model.pt"
 
 
 def check_finite(dataset: str, arrays: Mapping[str, np.ndarray]) -> None:
@@ -117,7 +116,7 @@ def train_fm(
     res = fit(
         model, loss_fn, (s[tr], a[tr], s_next[tr]), (s[va], a[va], s_next[va]), cfg.train,
         on_metrics=on_metrics,
-        checkpoint_fn=_checkpointer(out / CHECKPOINT_NAME, "fm", to_dict(cfg), len(tr)),
+        checkpoint_fn=_checkpointer(out / CHECKPOINT, "fm", to_dict(cfg), len(tr)),
         device=device, progress=progress, name="fm",
     )  # fmt: skip
     return _summary(res, len(tr), len(va), n_trs, n_vas)
@@ -147,7 +146,7 @@ def train_im(
     res = fit(
         model, loss_fn, (s[tr], s_red[tr], a[tr]), (s[va], s_red[va], a[va]), cfg.train,
         on_metrics=on_metrics,
-        checkpoint_fn=_checkpointer(out / CHECKPOINT_NAME, "im", to_dict(cfg), len(tr)),
+        checkpoint_fn=_checkpointer(out / CHECKPOINT, "im", to_dict(cfg), len(tr)),
         device=device, progress=progress, name="im",
     )  # fmt: skip
     return _summary(res, len(tr), len(va), n_trs, n_vas)

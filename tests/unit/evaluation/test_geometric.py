@@ -60,12 +60,12 @@ def test_aggregate_per_setup_from_states() -> None:
     s0[:2, OBSTACLE_SLICE] = 0.3  # first two: obstacle setups
     sT[:, ef] = pred[:, -1, ef]
     out = geometric_metrics(pred, s0, sT)
-    assert out["obstacle/n"] == 2 and out["none/n"] == 2 and out["all/n"] == 4
+    assert out["obstacle/n"] == 2 and out["no_obstacle/n"] == 2 and out["all/n"] == 4
     assert out["obstacle/step_mean"] == pytest.approx(0.015)
-    assert out["none/step_mean"] == pytest.approx(0.035)
+    assert out["no_obstacle/step_mean"] == pytest.approx(0.035)
     assert out["all/d_goal"] == pytest.approx(0.0)
     only = aggregate(path_metrics(pred[:1, :, ef], s0[:1, ef], sT[:1, ef]), np.array([False]))
-    assert "obstacle/d_goal" not in only and "none/d_goal" in only
+    assert "obstacle/d_goal" not in only and "no_obstacle/d_goal" in only
 
 
 def test_box_corners_and_figure(tmp_path) -> None:

@@ -134,11 +134,11 @@ def test_timing_and_geometric() -> None:
         [
             dict(variant=v, setup=s, metric=m, value=np.nan if m == "final_jump" and v == "TM2" else 0.5)
             for v in ("TM1", "TM2")
-            for s in ("obstacle", "none")
+            for s in ("obstacle", "no_obstacle")
             for m in ("d_goal", "step_max", "final_jump")
         ]
     )
     g = render_geometric(geo)
     assert "Exploitation indicators" in g.markdown and "final_jump" in g.markdown
-    assert "| TM2 | none | --" in g.markdown
+    assert "| TM2 | no_obstacle | --" in g.markdown
     assert_balanced_latex(g.latex)

@@ -109,7 +109,9 @@ def test_each_phase_lowers_its_loss(phase: str) -> None:
     assert after < 0.9 * before, (before, after)
     evals = [m for m, _ in logged if any(k.startswith("tm_eval/") for k in m)]
     assert (
-        len(evals) == 6 and "tm_eval/obstacle/d_goal" in evals[-1] and "tm_eval/none/angle_mean" in evals[-1]
+        len(evals) == 6
+        and "tm_eval/obstacle/d_goal" in evals[-1]
+        and "tm_eval/no_obstacle/angle_mean" in evals[-1]
     )
     assert summary["eval"]["all/n"] == 6
     assert [s for m, s in logged if f"tm/{phase}/loss" in m] == list(range(1, 13))
