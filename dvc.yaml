@@ -11,6 +11,7 @@ vars:
       tm: data/tm
       eval: data/eval
       metrics: reports/metrics
+      runtime: reports/runtime  # run-time figures (seconds, rates); no stage depends on them
       plots: reports/plots
       figures: reports/figures
       tables: reports/tables
@@ -19,20 +20,43 @@ vars:
 stages:
   transitions:
     cmd: python stages/transitions.py --d1 ${paths.d1} --d2 ${paths.d2} --test ${paths.fmim_test}
-      --metrics ${paths.metrics}/transitions.json
+      --metrics ${paths.metrics}/transitions.json --runtime ${paths.runtime}/transitions.json
     deps:
-      - stages/transitions.py
-      - neuroplan/pipeline/data_stages.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/sim
-      - neuroplan/data
       - neuroplan/codec.py
       - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/shards.py
+      - neuroplan/data/tables.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/data/transitions.py
+      - neuroplan/errors.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/data_stages.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/planning
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/transitions.py
     params:
       - scene
-      - data
+      - data.seed
+      - data.shard_transitions
+      - data.d1_transitions
+      - data.d1_steps_per_setup
+      - data.d2_transitions
+      - data.test_transitions
+      - data.obstacle_fraction
+      - data.colliding_fraction
+      - data.magnet_fraction
     outs:
       - ${paths.d1}:
           persist: true
@@ -43,24 +67,45 @@ stages:
     metrics:
       - ${paths.metrics}/transitions.json:
           cache: false
+      - ${paths.runtime}/transitions.json:
+          cache: false
 
   trajectories:
     cmd: python stages/trajectories.py --d3 ${paths.d3} --tm-test ${paths.tm_test}
-      --metrics ${paths.metrics}/trajectories.json
+      --metrics ${paths.metrics}/trajectories.json --runtime ${paths.runtime}/trajectories.json
     deps:
-      - stages/trajectories.py
-      - neuroplan/pipeline/data_stages.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/sim
-      - neuroplan/data
-      - neuroplan/planning
       - neuroplan/codec.py
       - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/shards.py
+      - neuroplan/data/tables.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/data/transitions.py
+      - neuroplan/errors.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/data_stages.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/planning
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/trajectories.py
     params:
       - scene
-      - data
+      - data.seed
+      - data.shard_trajectories
+      - data.d3_trajectories
+      - data.tm_test_trajectories
+      - data.obstacle_fraction
+      - data.max_states
       - planner
     outs:
       - ${paths.d3}:
@@ -70,29 +115,47 @@ stages:
     metrics:
       - ${paths.metrics}/trajectories.json:
           cache: false
+      - ${paths.runtime}/trajectories.json:
+          cache: false
 
   train_fm:
     cmd: python stages/train_model.py --kind fm --data ${paths.d1} --out ${paths.fm}
       --metrics ${paths.metrics}/fm.json --history ${paths.plots}/fm_history.csv
+      --runtime ${paths.runtime}/fm.json
     deps:
-      - stages/train_model.py
-      - neuroplan/pipeline/model_stages.py
-      - neuroplan/pipeline/history.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
-      - ${paths.d1}
-      - neuroplan/models
-      - neuroplan/training/loop.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/tracking.py
+      - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
+      - neuroplan/training/loop.py
+      - stages/train_model.py
+      - ${paths.d1}
     params:
       - fm
     outs:
       - ${paths.fm}
     metrics:
       - ${paths.metrics}/fm.json:
+          cache: false
+      - ${paths.runtime}/fm.json:
           cache: false
     plots:
       - ${paths.plots}/fm_history.csv:
@@ -103,25 +166,41 @@ stages:
   train_im:
     cmd: python stages/train_model.py --kind im --data ${paths.d2} --out ${paths.im}
       --metrics ${paths.metrics}/im.json --history ${paths.plots}/im_history.csv
+      --runtime ${paths.runtime}/im.json
     deps:
-      - stages/train_model.py
-      - neuroplan/pipeline/model_stages.py
-      - neuroplan/pipeline/history.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
-      - ${paths.d2}
-      - neuroplan/models
-      - neuroplan/training/loop.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/tracking.py
+      - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
+      - neuroplan/training/loop.py
+      - stages/train_model.py
+      - ${paths.d2}
     params:
       - im
     outs:
       - ${paths.im}
     metrics:
       - ${paths.metrics}/im.json:
+          cache: false
+      - ${paths.runtime}/im.json:
           cache: false
     plots:
       - ${paths.plots}/im_history.csv:
@@ -133,19 +212,35 @@ stages:
     cmd: python stages/evaluate_fm_im.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
       --out reports/fm_im --reference ${paths.reference} --metrics ${paths.metrics}/fm_im.json
     deps:
-      - stages/evaluate_fm_im.py
-      - neuroplan/pipeline/model_stages.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/fm_im.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/fm_im_eval_stage.py
+      - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/reference.py
+      - neuroplan/reporting/tables.py
+      - neuroplan/tracking.py
+      - stages/evaluate_fm_im.py
       - ${paths.fm}
       - ${paths.im}
       - ${paths.fmim_test}
       - ${paths.reference}/table1_fm_im.csv
-      - neuroplan/evaluation/fm_im.py
-      - neuroplan/reporting
     outs:
       - reports/fm_im/table.md:
           cache: false
@@ -164,19 +259,29 @@ stages:
         --tm-test ${paths.tm_test} --init none
         --out ${paths.tm}/${key}/supervised --history ${paths.plots}/tm/${key}_supervised.csv
       deps:
-        - stages/train_tm.py
-        - neuroplan/pipeline/tm_stages.py
-        - neuroplan/pipeline/history.py
-        - neuroplan/pipeline/entry.py
-        - neuroplan/pipeline/context.py
         - neuroplan/artifacts.py
-        - neuroplan/config.py
         - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/model_stages.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/seeding.py
+        - neuroplan/tracking.py
+        - neuroplan/training
+        - stages/train_tm.py
         - ${paths.d3}
         - ${paths.tm_test}
-        - neuroplan/models
-        - neuroplan/training
-        - neuroplan/evaluation/geometric.py
       params:
         - tm.n_timesteps
         - tm.d_shared
@@ -208,20 +313,30 @@ stages:
         --tm-test ${paths.tm_test} --init ${paths.tm}/${key}/supervised
         --out ${paths.tm}/${key}/priors --history ${paths.plots}/tm/${key}_priors.csv
       deps:
-        - stages/train_tm.py
-        - neuroplan/pipeline/tm_stages.py
-        - neuroplan/pipeline/history.py
-        - neuroplan/pipeline/entry.py
-        - neuroplan/pipeline/context.py
         - neuroplan/artifacts.py
-        - neuroplan/config.py
         - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/model_stages.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/seeding.py
+        - neuroplan/tracking.py
+        - neuroplan/training
+        - stages/train_tm.py
         - ${paths.tm}/${key}/supervised
         - ${paths.d3}
         - ${paths.tm_test}
-        - neuroplan/models
-        - neuroplan/training
-        - neuroplan/evaluation/geometric.py
       params:
         - tm.n_timesteps
         - tm.lr
@@ -251,22 +366,32 @@ stages:
         --tm-test ${paths.tm_test} --fm ${paths.fm} --im ${paths.im} --init ${paths.tm}/${key}/priors
         --out ${paths.tm}/${key}/final --history ${paths.plots}/tm/${key}_rectify.csv
       deps:
-        - stages/train_tm.py
-        - neuroplan/pipeline/tm_stages.py
-        - neuroplan/pipeline/history.py
-        - neuroplan/pipeline/entry.py
-        - neuroplan/pipeline/context.py
         - neuroplan/artifacts.py
-        - neuroplan/config.py
         - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/model_stages.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/seeding.py
+        - neuroplan/tracking.py
+        - neuroplan/training
+        - stages/train_tm.py
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
         - ${paths.im}
         - ${paths.d3}
         - ${paths.tm_test}
-        - neuroplan/models
-        - neuroplan/training
-        - neuroplan/evaluation/geometric.py
       params:
         - tm
         - variants.${key}
@@ -285,23 +410,47 @@ stages:
         --tm-test ${paths.tm_test} --out ${paths.eval}/${key} --metrics ${paths.metrics}/eval/${key}.json
         --figure ${paths.figures}/trajectories_${key}.png
       deps:
-        - stages/evaluate_tm.py
-        - neuroplan/pipeline/eval_stages.py
-        - neuroplan/training/tm.py
-        - neuroplan/models
-        - neuroplan/pipeline/entry.py
-        - neuroplan/pipeline/context.py
         - neuroplan/artifacts.py
-        - neuroplan/config.py
         - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/data/trajectories.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/execution.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/sim_metrics.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/eval_stages.py
+        - neuroplan/planning
+        - neuroplan/reporting/__init__.py
+        - neuroplan/reporting/trajectory_figures.py
+        - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/world.py
+        - neuroplan/tracking.py
+        - stages/evaluate_tm.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
-        - neuroplan/sim
-        - neuroplan/evaluation
-        - neuroplan/reporting/trajectory_figures.py
       params:
         - scene
-        - eval
+        - eval.episodes
+        - eval.seed
+        - eval.max_repeats
+        - eval.tol_cfg
+        - eval.tol_ee
+        - eval.ik_tol
       outs:
         - ${paths.eval}/${key}
         - ${paths.figures}/trajectories_${key}.png:
@@ -314,22 +463,47 @@ stages:
     cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test} --out ${paths.eval}/baselines
       --metrics ${paths.metrics}/eval/baselines.json
     deps:
-      - stages/evaluate_baselines.py
-      - neuroplan/pipeline/eval_stages.py
-      - neuroplan/data/trajectories.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
-      - ${paths.tm_test}
-      - neuroplan/sim
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/execution.py
+      - neuroplan/evaluation/geometric.py
+      - neuroplan/evaluation/sim_metrics.py
+      - neuroplan/models
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/eval_stages.py
       - neuroplan/planning
-      - neuroplan/evaluation
+      - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/trajectory_figures.py
+      - neuroplan/seeding.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/evaluate_baselines.py
+      - ${paths.tm_test}
     params:
       - scene
       - planner
-      - eval
+      - eval.episodes
+      - eval.seed
+      - eval.max_repeats
+      - eval.tol_cfg
+      - eval.tol_ee
+      - eval.ik_tol
     outs:
       - ${paths.eval}/baselines
     metrics:
@@ -339,25 +513,39 @@ stages:
   timing:
     cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.metrics}/timing.csv
     deps:
-      - stages/timing.py
-      - neuroplan/pipeline/timing_stage.py
-      - neuroplan/evaluation/timing.py
-      - neuroplan/training/tm.py
-      - neuroplan/data/trajectories.py
-      - neuroplan/sim
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/timing.py
+      - neuroplan/models
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/timing_stage.py
+      - neuroplan/planning
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/timing.py
       - ${paths.tm}
       - ${paths.tm_test}
-      - neuroplan/planning
-      - neuroplan/models/tm.py
     params:
       - scene
       - planner
-      - eval
+      - eval.timing_queries
+      - eval.batch_size
+      - eval.seed
     outs:
       - ${paths.metrics}/timing.csv:
           cache: false
@@ -366,19 +554,26 @@ stages:
     cmd: python stages/report.py --metrics ${paths.metrics}
       --reference ${paths.reference} --figures ${paths.figures} --out reports
     deps:
-      - stages/report.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/context.py
       - neuroplan/artifacts.py
-      - neuroplan/config.py
       - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/errors.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/report_stage.py
+      - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/reference.py
+      - neuroplan/reporting/report.py
+      - neuroplan/reporting/tables.py
+      - neuroplan/tracking.py
+      - stages/report.py
       - ${paths.metrics}
       - ${paths.reference}
-      - neuroplan/reporting
-      - neuroplan/pipeline/report_stage.py
     params:
       - profile
-      - eval
+      - eval.episodes
     outs:
       - reports/README.md:
           cache: false

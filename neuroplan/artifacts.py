@@ -90,19 +90,60 @@ def source_hash(paths: Iterable[Path]) -> str:
     return digest.hexdigest()[:16]
 
 
-def write_meta(out_dir: Path, schema_version: int, params_hash: str, counts: dict, **extra: Any) -> Path:
-    """Write ``out_dir/meta.json``: schema version, counts, params hash, git commit, extras.
+# Keys of wall-clock figures. They vary from run to run, so they must never reach a DVC output:
+# one changed byte in meta.json changes the folder's hash and makes every downstream stage stale.
+RUNTIME_KEYS = frozenset({"seconds", "git_commit"})
+RUNTIME_SUFFIXES = ("_seconds", "_per_s", "epoch_s", "time_s")
 
-    The git commit is provenance only; it is excluded from anything that must be byte-identical.
+
+def is_runtime_key(key: str) -> bool:
+    """True for a key that names a run-time figure (wall clock, throughput, commit)."""
+    return key in RUNTIME_KEYS or key.endswith(RUNTIME_SUFFIXES)
+
+
+def _runtime_keys(obj: Any, prefix: str = "") -> list[str]:
+    if not isinstance(obj, dict):
+        return []
+    found = []
+    for k, v in obj.items():
+        name = f"{prefix}{k}"
+        found += [name] if is_runtime_key(str(k)) else _runtime_keys(v, f"{name}.")
+    return found
+
+
+def write_meta(out_dir: Path, schema_version: int, params_hash: str, counts: dict, **extra: Any) -> Path:
+    """Write ``out_dir/meta.json``: schema version, counts, params hash, extras.
+
+    meta.json is part of a DVC output, so it holds only what identical work reproduces exactly:
+    run-time figures (seconds, rates) and the git commit belong in MLflow and the stage's runtime
+    file (:func:`write_runtime`); passing one here is a programming error, caught at once.
     """
-    meta = {
-        "schema_version": schema_version,
-        "params_hash": params_hash,
-        "counts": counts,
-        "git_commit": git_commit(),
-        **extra,
-    }
+    meta = {"schema_version": schema_version, "params_hash": params_hash, "counts": counts, **extra}
+    bad = _runtime_keys(meta)
+    if bad:
+        raise ValueError(f"meta.json must not hold run-time figures: {', '.join(bad)}")
     return write_json(Path(out_dir) / META_NAME, meta)
+
+
+def write_runtime(path: Path | None, figures: dict, project_dir: Path | None = None) -> dict:
+    """Write a stage's run-time figures (plus the git commit) to ``path`` (when given); returns them.
+
+    This file is a DVC metrics file that no stage depends on, so its changing numbers never make
+    anything stale.
+    """
+    out = {**figures, "git_commit": git_commit(project_dir)}
+    if path is not None:
+        write_json(Path(path), out)
+    return out
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes (shard checksums in meta.json)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def read_meta(out_dir: Path) -> dict:

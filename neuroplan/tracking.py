@@ -10,9 +10,11 @@ MLflow 3 default, ``sqlite:///<project_dir>/mlflow.db`` with artifacts in ``<pro
 so ``mlflow ui`` started in ``project_dir`` shows every run.
 
 Failure policy: a store that cannot be opened is a one-line :class:`NeuroplanError` (the user can fix
-the URI or set ``tracking.enabled: false``). A failure *while* logging is a warning only, because the
-DVC outputs are the authoritative results and MLflow is a mirror of them; losing a training stage to
-a locked sqlite file would be the worse outcome.
+the URI or set ``tracking.enabled: false``). :func:`check_store` finds that out before a stage does
+any work, within seconds: MLflow's own HTTP client retries a dead server for minutes. A failure
+*while* logging is a warning only, because the DVC outputs are the authoritative results and MLflow
+is a mirror of them; losing a training stage to a locked sqlite file would be the worse outcome.
+Stages therefore write their outputs before they open a run after the work.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ import json
 import logging
 import math
 import time
+import urllib.error
+import urllib.parse
+import urllib.request
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -214,6 +219,55 @@ def _open(cfg: TrackingConfig, tracking_uri: str | None, project_dir: Path) -> t
         ) from None
 
 
+PREFLIGHT_TIMEOUT_S = 3.0  # per HTTP attempt; a live MLflow server answers in milliseconds
+PREFLIGHT_TRIES = 2  # bounded: two attempts with a short pause cover a server that is just restarting
+
+
+def check_store(
+    cfg: TrackingConfig,
+    tracking_uri: str | None,
+    project_dir: Path,
+    timeout_s: float = PREFLIGHT_TIMEOUT_S,
+    tries: int = PREFLIGHT_TRIES,
+) -> None:
+    """Fail fast, with one line naming the fix, when the tracking store cannot be used.
+
+    Called before a stage does any work, so that an unreachable server costs seconds rather than
+    MLflow's minutes of retries, and fails the stage before it has computed anything. An HTTP(S)
+    server is probed directly with a short timeout; any HTTP answer below 500 means it is there (the
+    MLflow client, with its credentials, does the rest). Other stores (sqlite, files) are opened.
+    """
+    if not cfg.enabled:
+        return
+    uri = tracking_uri or default_tracking_uri(project_dir)
+    if urllib.parse.urlparse(uri).scheme in ("http", "https"):
+        _probe_http(uri, cfg.experiment, timeout_s, tries)
+    _open(cfg, tracking_uri, project_dir)
+
+
+def _probe_http(uri: str, experiment: str, timeout_s: float, tries: int) -> None:
+    query = urllib.parse.urlencode({"experiment_name": experiment})
+    url = f"{uri.rstrip('/')}/api/2.0/mlflow/experiments/get-by-name?{query}"
+    problem = "no answer"
+    for attempt in range(max(tries, 1)):
+        if attempt:
+            time.sleep(0.5)
+        try:
+            with urllib.request.urlopen(url, timeout=timeout_s):
+                return
+        except urllib.error.HTTPError as exc:
+            if exc.code < 500:
+                return  # the server answered (unknown experiment, auth needed, ...): it is reachable
+            problem = f"HTTP {exc.code}"
+        except (urllib.error.URLError, OSError) as exc:
+            reason = getattr(exc, "reason", exc)
+            problem = str(reason).splitlines()[0] if str(reason) else type(exc).__name__
+    raise NeuroplanError(
+        f"MLflow server {uri} unreachable ({problem}; {tries} tries, {timeout_s:g} s timeout); "
+        "start it, fix MLFLOW_TRACKING_URI, or set tracking.enabled: false"
+    )
+
+
 def _base_tags(
     stage: str, variant: str | None, params_hash: str, commit: str | None
 ) -> dict[str, str | None]:
@@ -332,6 +386,7 @@ def log_to_variant_run(
 
 __all__ = [
     "Run",
+    "check_store",
     "default_tracking_uri",
     "find_run",
     "flatten_params",

@@ -2,12 +2,13 @@
 
 import os
 
-from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.entry import runtime_option, stage_main
 from neuroplan.pipeline.model_stages import train_model
 
 
 def _kind(parser) -> None:
     parser.add_argument("--kind", choices=["fm", "im"], required=True)
+    runtime_option(parser)
 
 
 if __name__ == "__main__":
@@ -15,7 +16,9 @@ if __name__ == "__main__":
         __doc__,
         ["data", "out", "metrics", "history"],
         ["{kind}"],
-        lambda p, a, ctx: train_model(a.kind, getattr(p, a.kind), a.data, a.out, a.metrics, a.history, ctx),
+        lambda p, a, ctx: train_model(
+            a.kind, getattr(p, a.kind), a.data, a.out, a.metrics, a.history, ctx, a.runtime
+        ),
         os.environ.get("MLFLOW_TRACKING_URI"),
         extra=_kind,
     )

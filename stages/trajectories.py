@@ -3,7 +3,7 @@
 import os
 
 from neuroplan.pipeline.data_stages import generate_trajectories
-from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.entry import runtime_option, stage_main
 
 if __name__ == "__main__":
     stage_main(
@@ -11,7 +11,8 @@ if __name__ == "__main__":
         ["d3", "tm_test", "metrics"],
         ["scene", "data", "planner"],
         lambda p, a, ctx: generate_trajectories(
-            p.scene, p.data, p.planner, {"d3": a.d3, "tm_test": a.tm_test}, a.metrics, ctx
+            p.scene, p.data, p.planner, {"d3": a.d3, "tm_test": a.tm_test}, a.metrics, ctx, a.runtime
         ),
         os.environ.get("MLFLOW_TRACKING_URI"),
+        extra=runtime_option,
     )

@@ -3,7 +3,7 @@
 import os
 
 from neuroplan.pipeline.data_stages import generate_transitions
-from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.entry import runtime_option, stage_main
 
 if __name__ == "__main__":
     stage_main(
@@ -11,7 +11,8 @@ if __name__ == "__main__":
         ["d1", "d2", "test", "metrics"],
         ["scene", "data"],
         lambda p, a, ctx: generate_transitions(
-            p.scene, p.data, {"d1": a.d1, "d2": a.d2, "test": a.test}, a.metrics, ctx
+            p.scene, p.data, {"d1": a.d1, "d2": a.d2, "test": a.test}, a.metrics, ctx, a.runtime
         ),
         os.environ.get("MLFLOW_TRACKING_URI"),
+        extra=runtime_option,
     )

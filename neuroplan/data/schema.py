@@ -7,6 +7,7 @@ A dataset is a folder of ``part-NNNNN.parquet`` shards plus ``meta.json`` (writt
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from neuroplan.artifacts import atomic_write
+from neuroplan.artifacts import atomic_write, read_meta
 from neuroplan.codec import ACTION_DIM, QUAT_HEADS, STATE_DIM
 from neuroplan.data.tables import Trajectories, Transitions
 from neuroplan.errors import ArtifactError
@@ -87,7 +88,8 @@ def transitions_table(t: dict[str, np.ndarray]) -> pa.Table:
 
 
 def trajectories_table(rows: list[dict]) -> pa.Table:
-    """Arrow table from trajectory dicts (traj_id, has_obstacle, theta_goal, states (L,29), actions (L-1,8))."""
+    """Arrow table from trajectory dicts (traj_id, has_obstacle, theta_goal, states (L,29),
+    actions (L-1,8))."""
     states = pa.array([r["states"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("states").type)
     actions = pa.array([r["actions"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("actions").type)
     cols = [
@@ -114,7 +116,12 @@ def part_metadata(path: Path) -> dict | None:
         return None
 
 
-def _read(path: Path, schema: pa.Schema) -> pa.Table:
+def _read(path: Path, schema: pa.Schema) -> tuple[pa.Table, list[Path]]:
+    """The dataset as one table, and the shards whose bytes differ from meta.json's checksums.
+
+    The caller raises for those only after its content checks, so that a specific problem (NaN,
+    a bad quaternion) is named before the generic "checksum differs".
+    """
     path = Path(path)
     if not path.exists():
         raise ArtifactError(f"{path}: not found; run the stage that generates it (dvc repro)")
@@ -123,10 +130,12 @@ def _read(path: Path, schema: pa.Schema) -> pa.Table:
         raise ArtifactError(f"{path}: no part-*.parquet files; the dataset is empty or unfinished")
     if path.is_dir() and not (path / "meta.json").is_file():
         raise ArtifactError(f"{path}: meta.json missing, generation did not finish; rerun the stage")
-    tables = []
+    records = _check_files(path, files) if path.is_dir() else {}
+    tables, damaged = [], []
     for f in files:
+        data = f.read_bytes()  # read once: parsed from memory, then hashed for the check
         try:
-            t = pq.read_table(f)
+            t = pq.read_table(pa.BufferReader(data))
         except Exception as exc:
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ArtifactError(f"{f}: not a readable Parquet file ({first})") from None
@@ -134,8 +143,63 @@ def _read(path: Path, schema: pa.Schema) -> pa.Table:
             names = set(t.schema.names) ^ set(schema.names)
             what = f"columns differ: {sorted(names)}" if names else "column types differ"
             raise ArtifactError(f"{f}: wrong schema ({what}); expected neuroplan schema v{SCHEMA_VERSION}")
+        want = records.get(f.name)
+        if want is not None and "sha256" in want and hashlib.sha256(data).hexdigest() != want["sha256"]:
+            damaged.append(f)
+        if want is not None and "rows" in want and t.num_rows != want["rows"]:
+            raise ArtifactError(f"{f}: {t.num_rows} rows, meta.json records {want['rows']}; rerun the stage")
         tables.append(t.replace_schema_metadata(None))
-    return pa.concat_tables(tables)
+    table = pa.concat_tables(tables)
+    _check_total(path, table.num_rows)
+    return table, damaged
+
+
+def _raise_damaged(damaged: list[Path]) -> None:
+    if damaged:
+        raise ArtifactError(
+            f"{damaged[0]}: checksum differs from meta.json (damaged or modified); rerun the stage "
+            "that generates it (it regenerates this shard)"
+        )
+
+
+def _check_files(path: Path, files: list[Path]) -> dict[str, dict]:
+    """Compare the shard files with meta.json; returns its per-file records ({} for old datasets).
+
+    Without this a missing shard would go unnoticed: the remaining ones read fine, and training
+    would proceed on part of the data.
+    """
+    meta = read_meta(path)
+    records = meta.get("checksums")
+    present = {f.name for f in files}
+    if isinstance(records, dict):
+        expected = set(records)
+    elif isinstance(meta.get("shards"), int):  # datasets written before checksums were recorded
+        expected = {f"part-{i:05d}.parquet" for i in range(meta["shards"])}
+        records = {}
+    else:
+        return {}
+    missing, extra = sorted(expected - present), sorted(present - expected)
+    if missing:
+        raise ArtifactError(
+            f"{path}: shard {missing[0]} missing ({len(missing)} of {len(expected)} listed in meta.json); "
+            "rerun the stage that generates it"
+        )
+    if extra:
+        raise ArtifactError(f"{path}: {extra[0]} is not listed in meta.json; remove it or rerun the stage")
+    return records
+
+
+def _check_total(path: Path, rows: int) -> None:
+    """The rows read must equal the count meta.json records for the dataset."""
+    if not path.is_dir():
+        return
+    counts = read_meta(path).get("counts")
+    counts = counts if isinstance(counts, dict) else {}
+    for key in ("transitions", "trajectories"):
+        if isinstance(counts.get(key), int) and counts[key] != rows:
+            raise ArtifactError(
+                f"{path}: read {rows} {key}, meta.json records {counts[key]}; rerun the stage"
+            )
 
 
 def _matrix(col: pa.ChunkedArray | pa.Array, n: int) -> np.ndarray:
@@ -158,7 +222,7 @@ def _check_states(name: str, s: np.ndarray, where: Path) -> None:
 
 def read_transitions(path: Path) -> Transitions:
     """Read and validate a transitions dataset (folder or single file)."""
-    t = _read(path, TRANSITION_SCHEMA)
+    t, damaged = _read(path, TRANSITION_SCHEMA)
     s, s_next = _matrix(t["s"], STATE_DIM), _matrix(t["s_next"], STATE_DIM)
     a, a_real = _matrix(t["a"], ACTION_DIM), _matrix(t["a_real"], 7)
     _check_states("s", s, path)
@@ -168,18 +232,20 @@ def read_transitions(path: Path) -> Transitions:
     category = t["category"].to_numpy()
     if not np.isin(category, (0, 1, 2)).all():
         raise ArtifactError(f"{path}: column category has values outside 0/1/2")
+    _raise_damaged(damaged)
     return Transitions(np.array(t["setup_id"].to_numpy()), np.array(category), s, a, a_real, s_next)
 
 
 def read_trajectories(path: Path) -> Trajectories:
     """Read and validate a trajectories dataset (folder or single file)."""
-    t = _read(path, TRAJECTORY_SCHEMA)
+    t, damaged = _read(path, TRAJECTORY_SCHEMA)
     lengths = t["length"].to_numpy()
     flat_s = _matrix(t["states"].combine_chunks().flatten(), STATE_DIM)
     flat_a = _matrix(t["actions"].combine_chunks().flatten(), ACTION_DIM)
     if len(flat_s) != lengths.sum() or len(flat_a) != (lengths - 1).sum():
         raise ArtifactError(f"{path}: trajectory lengths do not match the stored states/actions")
     _check_states("states", flat_s, path)
+    _raise_damaged(damaged)
     s_split = np.split(flat_s, np.cumsum(lengths)[:-1])
     a_split = np.split(flat_a, np.cumsum(lengths - 1)[:-1])
     return Trajectories(
@@ -192,4 +258,6 @@ def read_trajectories(path: Path) -> Trajectories:
 
 def read_theta_goal(path: Path) -> np.ndarray:
     """(N, 7) goal configurations of a trajectories dataset."""
-    return _matrix(_read(path, TRAJECTORY_SCHEMA)["theta_goal"], 7)
+    t, damaged = _read(path, TRAJECTORY_SCHEMA)
+    _raise_damaged(damaged)
+    return _matrix(t["theta_goal"], 7)

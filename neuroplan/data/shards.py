@@ -4,11 +4,15 @@ A shard is a pure function of (job, shard index): its seed derives from the job'
 ``numpy.random.SeedSequence``, so any executor (this process pool, or a cluster later) can run it.
 Each shard is written atomically as ``part-NNNNN.parquet`` carrying its own metadata (job hash,
 index, stats); a rerun skips shards whose file is complete and matches the job, so an interrupted
-run resumes without redoing finished work. ``meta.json`` is written only after every shard exists.
+run resumes without redoing finished work. ``meta.json`` is written only after every shard exists;
+it records each shard's SHA-256 and row count (:func:`shard_records`), and a rerun regenerates a
+shard whose bytes no longer match that record (damage inside the file that the footer cannot show).
 """
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 import threading
 import time
@@ -29,7 +33,10 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from neuroplan.artifacts import META_NAME, file_sha256
 from neuroplan.data.schema import part_metadata, write_part
+
+log = logging.getLogger(__name__)
 
 PARENT_POLL_S = 0.2  # how often a worker checks that its parent is still alive
 ShardFn = Callable[[Any, int, np.random.SeedSequence], tuple[Any, dict]]
@@ -65,9 +72,45 @@ def run_shard(plan: ShardPlan, out_dir: Path, index: int) -> dict:
     return stats
 
 
-def _finished(plan: ShardPlan, out_dir: Path, index: int) -> dict | None:
+@dataclass(frozen=True)
+class ShardReport:
+    """What :func:`generate_shards` did: per-shard stats, which shards it (re)made, and the records."""
+
+    stats: list[dict]  # per shard, index order
+    generated: list[int]  # indices made in this call (the rest were reused)
+    records: dict[str, dict]  # file name -> {"sha256", "rows"}, for meta.json
+    seconds: float  # wall clock of this call (run-time figure: MLflow / runtime file only)
+
+
+def shard_records(out_dir: Path, n_shards: int) -> dict[str, dict]:
+    """``{"part-00000.parquet": {"sha256": ..., "rows": ...}, ...}`` of the finished shards."""
+    import pyarrow.parquet as pq
+
+    records = {}
+    for i in range(n_shards):
+        path = part_path(out_dir, i)
+        records[path.name] = {"sha256": file_sha256(path), "rows": pq.read_metadata(path).num_rows}
+    return records
+
+
+def _recorded(out_dir: Path) -> dict[str, dict]:
+    """The shard records of a previous complete run's meta.json ({} when there is none)."""
+    try:
+        meta = json.loads((out_dir / META_NAME).read_text())
+    except (OSError, ValueError):
+        return {}
+    records = meta.get("checksums") if isinstance(meta, dict) else None
+    return records if isinstance(records, dict) else {}
+
+
+def _finished(plan: ShardPlan, out_dir: Path, index: int, recorded: dict[str, dict]) -> dict | None:
     path = part_path(out_dir, index)
     if not path.is_file():
+        return None
+    want = (recorded.get(path.name) or {}).get("sha256")
+    if want is not None and file_sha256(path) != want:
+        # The footer reads fine but the bytes are not the ones meta.json recorded: damaged inside.
+        log.warning("%s: checksum differs from meta.json; regenerating this shard", path)
         return None
     meta = part_metadata(path)
     if meta is None or meta.get("job_hash") != plan.job_hash or meta.get("index") != index:
@@ -102,17 +145,39 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True) -> list[dict]:
     """Generate every missing shard in parallel; returns per-shard stats in index order."""
+    return generate_shards(plan, out_dir, workers, show_progress).stats
+
+
+def generate_shards(
+    plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True
+) -> ShardReport:
+    """Generate every missing or damaged shard in parallel; report what was made and the records."""
+    start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    recorded = _recorded(out_dir)  # read before _clean removes meta.json
     _clean(plan, out_dir)
     stats: dict[int, dict] = {}
     todo = []
     for i in range(plan.n_shards):
-        done = _finished(plan, out_dir, i)
+        done = _finished(plan, out_dir, i, recorded)
         if done is None:
             todo.append(i)
         else:
             stats[i] = done
+    _run_todo(plan, out_dir, todo, stats, workers, show_progress)
+    return ShardReport(
+        [stats[i] for i in range(plan.n_shards)],
+        todo,
+        shard_records(out_dir, plan.n_shards),
+        time.perf_counter() - start,
+    )
+
+
+def _run_todo(
+    plan: ShardPlan, out_dir: Path, todo: list[int], stats: dict[int, dict], workers: int, show_progress: bool
+) -> None:
+    """Run the shards ``todo`` (in a process pool when more than one worker), filling ``stats``."""
     workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     columns = (
         TextColumn(f"[bold]{plan.name}"),
@@ -146,4 +211,3 @@ def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: 
                     for fut in pending:
                         fut.cancel()
                     raise
-    return [stats[i] for i in range(plan.n_shards)]

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
 
-from neuroplan.artifacts import source_hash, write_json, write_meta
+from neuroplan.artifacts import source_hash, write_json, write_meta, write_runtime
 from neuroplan.config import DataConfig, PlannerConfig, SceneConfig, params_hash
 from neuroplan.data.schema import SCHEMA_VERSION
-from neuroplan.data.shards import ShardPlan, run_shards
+from neuroplan.data.shards import ShardPlan, ShardReport, generate_shards
 from neuroplan.data.trajectories import REJECT_REASONS, TrajectoryJob, generate_trajectory_shard
 from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
 from neuroplan.pipeline.context import StageContext
@@ -34,15 +33,35 @@ def _transition_jobs(scene: SceneConfig, data: DataConfig) -> dict[str, Transiti
     }
 
 
+def _runtime(report: ShardReport, rows: int, unit: str) -> dict[str, float]:
+    """Run-time figures of one dataset; the rate counts only the rows made in this run (a resumed
+    run that reused most shards would otherwise report an absurd rate)."""
+    return {
+        "seconds": report.seconds,
+        f"{unit}_per_s": rows / report.seconds if rows and report.seconds > 0 else 0.0,
+        "generated_shards": len(report.generated),
+        "reused_shards": len(report.stats) - len(report.generated),
+    }
+
+
 def generate_transitions(
-    scene: SceneConfig, data: DataConfig, outs: dict[str, Path], metrics_path: Path, ctx: StageContext
+    scene: SceneConfig,
+    data: DataConfig,
+    outs: dict[str, Path],
+    metrics_path: Path,
+    ctx: StageContext,
+    runtime_path: Path | None = None,
 ) -> dict:
-    """Generate D1, D2 and the FM/IM test set into ``outs[name]`` folders; returns the metrics."""
+    """Generate D1, D2 and the FM/IM test set into ``outs[name]`` folders; returns the metrics.
+
+    ``metrics_path`` and each meta.json get only what the same params reproduce exactly; the
+    run-time figures go to MLflow and ``runtime_path``.
+    """
     metrics: dict[str, dict] = {}
+    runtime: dict[str, dict] = {}
     with ctx.run("transitions") as run:
         run.log_params({"scene": scene, "data": data})
         for name, job in _transition_jobs(scene, data).items():
-            start = time.perf_counter()
             job_hash = params_hash(
                 scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
             )
@@ -50,7 +69,8 @@ def generate_transitions(
             plan = ShardPlan(
                 name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
             )
-            stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            stats = report.stats
             counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
             n = sum(counts.values())
             obstacle = counts["1"] + counts["2"]
@@ -63,9 +83,7 @@ def generate_transitions(
                 "colliding_to_non_colliding": counts["2"] / max(counts["1"], 1),
                 "attached_fraction": sum(s["attached_transitions"] for s in stats) / max(n, 1),
                 "setups": sum(s["episodes"] for s in stats),
-                "seconds": time.perf_counter() - start,
             }
-            m["transitions_per_s"] = n / m["seconds"]
             write_meta(
                 outs[name],
                 SCHEMA_VERSION,
@@ -74,10 +92,13 @@ def generate_transitions(
                 seed=data.seed,
                 shards=job.n_shards,
                 code_hash=code,
+                checksums=report.records,
             )
-            metrics[name] = m
-            run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
+            made = sum(sum(stats[i]["counts"].values()) for i in report.generated)
+            metrics[name], runtime[name] = m, _runtime(report, made, "transitions")
+            run.log_metrics({f"{name}/{k}": v for k, v in {**m, **runtime[name]}.items()})
     write_json(metrics_path, metrics)
+    write_runtime(runtime_path, runtime, ctx.project_dir)
     return metrics
 
 
@@ -88,8 +109,12 @@ def generate_trajectories(
     outs: dict[str, Path],
     metrics_path: Path,
     ctx: StageContext,
+    runtime_path: Path | None = None,
 ) -> dict:
-    """Generate D3 and the TM test set (half without obstacle) with the RRT-Connect expert."""
+    """Generate D3 and the TM test set (half without obstacle) with the RRT-Connect expert.
+
+    Run-time figures go to MLflow and ``runtime_path`` only, as in :func:`generate_transitions`.
+    """
     size = data.shard_trajectories
     jobs = {
         "d3": TrajectoryJob(
@@ -98,10 +123,10 @@ def generate_trajectories(
         "tm_test": TrajectoryJob(scene, planner, data.tm_test_trajectories, size, 0.5, data.max_states),
     }
     metrics: dict[str, dict] = {}
+    runtime: dict[str, dict] = {}
     with ctx.run("trajectories") as run:
         run.log_params({"scene": scene, "data": data, "planner": planner})
         for name, job in jobs.items():
-            start = time.perf_counter()
             job_hash = params_hash(
                 scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states
             )
@@ -109,7 +134,8 @@ def generate_trajectories(
             plan = ShardPlan(
                 name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
             )
-            stats = run_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            stats = report.stats
             lengths = np.concatenate([s["lengths"] for s in stats])
             kept = int(sum(s["kept"] for s in stats))
             with_obs = int(sum(s["with_obstacle"] for s in stats))
@@ -124,9 +150,7 @@ def generate_trajectories(
                 **{f"rejected_{r}": int(sum(s["rejected"][r] for s in stats)) for r in REJECT_REASONS},
                 "length_mean": float(lengths.mean()),
                 "length_max": int(lengths.max()),
-                "seconds": time.perf_counter() - start,
             }
-            m["trajectories_per_s"] = kept / m["seconds"]
             hist = np.bincount(lengths, minlength=data.max_states + 1).tolist()
             write_meta(
                 outs[name],
@@ -137,8 +161,11 @@ def generate_trajectories(
                 shards=job.n_shards,
                 code_hash=code,
                 length_histogram=hist,
+                checksums=report.records,
             )
-            metrics[name] = m
-            run.log_metrics({f"{name}/{k}": v for k, v in m.items()})
+            made = int(sum(stats[i]["kept"] for i in report.generated))
+            metrics[name], runtime[name] = m, _runtime(report, made, "trajectories")
+            run.log_metrics({f"{name}/{k}": v for k, v in {**m, **runtime[name]}.items()})
     write_json(metrics_path, metrics)
+    write_runtime(runtime_path, runtime, ctx.project_dir)
     return metrics

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from neuroplan.artifacts import atomic_write
+from neuroplan.artifacts import atomic_write, is_runtime_key
 
 
 class History:
@@ -31,5 +31,8 @@ class History:
         return df.reset_index()
 
     def write(self, path: Path) -> Path:
+        """Write the CSV (a DVC output) without the wall-clock columns (epoch_s, samples_per_s),
+        which MLflow keeps: a byte-identical retraining must give a byte-identical CSV."""
         df = self.frame()
+        df = df[[c for c in df.columns if not is_runtime_key(c)]]
         return atomic_write(Path(path), lambda tmp: df.to_csv(tmp, index=False, float_format="%.6g"))

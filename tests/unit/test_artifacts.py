@@ -14,6 +14,7 @@ from neuroplan.artifacts import (
     source_hash,
     write_json,
     write_meta,
+    write_runtime,
     write_text,
 )
 from neuroplan.errors import ArtifactError
@@ -68,7 +69,30 @@ def test_write_and_read_meta(tmp_path: Path) -> None:
     assert meta["params_hash"] == "abc123"
     assert meta["counts"] == {"transitions": 10}
     assert meta["seed"] == 5 and meta["shards"] == 2
-    assert "git_commit" in meta
+    # meta.json is a DVC output: nothing that changes between identical runs (issue 14 item 1)
+    assert "git_commit" not in meta
+
+
+def test_write_meta_is_identical_for_identical_work(tmp_path: Path) -> None:
+    a = write_meta(tmp_path / "a", 1, "h", {"transitions": 10}, seed=5).read_bytes()
+    b = write_meta(tmp_path / "b", 1, "h", {"transitions": 10}, seed=5).read_bytes()
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    "counts", [{"seconds": 1.0}, {"transitions_per_s": 3.0}, {"x": {"train_seconds": 2.0}}, {"epoch_s": 1}]
+)
+def test_write_meta_rejects_run_time_figures(tmp_path: Path, counts: dict) -> None:
+    with pytest.raises(ValueError, match="run-time figures"):
+        write_meta(tmp_path / "d", 1, "h", counts)
+    assert not (tmp_path / "d" / META_NAME).exists()
+
+
+def test_write_runtime_carries_the_commit(tmp_path: Path) -> None:
+    out = write_runtime(tmp_path / "rt.json", {"seconds": 1.5}, tmp_path)
+    assert json.loads((tmp_path / "rt.json").read_text()) == out
+    assert out["seconds"] == 1.5 and "git_commit" in out
+    assert write_runtime(None, {"seconds": 2.0})["seconds"] == 2.0  # no path: figures only
 
 
 def test_read_meta_missing_is_one_line(tmp_path: Path) -> None:
