@@ -290,6 +290,7 @@ stages:
         - tm.batch_size
         - tm.grad_clip
         - tm.seed
+        - tm.val_fraction
         - tm.w_init
         - tm.w_goal
         - tm.w_ef
@@ -344,6 +345,7 @@ stages:
         - tm.batch_size
         - tm.grad_clip
         - tm.seed
+        - tm.val_fraction
         - tm.w_init
         - tm.w_goal
         - tm.w_ef

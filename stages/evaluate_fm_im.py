@@ -3,7 +3,7 @@
 import os
 
 from neuroplan.pipeline.entry import stage_main
-from neuroplan.pipeline.model_stages import evaluate_fm_im_stage
+from neuroplan.pipeline.fm_im_eval_stage import evaluate_fm_im_stage
 
 if __name__ == "__main__":
     stage_main(
