@@ -21,9 +21,9 @@ import pybullet as pb
 import pybullet_data
 
 from neuroplan.config import SceneConfig
+from neuroplan.sim.geometry import FLANGE_FACE_Z as FLANGE_FACE_Z  # re-exported
+from neuroplan.sim.geometry import tool_offset
 
-# Flange face of link 7 in its URDF frame (max z of ``meshes/link_7.stl`` is 0.04502 m).
-FLANGE_FACE_Z = 0.045
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FLANGE_LINK = 6  # pybullet link index of lbr_iiwa_link_7
 MAGNET_LINK = 7  # the fixed magnet link added below
@@ -35,11 +35,6 @@ COLOUR_OBSTACLE = (0.35, 0.45, 0.75, 1.0)
 COLOUR_MAGNET = (0.08, 0.08, 0.08, 1.0)
 COLOUR_ROBOT = (0.92, 0.55, 0.15, 1.0)
 COLOUR_TABLE = (0.85, 0.85, 0.82, 1.0)
-
-
-def tool_offset(cfg: SceneConfig) -> float:
-    """Distance (m) along the flange z axis from the link-7 URDF frame to the end-effector point."""
-    return FLANGE_FACE_Z + cfg.tool_length
 
 
 def _robot_urdf(cfg: SceneConfig) -> str:

@@ -1,0 +1,272 @@
+"""Fast, batched, conservative robot-box collision checks without pybullet (numpy only).
+
+The iiwa and its magnet are a set of spheres (:mod:`neuroplan.sim.iiwa_geometry`, fitted to the
+URDF collision hulls so that they hold every point PyBullet collides with; the magnet cylinder is
+covered analytically here). Forward kinematics of many configurations at once uses the URDF joint
+origins; the spheres' distances to the one oriented box are analytic. The spheres' distance is a
+lower bound on the robot's, so :meth:`SphereChecker.collides` never misses a PyBullet contact
+(``benchmarks/collision_check.py`` measures it, with the false-positive rate).
+
+The box is the obstacle of :class:`~neuroplan.config.SceneConfig` (``obstacle_size`` full extents)
+at a given pose. Table contact and self-collision are not modelled here (``Scene.collision_free``
+still checks them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from threadpoolctl import ThreadpoolController
+
+from neuroplan.config import SceneConfig
+from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY, FLANGE_FACE_Z
+from neuroplan.sim.iiwa_geometry import JOINTS, SPHERES
+
+N_JOINTS = 7
+N_FRAMES = N_JOINTS + 1  # link 0 (base) .. link 7 (flange, which carries the magnet)
+JOINT_LOWER = np.array([j[3] for j in JOINTS])  # (7,) rad, URDF limits
+JOINT_UPPER = np.array([j[4] for j in JOINTS])
+TOOL_SPHERES = 3  # spheres along the magnet cylinder
+# Grows every radius: covers float32 rounding of the FK (~1e-6 m over the chain).
+FLOAT_SAFETY = 1e-5  # m
+CHUNK = 4096  # configurations per block: the block's temporaries stay in cache
+_BLAS = ThreadpoolController()
+ValidityBatch = Callable[[np.ndarray], np.ndarray]  # (N, 7) -> (N,) bool
+
+
+@dataclass(frozen=True)
+class RobotSpheres:
+    """S collision spheres, each fixed in one link frame."""
+
+    link: np.ndarray  # (S,) int, 0..7
+    centre: np.ndarray  # (S, 3) m, in the URDF frame of its link
+    radius: np.ndarray  # (S,) m
+
+
+def tool_spheres(cfg: SceneConfig) -> np.ndarray:
+    """(TOOL_SPHERES, 4) spheres (x, y, z, r) in the link-7 frame covering the magnet cylinder.
+
+    The cylinder (``tool_radius`` x ``tool_length``) runs along link 7's z axis from the flange face.
+    Each sphere sits on the axis at the middle of an equal slab; its radius reaches the slab's rim,
+    plus PyBullet's collision margin around the cylinder and ``COVER_SAFETY``.
+    """
+    h = cfg.tool_length / TOOL_SPHERES
+    z = FLANGE_FACE_Z + h * (np.arange(TOOL_SPHERES) + 0.5)
+    r = np.hypot(cfg.tool_radius, h / 2.0) + BULLET_MESH_MARGIN + COVER_SAFETY
+    return np.column_stack([np.zeros((TOOL_SPHERES, 2)), z, np.full(TOOL_SPHERES, r)])
+
+
+def robot_spheres(cfg: SceneConfig) -> RobotSpheres:
+    """The fitted link spheres plus the magnet's, radii grown by ``FLOAT_SAFETY``."""
+    arm = np.array(SPHERES, dtype=np.float64)  # (S_arm, 5)
+    tool = tool_spheres(cfg)
+    link = np.concatenate([arm[:, 0].astype(int), np.full(len(tool), N_FRAMES - 1)])
+    centre = np.vstack([arm[:, 1:4], tool[:, :3]])
+    radius = np.concatenate([arm[:, 4], tool[:, 3]]) + FLOAT_SAFETY
+    return RobotSpheres(link, centre, radius)
+
+
+def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    """(3, 3) URDF fixed-axis roll-pitch-yaw rotation Rz(y) Ry(p) Rx(r)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of unit quaternions ``q`` (..., 4) xyzw."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def _signed_permutation(rot: np.ndarray) -> list[tuple[int, float]]:
+    """Per column k of ``rot`` (3, 3): (row j, sign) with ``rot[:, k] = sign * e_j``.
+
+    Every iiwa URDF joint origin is a multiple of pi/2 (up to the ~1e-12 of its printed digits).
+    """
+    out = []
+    for k in range(3):
+        j = int(np.abs(rot[:, k]).argmax())
+        if abs(abs(rot[j, k]) - 1.0) > 1e-9:
+            raise ValueError("SphereChecker: URDF joint origins must be multiples of pi/2")
+        out.append((j, float(np.sign(rot[j, k]))))
+    return out
+
+
+class SphereChecker:
+    """Batched sphere-model distances of the iiwa + magnet to the scene's oriented box.
+
+    ``margin`` (m): a configuration collides when the spheres come within ``margin`` of the box
+    (``cfg.clearance`` gives the planners' notion of free; 0 gives contact).
+    """
+
+    def __init__(self, cfg: SceneConfig, margin: float, threads: int = 2) -> None:
+        if margin < 0:
+            raise ValueError("SphereChecker: margin must be >= 0")
+        self.margin = float(margin)
+        self.spheres = robot_spheres(cfg)
+        self.half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0  # (3,)
+        self.threads = threads
+        self._origin_rot = [rpy_matrix(j[1]) for j in JOINTS]  # 7 x (3, 3)
+        self._origin_xyz = [np.asarray(j[0], dtype=np.float64) for j in JOINTS]  # 7 x (3,)
+        if any(tuple(j[2]) != (0.0, 0.0, 1.0) for j in JOINTS):
+            raise ValueError("SphereChecker: every URDF joint axis must be z")
+        # Homogeneous sphere centres spread into one (32, S) matrix: row block 4l..4l+3 holds the
+        # centres of link l's spheres, so a single matrix product maps all link frames to all
+        # sphere centres.
+        self._permuted = [_signed_permutation(r) for r in self._origin_rot]
+        # Per link: its spheres' homogeneous centres (S_l, 4), so that one small matrix product
+        # maps the link frame of N configurations to all its sphere centres.
+        s = self.spheres
+        self._link_w = []
+        for link in range(N_FRAMES):
+            mine = s.link == link
+            if mine.any():
+                w = np.column_stack([s.centre[mine], np.ones(int(mine.sum()))])
+                self._link_w.append((link, w.astype(np.float32)))
+        # _excess2 lists the spheres link by link; these are their radii in that order.
+        radius = np.concatenate([s.radius[s.link == link] for link, _ in self._link_w])
+        self._radius = radius.astype(np.float32)
+        self._limit2 = ((self._radius + self.margin) ** 2)[:, None]  # (S, 1)
+        self._half32 = self.half.astype(np.float32)[None, :, None]  # (1, 3, 1)
+        self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
+
+    # ----------------------------------------------------------------- kinematics
+    def frames(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(8, 4, 3, N) float32 frames of links 0..7 at ``thetas`` (N, 7): ``[l, k]`` is link l's
+        axis x, y, z (k = 0, 1, 2) or origin (k = 3) as 3 coordinate rows of N.
+
+        ``base`` (B, 3, 4), B in (1, N): the robot base frame [R | p] in the output frame. The
+        coordinate-major layout keeps every update a contiguous vector operation.
+        """
+        n = len(thetas)
+        out = np.empty((N_FRAMES, 4, 3, n), dtype=np.float32)
+        out[0] = np.moveaxis(base, 0, -1).transpose(1, 0, 2)  # (4, 3, B) broadcast over N
+        th = thetas.T.astype(np.float32)
+        cos, sin = np.cos(th), np.sin(th)  # (7, N)
+        tmp = np.empty((3, n), dtype=np.float32)
+        for i in range(N_JOINTS):
+            f, g = out[i], out[i + 1]
+            np.copyto(g[3], f[3])
+            for axis, v in enumerate(self._origin_xyz[i]):
+                if v != 0.0:
+                    np.multiply(f[axis], np.float32(v), out=tmp)
+                    g[3] += tmp
+            # The origin rotations are signed axis permutations: column k of R_parent @ R_origin
+            # is +-one parent axis.
+            (a, sa), (b, sb), (c, sc) = (self._permuted[i][k] for k in range(3))
+            ci, si = cos[i], sin[i]
+            np.multiply(f[a], ci * sa, out=g[0])  # x' = cos * a + sin * b
+            np.multiply(f[b], si * sb, out=tmp)
+            g[0] += tmp
+            np.multiply(f[b], ci * sb, out=g[1])  # y' = cos * b - sin * a
+            np.multiply(f[a], si * sa, out=tmp)
+            g[1] -= tmp
+            np.multiply(f[c], np.float32(sc), out=g[2])
+        return out
+
+    def centres(self, thetas: np.ndarray, base: np.ndarray) -> list[np.ndarray]:
+        """Per link l: (S_l, 3, N) centres of its spheres at ``thetas`` (N, 7), base frame ``base``."""
+        f = self.frames(thetas, base)
+        n = len(thetas)
+        return [(w @ f[link].reshape(4, 3 * n)).reshape(-1, 3, n) for link, w in self._link_w]
+
+    # ----------------------------------------------------------------- box queries
+    def _box_base(self, box_xyz: np.ndarray, box_quat: np.ndarray) -> np.ndarray:
+        """(B, 3, 4) robot base frame seen from the box frame(s): [R_b^T | -R_b^T p_b]."""
+        rt = np.swapaxes(quat_matrix(np.atleast_2d(box_quat)), -1, -2)  # (B, 3, 3)
+        p = -np.einsum("bij,bj->bi", rt, np.atleast_2d(np.asarray(box_xyz, dtype=np.float64)))
+        return np.concatenate([rt, p[:, :, None]], axis=2)
+
+    def _excess2(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(S, N) squared distances of the sphere centres to the box (0 inside), float32."""
+        parts = []
+        for q in self.centres(thetas, base):  # (S_l, 3, N) in the box frame
+            np.abs(q, out=q)
+            q -= self._half32
+            np.maximum(q, 0.0, out=q)
+            q *= q
+            parts.append(q[:, 0] + q[:, 1] + q[:, 2])
+        return np.concatenate(parts)
+
+    def _blocks(self, fn: Callable[[slice], np.ndarray], n: int) -> np.ndarray:
+        """``fn`` over CHUNK-sized slices of range(n), on the thread pool; results concatenated."""
+        parts = [slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK)]
+        if not parts:
+            return np.empty(0)
+        # The tiny matrix products are fastest single-threaded; BLAS threads on top of ours would
+        # oversubscribe the cores (measured 16x slower on 2 busy cores).
+        with _BLAS.limit(limits=1, user_api="blas"):
+            if self._pool is None or len(parts) == 1:
+                return np.concatenate([fn(p) for p in parts])
+            return np.concatenate(list(self._pool.map(fn, parts)))
+
+    def _prepare(
+        self, thetas: np.ndarray, box_xyz: np.ndarray, box_quat: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        thetas = np.asarray(thetas, dtype=np.float64)
+        if thetas.ndim != 2 or thetas.shape[1] != N_JOINTS:
+            raise ValueError(f"SphereChecker: thetas must be (N, {N_JOINTS}), got {thetas.shape}")
+        base = self._box_base(box_xyz, box_quat)
+        if len(base) not in (1, len(thetas)):
+            raise ValueError("SphereChecker: give one box pose or one per configuration")
+        return thetas, base
+
+    def collides(self, thetas: np.ndarray, box_xyz: np.ndarray, box_quat: np.ndarray) -> np.ndarray:
+        """(N,) True where a sphere comes within ``margin`` of the box.
+
+        ``thetas`` (N, 7); box pose ``box_xyz`` (3,) or (N, 3), ``box_quat`` xyzw (4,) or (N, 4).
+        """
+        thetas, base = self._prepare(thetas, box_xyz, box_quat)
+
+        def block(s: slice) -> np.ndarray:
+            b = base if len(base) == 1 else base[s]
+            return (self._excess2(thetas[s], b) <= self._limit2).any(axis=0)
+
+        return self._blocks(block, len(thetas)).astype(bool)
+
+    def distance(self, thetas: np.ndarray, box_xyz: np.ndarray, box_quat: np.ndarray) -> np.ndarray:
+        """(N,) lower bound (m) on the robot-box distance; <= 0 where a sphere touches the box.
+
+        Same arguments as :meth:`collides`; a sphere whose centre is inside the box gives -radius.
+        """
+        thetas, base = self._prepare(thetas, box_xyz, box_quat)
+
+        def block(s: slice) -> np.ndarray:
+            b = base if len(base) == 1 else base[s]
+            return (np.sqrt(self._excess2(thetas[s], b)) - self._radius[:, None]).min(axis=0)
+
+        return self._blocks(block, len(thetas)).astype(np.float64)
+
+    def validity(self, box_xyz: np.ndarray | None, box_quat: np.ndarray | None) -> ValidityBatch:
+        """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for one box pose (None: no obstacle).
+
+        Valid = inside the URDF joint limits and farther than ``margin`` from the box.
+        """
+
+        def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+            thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+            ok = np.all((thetas >= JOINT_LOWER) & (thetas <= JOINT_UPPER), axis=1)
+            if box_xyz is None or not ok.any():
+                return ok
+            return ok & ~self.collides(thetas, box_xyz, box_quat)
+
+        return is_valid_batch
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
