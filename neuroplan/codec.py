@@ -76,6 +76,12 @@ REDUCED_INDEX = np.concatenate([np.arange(h.start, h.start + h.size) for h in RE
 REDUCED_DIM = len(REDUCED_INDEX)  # 21
 
 NO_OBSTACLE_VALUE = -2.0
+# The iiwa's joint limits (rad, SPEC §2; the URDF's, which a test compares with the simulator's).
+# A planner's theta must stay inside them to be executable.
+THETA_UPPER = np.array(
+    [2.96705972839, 2.09439510239, 2.96705972839, 2.09439510239, 2.96705972839, 2.09439510239, 3.05432619099]
+)
+THETA_LOWER = -THETA_UPPER
 OBSTACLE_SLICE = slice(STATE["o_xyz"].start, STATE["o_R"].start + STATE["o_R"].size)
 QUAT_HEADS = tuple(h for h in STATE_HEADS if h.is_quaternion)
 

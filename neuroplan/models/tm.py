@@ -17,6 +17,9 @@ Output parameterisation (a design decision; the paper does not fix it):
   those 7 slots are the only non-unit "quaternions" in the output.
 - ``mgt`` is a plain logit head (biased towards "off": the expert switches on only at ``s_T``).
 - Every quaternion slot is normalised to unit length.
+- ``theta`` is kept inside the joint limits by :func:`soft_bound`: the identity up to
+  ``LIMIT_MARGIN`` from a limit, then a smooth (C1) saturation towards it. A plan is
+  executable as predicted (the simulator never has to clip it), and the gradient never vanishes.
 """
 
 from __future__ import annotations
@@ -25,7 +28,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from neuroplan.codec import NO_OBSTACLE_VALUE, OBSTACLE_SLICE, STATE, STATE_DIM, STATE_HEADS
+from neuroplan.codec import (
+    NO_OBSTACLE_VALUE,
+    OBSTACLE_SLICE,
+    STATE,
+    STATE_DIM,
+    STATE_HEADS,
+    THETA_LOWER,
+    THETA_UPPER,
+)
 from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 
 _BLEND_HEADS = ("theta", "ef_xyz", "ef_R")
@@ -33,6 +44,22 @@ _COPY_HEADS = ("g_xyz", "g_R", "o_xyz", "o_R")
 CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps")
 _RESIDUAL_INIT_SCALE = 1e-3  # residual heads start at the blend / copy (a smooth, evenly spaced path)
 _MGT_INIT_BIAS = -3.0  # sigmoid(-3) ~ 0.05: magnet off along the path
+LIMIT_MARGIN = 0.05  # rad: theta is the prediction itself this far inside the joint limits
+
+
+def soft_bound(x: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, margin: float) -> torch.Tensor:
+    """``x`` (..., D) mapped into [lo, hi] per slot, the identity on [lo + m, hi - m].
+
+    Beyond ``b = hi - m``: ``b + m * u / (1 + u)`` with ``u = (x - b) / m`` (value and slope continuous;
+    symmetrically below ``lo + m``). The algebraic saturation's slope decays only as ``1 / (1 + u)^2``
+    (tanh's as ``exp(-2u)``), so a prediction far beyond a limit is still pulled back.
+    """
+    a, b = lo + margin, hi - margin
+    u_over = (x - b).clamp_min(0) / margin
+    u_under = (a - x).clamp_min(0) / margin
+    return torch.where(
+        x > b, b + margin * u_over / (1 + u_over), torch.where(x < a, a - margin * u_under / (1 + u_under), x)
+    )
 
 
 def _normalise_quat(q: torch.Tensor) -> torch.Tensor:
@@ -60,6 +87,8 @@ class TrajectoryModel(nn.Module):
         # a_t = t / T for t = 1 .. T-1 (T = n_timesteps + 1): evenly spaced blend weights.
         alpha = torch.arange(1, n_timesteps + 1, dtype=torch.float32) / (n_timesteps + 1)
         self.register_buffer("alpha", alpha.view(1, n_timesteps, 1), persistent=False)
+        self.register_buffer("theta_lo", torch.as_tensor(THETA_LOWER, dtype=torch.float32), persistent=False)
+        self.register_buffer("theta_hi", torch.as_tensor(THETA_UPPER, dtype=torch.float32), persistent=False)
 
     def config(self) -> dict[str, int]:
         """Constructor arguments (stored in the checkpoint)."""
@@ -96,6 +125,8 @@ class TrajectoryModel(nn.Module):
                     sign = torch.where((x0 * xT).sum(-1, keepdim=True) < 0, -1.0, 1.0)
                     xT = xT * sign
                 y = (1 - a) * x0 + a * xT + r
+                if head.name == "theta":
+                    y = soft_bound(y, self.theta_lo, self.theta_hi, LIMIT_MARGIN)
             elif head.name in _COPY_HEADS:
                 y = x0 + r
             else:

@@ -20,6 +20,8 @@ def _queries(B: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     s0[: B // 2, OBSTACLE_SLICE] = -2.0  # first half without obstacle
     sT[: B // 2, OBSTACLE_SLICE] = -2.0
     s0[:, STATE["mgt"].slice], sT[:, STATE["mgt"].slice] = 0.0, 1.0
+    th = STATE["theta"].slice
+    s0[:, th], sT[:, th] = s0[:, th].clamp(-1.5, 1.5), sT[:, th].clamp(-1.5, 1.5)  # inside the limits
     return s0, sT
 
 
@@ -74,3 +76,18 @@ def test_plan_shapes_probabilities_and_numpy() -> None:
     np.testing.assert_allclose(np.linalg.norm(out[..., STATE["ef_R"].slice], axis=-1), 1.0, atol=1e-5)
     t = plan(model, s0, sT)
     assert isinstance(t, torch.Tensor) and not t.requires_grad and model.training
+
+
+def test_theta_stays_inside_the_joint_limits_and_is_the_prediction_well_inside() -> None:
+    from neuroplan.codec import THETA_LOWER, THETA_UPPER
+    from neuroplan.models.tm import LIMIT_MARGIN, soft_bound
+
+    lo, hi = torch.as_tensor(THETA_LOWER), torch.as_tensor(THETA_UPPER)
+    x = torch.linspace(-10, 10, 2001)[:, None].expand(-1, 7).double()
+    y = soft_bound(x, lo, hi, LIMIT_MARGIN)
+    assert bool(((y >= lo) & (y <= hi)).all())
+    inside = (x >= lo + LIMIT_MARGIN) & (x <= hi - LIMIT_MARGIN)
+    assert torch.equal(y[inside], x[inside])
+    x.requires_grad_(True)
+    soft_bound(x, lo, hi, LIMIT_MARGIN).sum().backward()
+    assert bool((x.grad > 0).all())  # never a flat region: training can always pull it back
