@@ -40,7 +40,7 @@ def random_quats(rng: np.random.Generator, n: int) -> np.ndarray:
 def sample_near_box(checker: SphereChecker, rng: np.random.Generator, n: int) -> NearBoxCases:
     """``n`` random configurations, each with a box placed close to a random sphere of the arm."""
     thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
-    centres = np.concatenate(checker.centres(thetas, IDENTITY_BASE), axis=0)  # (S, 3, N) world frame
+    centres = checker.centres(thetas, IDENTITY_BASE)  # (S, 3, N) world frame
     pick = rng.integers(len(centres), size=n)
     anchor = centres[pick, :, np.arange(n)].astype(np.float64)  # (N, 3)
     spread = checker.half + NEAR_BOX_SPREAD

@@ -33,6 +33,7 @@ TOOL_SPHERES = 3  # spheres along the magnet cylinder
 # Grows every radius: covers float32 rounding of the FK (~1e-6 m over the chain).
 FLOAT_SAFETY = 1e-5  # m
 CHUNK = 4096  # configurations per block: the block's temporaries stay in cache
+SMALL_BATCH = 512  # up to this many configurations a call skips the BLAS thread limit (costs ~7 us)
 _BLAS = ThreadpoolController()
 ValidityBatch = Callable[[np.ndarray], np.ndarray]  # (N, 7) -> (N,) bool
 
@@ -66,6 +67,8 @@ def robot_spheres(cfg: SceneConfig) -> RobotSpheres:
     link = np.concatenate([arm[:, 0].astype(int), np.full(len(tool), N_FRAMES - 1)])
     centre = np.vstack([arm[:, 1:4], tool[:, :3]])
     radius = np.concatenate([arm[:, 4], tool[:, 3]]) + FLOAT_SAFETY
+    if np.any(np.diff(link) < 0):
+        raise ValueError("robot_spheres: spheres must be listed link by link")  # SphereChecker.centres
     return RobotSpheres(link, centre, radius)
 
 
@@ -92,18 +95,23 @@ def quat_matrix(q: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def _signed_permutation(rot: np.ndarray) -> list[tuple[int, float]]:
-    """Per column k of ``rot`` (3, 3): (row j, sign) with ``rot[:, k] = sign * e_j``.
+JointPlan = tuple[list[tuple[int, np.float32]], tuple[int, float], tuple[int, float], tuple[int, float]]
 
-    Every iiwa URDF joint origin is a multiple of pi/2 (up to the ~1e-12 of its printed digits).
+
+def _joint_plan(xyz: tuple[float, float, float], rot: np.ndarray) -> JointPlan:
+    """FK recipe of one joint: the non-zero origin offsets (parent axis, metres), then per column k
+    of the origin rotation ``rot`` (3, 3) the (parent axis j, sign) with ``rot[:, k] = sign * e_j``.
+
+    Every iiwa URDF joint origin rotation is a multiple of pi/2 (to the ~1e-12 of its digits).
     """
-    out = []
+    cols = []
     for k in range(3):
         j = int(np.abs(rot[:, k]).argmax())
         if abs(abs(rot[j, k]) - 1.0) > 1e-9:
             raise ValueError("SphereChecker: URDF joint origins must be multiples of pi/2")
-        out.append((j, float(np.sign(rot[j, k]))))
-    return out
+        cols.append((j, float(np.sign(rot[j, k]))))
+    offsets = [(axis, np.float32(v)) for axis, v in enumerate(xyz) if v != 0.0]
+    return offsets, cols[0], cols[1], cols[2]
 
 
 class SphereChecker:
@@ -120,26 +128,19 @@ class SphereChecker:
         self.spheres = robot_spheres(cfg)
         self.half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0  # (3,)
         self.threads = threads
-        self._origin_rot = [rpy_matrix(j[1]) for j in JOINTS]  # 7 x (3, 3)
-        self._origin_xyz = [np.asarray(j[0], dtype=np.float64) for j in JOINTS]  # 7 x (3,)
         if any(tuple(j[2]) != (0.0, 0.0, 1.0) for j in JOINTS):
             raise ValueError("SphereChecker: every URDF joint axis must be z")
-        # Homogeneous sphere centres spread into one (32, S) matrix: row block 4l..4l+3 holds the
-        # centres of link l's spheres, so a single matrix product maps all link frames to all
-        # sphere centres.
-        self._permuted = [_signed_permutation(r) for r in self._origin_rot]
-        # Per link: its spheres' homogeneous centres (S_l, 4), so that one small matrix product
-        # maps the link frame of N configurations to all its sphere centres.
-        s = self.spheres
+        self._plans = [_joint_plan(j[0], rpy_matrix(j[1])) for j in JOINTS]
+        # Per link: its spheres' homogeneous centres (S_l, 4) and their rows in the (S, ...) output,
+        # so that one small matrix product maps N link frames to all the link's sphere centres.
+        sph = self.spheres
         self._link_w = []
         for link in range(N_FRAMES):
-            mine = s.link == link
-            if mine.any():
-                w = np.column_stack([s.centre[mine], np.ones(int(mine.sum()))])
-                self._link_w.append((link, w.astype(np.float32)))
-        # _excess2 lists the spheres link by link; these are their radii in that order.
-        radius = np.concatenate([s.radius[s.link == link] for link, _ in self._link_w])
-        self._radius = radius.astype(np.float32)
+            rows = np.flatnonzero(sph.link == link)
+            if len(rows):
+                w = np.column_stack([sph.centre[rows], np.ones(len(rows))]).astype(np.float32)
+                self._link_w.append((link, slice(rows[0], rows[-1] + 1), w))
+        self._radius = sph.radius.astype(np.float32)
         self._limit2 = ((self._radius + self.margin) ** 2)[:, None]  # (S, 1)
         self._half32 = self.half.astype(np.float32)[None, :, None]  # (1, 3, 1)
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
@@ -156,33 +157,34 @@ class SphereChecker:
         out = np.empty((N_FRAMES, 4, 3, n), dtype=np.float32)
         out[0] = np.moveaxis(base, 0, -1).transpose(1, 0, 2)  # (4, 3, B) broadcast over N
         th = thetas.T.astype(np.float32)
-        cos, sin = np.cos(th), np.sin(th)  # (7, N)
+        trig = {1.0: (np.cos(th), np.sin(th))}  # (7, N) each; the negated pair only if needed
+        trig[-1.0] = (-trig[1.0][0], -trig[1.0][1])
         tmp = np.empty((3, n), dtype=np.float32)
-        for i in range(N_JOINTS):
+        for i, (offsets, (a, sa), (b, sb), (c, sc)) in enumerate(self._plans):
             f, g = out[i], out[i + 1]
-            np.copyto(g[3], f[3])
-            for axis, v in enumerate(self._origin_xyz[i]):
-                if v != 0.0:
-                    np.multiply(f[axis], np.float32(v), out=tmp)
-                    g[3] += tmp
-            # The origin rotations are signed axis permutations: column k of R_parent @ R_origin
-            # is +-one parent axis.
-            (a, sa), (b, sb), (c, sc) = (self._permuted[i][k] for k in range(3))
-            ci, si = cos[i], sin[i]
-            np.multiply(f[a], ci * sa, out=g[0])  # x' = cos * a + sin * b
-            np.multiply(f[b], si * sb, out=tmp)
+            np.copyto(g[3], f[3])  # origin: parent origin + the joint offset along parent axes
+            for axis, v in offsets:
+                np.multiply(f[axis], v, out=tmp)
+                g[3] += tmp
+            # Axes: the origin rotation picks +-parent axes a, b, c; then the rotation about z.
+            np.multiply(f[a], trig[sa][0][i], out=g[0])  # x' = cos * a + sin * b
+            np.multiply(f[b], trig[sb][1][i], out=tmp)
             g[0] += tmp
-            np.multiply(f[b], ci * sb, out=g[1])  # y' = cos * b - sin * a
-            np.multiply(f[a], si * sa, out=tmp)
+            np.multiply(f[b], trig[sb][0][i], out=g[1])  # y' = cos * b - sin * a
+            np.multiply(f[a], trig[sa][1][i], out=tmp)
             g[1] -= tmp
-            np.multiply(f[c], np.float32(sc), out=g[2])
+            np.multiply(f[c], sc, out=g[2])
         return out
 
-    def centres(self, thetas: np.ndarray, base: np.ndarray) -> list[np.ndarray]:
-        """Per link l: (S_l, 3, N) centres of its spheres at ``thetas`` (N, 7), base frame ``base``."""
+    def centres(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """(S, 3, N) float32 sphere centres at ``thetas`` (N, 7), in the frame where the base is
+        ``base`` (B, 3, 4); rows in the order of ``self.spheres``."""
         f = self.frames(thetas, base)
         n = len(thetas)
-        return [(w @ f[link].reshape(4, 3 * n)).reshape(-1, 3, n) for link, w in self._link_w]
+        out = np.empty((len(self._radius), 3, n), dtype=np.float32)
+        for link, rows, w in self._link_w:
+            np.matmul(w, f[link].reshape(4, 3 * n), out=out[rows].reshape(-1, 3 * n))
+        return out
 
     # ----------------------------------------------------------------- box queries
     def _box_base(self, box_xyz: np.ndarray, box_quat: np.ndarray) -> np.ndarray:
@@ -193,20 +195,20 @@ class SphereChecker:
 
     def _excess2(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         """(S, N) squared distances of the sphere centres to the box (0 inside), float32."""
-        parts = []
-        for q in self.centres(thetas, base):  # (S_l, 3, N) in the box frame
-            np.abs(q, out=q)
-            q -= self._half32
-            np.maximum(q, 0.0, out=q)
-            q *= q
-            parts.append(q[:, 0] + q[:, 1] + q[:, 2])
-        return np.concatenate(parts)
+        q = self.centres(thetas, base)  # (S, 3, N) in the box frame
+        np.abs(q, out=q)
+        q -= self._half32
+        np.maximum(q, 0.0, out=q)
+        q *= q
+        return q[:, 0] + q[:, 1] + q[:, 2]
 
     def _blocks(self, fn: Callable[[slice], np.ndarray], n: int) -> np.ndarray:
         """``fn`` over CHUNK-sized slices of range(n), on the thread pool; results concatenated."""
         parts = [slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK)]
         if not parts:
             return np.empty(0)
+        if len(parts) == 1 and n <= SMALL_BATCH:
+            return fn(parts[0])  # below OpenBLAS's threading threshold: no limit to set
         # The tiny matrix products are fastest single-threaded; BLAS threads on top of ours would
         # oversubscribe the cores (measured 16x slower on 2 busy cores).
         with _BLAS.limit(limits=1, user_api="blas"):
@@ -230,8 +232,9 @@ class SphereChecker:
 
         ``thetas`` (N, 7); box pose ``box_xyz`` (3,) or (N, 3), ``box_quat`` xyzw (4,) or (N, 4).
         """
-        thetas, base = self._prepare(thetas, box_xyz, box_quat)
+        return self._collides(*self._prepare(thetas, box_xyz, box_quat))
 
+    def _collides(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         def block(s: slice) -> np.ndarray:
             b = base if len(base) == 1 else base[s]
             return (self._excess2(thetas[s], b) <= self._limit2).any(axis=0)
@@ -257,12 +260,14 @@ class SphereChecker:
         Valid = inside the URDF joint limits and farther than ``margin`` from the box.
         """
 
+        base = None if box_xyz is None else self._box_base(box_xyz, box_quat)  # once per box
+
         def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
             thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
             ok = np.all((thetas >= JOINT_LOWER) & (thetas <= JOINT_UPPER), axis=1)
-            if box_xyz is None or not ok.any():
+            if base is None or not ok.any():
                 return ok
-            return ok & ~self.collides(thetas, box_xyz, box_quat)
+            return ok & ~self._collides(thetas, base)
 
         return is_valid_batch
 

@@ -98,8 +98,8 @@ def test_distance_is_exact_to_a_wide_face() -> None:
     cfg = SceneConfig(obstacle_size=[0.1, 6.0, 6.0])
     c = SphereChecker(cfg, margin=0.0, threads=1)
     thetas = np.random.default_rng(1).uniform(JOINT_LOWER, JOINT_UPPER, size=(50, 7))
-    world = np.concatenate(c.centres(thetas, IDENTITY_BASE), axis=0)  # (S, 3, N)
-    radius = np.concatenate([c.spheres.radius[c.spheres.link == link] for link in range(8)])
+    world = c.centres(thetas, IDENTITY_BASE)  # (S, 3, N)
+    radius = c.spheres.radius
     face_x = 1.5
     expected = (face_x - world[:, 0, :] - radius[:, None]).min(axis=0)  # (N,)
     got = c.distance(thetas, np.array([face_x + 0.05, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]))
@@ -116,8 +116,8 @@ def test_distance_matches_brute_force_for_oriented_boxes(checker: SphereChecker)
     n = 200
     thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
     xyz, quat = rng.uniform(-0.8, 0.8, size=(n, 3)), random_quats(rng, n)
-    world = np.concatenate(checker.centres(thetas, IDENTITY_BASE), axis=0).astype(np.float64)
-    radius = np.concatenate([checker.spheres.radius[checker.spheres.link == k] for k in range(8)])
+    world = checker.centres(thetas, IDENTITY_BASE).astype(np.float64)  # (S, 3, N)
+    radius = checker.spheres.radius
     diff = (world - xyz.T[None]).transpose(0, 2, 1)  # (S, N, 3) world offsets from the box centre
     local = np.einsum("nji,snj->sni", quat_matrix(quat), diff)  # R^T diff: box frame
     outside = np.maximum(np.abs(local) - checker.half, 0.0)
