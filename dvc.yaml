@@ -1,4 +1,7 @@
 # neuroplan pipeline. Artifact paths are defined once here (vars) and passed to the stages.
+# Uncached outputs (cache: false) are persist: true: DVC deletes other outputs before it runs a
+# stage, and a failing stage (say, an unreachable tracking store) would otherwise lose them for good.
+# Params are listed per key that the stage reads, so an unrelated change reruns nothing.
 vars:
   - paths:
       d1: data/transitions/d1
@@ -67,8 +70,10 @@ stages:
     metrics:
       - ${paths.metrics}/transitions.json:
           cache: false
+          persist: true
       - ${paths.runtime}/transitions.json:
           cache: false
+          persist: true
 
   trajectories:
     cmd: python stages/trajectories.py --d3 ${paths.d3} --tm-test ${paths.tm_test}
@@ -115,8 +120,10 @@ stages:
     metrics:
       - ${paths.metrics}/trajectories.json:
           cache: false
+          persist: true
       - ${paths.runtime}/trajectories.json:
           cache: false
+          persist: true
 
   train_fm:
     cmd: python stages/train_model.py --kind fm --data ${paths.d1} --out ${paths.fm}
@@ -155,11 +162,14 @@ stages:
     metrics:
       - ${paths.metrics}/fm.json:
           cache: false
+          persist: true
       - ${paths.runtime}/fm.json:
           cache: false
+          persist: true
     plots:
       - ${paths.plots}/fm_history.csv:
           cache: false
+          persist: true
           x: epoch
           y: val_loss
 
@@ -200,11 +210,14 @@ stages:
     metrics:
       - ${paths.metrics}/im.json:
           cache: false
+          persist: true
       - ${paths.runtime}/im.json:
           cache: false
+          persist: true
     plots:
       - ${paths.plots}/im_history.csv:
           cache: false
+          persist: true
           x: epoch
           y: val_loss
 
@@ -244,13 +257,17 @@ stages:
     outs:
       - reports/fm_im/table.md:
           cache: false
+          persist: true
       - reports/fm_im/table.csv:
           cache: false
+          persist: true
       - reports/fm_im/table.tex:
           cache: false
+          persist: true
     metrics:
       - ${paths.metrics}/fm_im.json:
           cache: false
+          persist: true
 
   tm_supervised:
     foreach: ${variants}
@@ -304,6 +321,7 @@ stages:
       plots:
         - ${paths.plots}/tm/${key}_supervised.csv:
             cache: false
+            persist: true
             x: epoch
             y: tm_supervised_loss
 
@@ -358,6 +376,7 @@ stages:
       plots:
         - ${paths.plots}/tm/${key}_priors.csv:
             cache: false
+            persist: true
             x: epoch
             y: tm_priors_loss
 
@@ -402,6 +421,7 @@ stages:
       plots:
         - ${paths.plots}/tm/${key}_rectify.csv:
             cache: false
+            persist: true
             x: epoch
             y: tm_rectify_loss
 
@@ -457,9 +477,11 @@ stages:
         - ${paths.eval}/${key}
         - ${paths.figures}/trajectories_${key}.png:
             cache: false
+            persist: true
       metrics:
         - ${paths.metrics}/eval/${key}.json:
             cache: false
+            persist: true
 
   evaluate_baselines:
     cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test} --out ${paths.eval}/baselines
@@ -511,6 +533,7 @@ stages:
     metrics:
       - ${paths.metrics}/eval/baselines.json:
           cache: false
+          persist: true
 
   timing:
     cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.metrics}/timing.csv
@@ -551,6 +574,7 @@ stages:
     outs:
       - ${paths.metrics}/timing.csv:
           cache: false
+          persist: true
 
   report:
     cmd: python stages/report.py --metrics ${paths.metrics}
@@ -579,5 +603,7 @@ stages:
     outs:
       - reports/README.md:
           cache: false
+          persist: true
       - ${paths.tables}:
           cache: false
+          persist: true

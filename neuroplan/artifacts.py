@@ -28,12 +28,21 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     tmp = Path(tmp_name)
     try:
         write(tmp)
-        # mkstemp creates 0600; give the result the mode a plain open() would (or keep the old file's).
-        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else 0o666 & ~_umask())
+        os.chmod(tmp, file_mode(path))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def file_mode(path: Path) -> int:
+    """The mode for a file about to replace ``path``: the old file's, else what open() would give.
+
+    mkstemp creates files 0600; every writer that renames a mkstemp file into place chmods it to
+    this first, so checkpoints and figures are as readable as any other output.
+    """
+    path = Path(path)
+    return path.stat().st_mode & 0o777 if path.exists() else 0o666 & ~_umask()
 
 
 def _umask() -> int:

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ app = typer.Typer(
 scene_app = typer.Typer(no_args_is_help=True, help="Look at the simulated scene.")
 app.add_typer(scene_app, name="scene")
 
+MAX_IMAGE_SIDE = 8192  # pixels; larger renders exhaust memory in TinyRenderer
 PARAMS = typer.Option(
     Path("params.yaml"), "--params", help="params file (a profile written by `neuroplan profile`)"
 )
@@ -23,6 +25,40 @@ PARAMS = typer.Option(
 def _fail(exc: Exception) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(1)
+
+
+def _check_output_path(out: Path, *inputs: Path) -> None:
+    """Refuse an output path that cannot be written, or that is one of the inputs, before any work.
+
+    Checked up front so that a bad ``--out`` fails in a second instead of after all the planning,
+    and never overwrites the query file it was given.
+    """
+    from neuroplan.errors import NeuroplanError
+
+    out = Path(out)
+    for given in inputs:
+        if given.exists() and out.exists() and out.resolve() == Path(given).resolve():
+            raise NeuroplanError(f"--out {out}: is the input file {given}; choose another output path")
+    if out.is_dir():
+        raise NeuroplanError(f"--out {out}: is a directory; give a file path (e.g. {out / 'plans.parquet'})")
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent  # the first existing ancestor: the one that must be a writable folder
+    if not parent.is_dir():
+        raise NeuroplanError(f"--out {out}: {parent} is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise NeuroplanError(f"--out {out}: directory {parent} is not writable")
+    if out.exists() and not os.access(out, os.W_OK):
+        raise NeuroplanError(f"--out {out}: file exists and is not writable")
+
+
+def _check_range(name: str, value: int, lo: int, hi: int | None = None) -> None:
+    """One-line error for an integer option outside ``[lo, hi]``."""
+    from neuroplan.errors import ConfigError
+
+    if value < lo or (hi is not None and value > hi):
+        bound = f"between {lo} and {hi}" if hi is not None else f">= {lo}"
+        raise ConfigError(f"{name} {value}: must be {bound}")
 
 
 def _guard(fn):
@@ -52,6 +88,12 @@ def profile(
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
         typer.echo(f"wrote {out} (profile {name})")
+        if name != "default":
+            typer.echo(
+                f"note: `dvc repro` now rewrites reports/ (committed from the default profile) with "
+                f"{name}-profile results; `git checkout reports` and `neuroplan profile default` undo it",
+                err=True,
+            )
 
     _guard(run)
 
@@ -68,12 +110,24 @@ def check(params: Path = PARAMS) -> None:
 @app.command()
 def repro(
     stage: str = typer.Argument(
-        None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate@TM1); all if omitted"
+        None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate_tm@TM1); all if omitted"
     ),
+    params: Path = PARAMS,
 ) -> None:
-    """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent."""
-    import os
+    """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent.
 
+    The tracking store is checked first (seconds): an unreachable MLflow server fails here, before
+    DVC removes any stage's outputs.
+    """
+    from neuroplan.config import load_params
+    from neuroplan.tracking import check_store
+
+    def preflight() -> None:
+        if params.is_file():
+            p = load_params(params)
+            check_store(p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd())
+
+    _guard(preflight)
     cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
     # dvc.yaml's stage commands call `python`: make it this interpreter.
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
@@ -94,6 +148,7 @@ def scene_sample(
     from neuroplan.sim import Scene, sample_setup
 
     def run() -> None:
+        _check_range("--seed", seed, 0)
         p = load_params(params)
         with Scene(p.scene) as scene:
             setup = sample_setup(scene, np.random.default_rng(seed), with_obstacle=obstacle)
@@ -126,6 +181,11 @@ def scene_render(
     from neuroplan.sim import Scene, sample_setup
 
     def run() -> None:
+        _check_range("--seed", seed, 0)
+        # TinyRenderer aborts the process (std::bad_alloc) on a negative size: check here.
+        _check_range("--width", width, 1, MAX_IMAGE_SIDE)
+        _check_range("--height", height, 1, MAX_IMAGE_SIDE)
+        _check_output_path(out)
         p = load_params(params)
         with Scene(p.scene) as scene:
             scene.load_setup(sample_setup(scene, np.random.default_rng(seed), with_obstacle=obstacle))
@@ -159,9 +219,10 @@ def plan(
 ) -> None:
     """Plan trajectories for a batch of queries (start theta, goal pose, obstacle pose or none)."""
     from neuroplan.config import load_params
-    from neuroplan.planning.batch import plan_queries
+    from neuroplan.inference.batch import plan_queries
 
     def run() -> None:
+        _check_output_path(out, queries, model)
         scene = load_params(params).scene if params.is_file() else None
         n = plan_queries(model, queries, out, batch_size, scene_cfg=scene)
         typer.echo(f"planned {n} queries -> {out}")

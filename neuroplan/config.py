@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -239,6 +240,8 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
             ok = False
         if not ok:
             raise ConfigError(f"{path}: expected {tp.__name__}, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: {value!r} is not a finite number")
         value = tp(value)
         for key, cmp, word in (
             ("ge", lambda a, b: a >= b, ">="),
@@ -258,6 +261,8 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
         ):
             raise ConfigError(f"{path}: expected a list of numbers, got {value!r}")
+        if not all(math.isfinite(v) for v in value):
+            raise ConfigError(f"{path}: {value!r} holds a non-finite number")
         return tuple(float(v) if isinstance(v, float) else v for v in value)
     if tp is dict:
         if not isinstance(value, dict):
@@ -274,7 +279,8 @@ def build(cls: type, data: Any, path: str) -> Any:
         raise ConfigError(f"{path}: expected a mapping, got {data!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     hints = _hints(cls)
-    unknown = sorted(set(data) - set(fields))
+    # key=str: YAML allows int keys beside str ones, and sorting a mix would raise TypeError.
+    unknown = sorted(set(data) - set(fields), key=str)
     if unknown:
         raise ConfigError(f"{path}.{unknown[0]}: unknown key; allowed: {', '.join(fields)}")
     kwargs = {}
@@ -307,6 +313,12 @@ def _validate_params(p: Params) -> Params:
             raise ConfigError(f"scene.{key}: expected {n} positive numbers, got {list(val)}")
     if p.data.d3_trajectories < 2 or p.data.max_states < 3:
         raise ConfigError("data.d3_trajectories: need at least 2 trajectories")
+    for key, widths in (("fm.trunk", p.fm.trunk), ("im.hidden", p.im.hidden)):
+        # A zero width trains a degenerate model and a negative one crashes torch: refuse both here.
+        if not widths or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in widths):
+            raise ConfigError(
+                f"{key}: expected a non-empty list of positive integer widths, got {list(widths)}"
+            )
     from neuroplan.codec import STATE
 
     for name in p.fm.head_weights:
@@ -325,16 +337,61 @@ def params_from_dict(data: Any, source: str = "params") -> Params:
     return _validate_params(p)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys (plain YAML keeps the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: set = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                line = key_node.start_mark.line + 1
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r} (line {line})")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _missing_keys(cls: type, data: Any, path: str) -> list[str]:
+    """Keys of ``cls`` (recursively) absent from ``data``. Free-form mappings (variants,
+    head_weights) are not descended into: a hand-added variant may rely on the defaults."""
+    if not isinstance(data, dict):
+        return []
+    hints = _hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            out.append(f"{path}{f.name}")
+        elif dataclasses.is_dataclass(hints[f.name]):
+            out += _missing_keys(hints[f.name], data[f.name], f"{path}{f.name}.")
+    return out
+
+
 def load_params(path: str | Path = "params.yaml") -> Params:
-    """Read and validate a params file; every problem is a one-line :class:`ConfigError`."""
+    """Read and validate a params file; every problem is a one-line :class:`ConfigError`.
+
+    A params file lists every key (``neuroplan profile`` writes it so): DVC tracks params per key,
+    and a key left out would silently take its default, e.g. a profile without ``variants`` would
+    train the default-profile variants.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: params file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    return params_from_dict(data, source=path.stem)
+    if data is None:
+        raise ConfigError(f"{path}: empty; write a full params file with `neuroplan profile default`")
+    params = params_from_dict(data, source=path.stem)
+    missing = _missing_keys(Params, data, "")
+    if missing:
+        raise ConfigError(
+            f"{path}: key {missing[0]} missing ({len(missing)} missing in all); a params file lists "
+            "every key: write one with `neuroplan profile NAME` and edit it"
+        )
+    return params
 
 
 def to_dict(obj: Any) -> Any:

@@ -24,6 +24,7 @@ from neuroplan.artifacts import atomic_write
 from neuroplan.codec import STATE, has_obstacle
 from neuroplan.errors import ArtifactError
 
+MAX_COORD_M = 5.0  # |x|, |y|, |z| of a goal or obstacle centre; the arm reaches ~1.3 m
 QUAT_TOL = 1e-3  # | |q| - 1 | accepted for goal_quat / obstacle_quat
 # Vector columns: name -> (size, nullable). theta_goal is also optional (may be absent).
 VECTOR_COLUMNS: dict[str, tuple[int, bool]] = {
@@ -197,6 +198,13 @@ def read_queries(path: str | Path, lower: np.ndarray, upper: np.ndarray) -> Quer
         cols[name] /= norm[:, None]  # in place (the batch holds these arrays): exactly unit, NaN stays NaN
     for name in ("theta_start", "theta_goal"):
         _check_limits(batch, name, cols[name], np.asarray(lower), np.asarray(upper))
+    for name in ("goal_xyz", "obstacle_xyz"):  # far outside the workspace the TM gives NaN plans
+        with np.errstate(invalid="ignore"):
+            far = np.flatnonzero(np.abs(cols[name]).max(axis=1) > MAX_COORD_M)  # NaN rows compare False
+        if len(far):
+            raise ArtifactError(
+                f"{batch.where(int(far[0]))}: {name} lies beyond {MAX_COORD_M:g} m of the base"
+            )
     return batch
 
 

@@ -24,6 +24,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from neuroplan.artifacts import file_mode
 from neuroplan.config import FMConfig, IMConfig, build
 from neuroplan.errors import ArtifactError, ConfigError
 
@@ -110,6 +111,7 @@ def save_checkpoint(
             torch.save(payload, fh)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, file_mode(path))  # mkstemp makes 0600
         os.replace(tmp, path)
     except BaseException:
         # Ctrl-C or a full disk must not leave a half-written temp file behind.

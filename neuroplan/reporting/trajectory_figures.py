@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from neuroplan.artifacts import file_mode
 from neuroplan.codec import NO_OBSTACLE_VALUE
 
 # Unit-cube corners and faces (corner indices); the box is scaled, rotated and moved onto them.
@@ -122,6 +123,7 @@ def plot_trajectories(
     os.close(fd)
     try:
         fig.savefig(tmp, format="png")
+        os.chmod(tmp, file_mode(out_path))  # mkstemp makes 0600
         os.replace(tmp, out_path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
