@@ -21,8 +21,9 @@ install: $(STAMP)
 repro: $(STAMP)
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/neuroplan profile $(PROFILE); fi
 	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
-	# Stage commands call `python`: put the venv first on PATH so they run inside it.
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
+	# `neuroplan repro` checks the tracking store first (seconds), then runs `dvc repro` with the venv
+	# first on PATH (stage commands call `python`).
+	$(BIN)/neuroplan repro
 
 test: $(STAMP)
 	$(BIN)/ruff check .
