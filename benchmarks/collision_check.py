@@ -14,9 +14,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
 from neuroplan.sim.checker_validation import pybullet_distances, sample_near_box
-from neuroplan.sim.collision_check import JOINT_LOWER, JOINT_UPPER, SphereChecker
+from neuroplan.sim.collision_check import SphereChecker
 from neuroplan.sim.queries import QueryWorld
 
 EDGE_STATES = 50  # states of one RRT edge of 0.5 rad checked at 0.01 rad: one batched call
@@ -35,7 +36,7 @@ def _best_rate(fn: Callable[[], object], n: int, repeats: int = 3) -> float:
 
 def throughput(cfg: SceneConfig, n: int, rng: np.random.Generator) -> list[tuple[str, float]]:
     """(row, configurations/s) of the sphere checker and of PyBullet's per-configuration queries."""
-    thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
+    thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(n, 7))
     box_xyz, box_quat = np.array([0.5, 0.1, 0.2]), np.array([0.0, 0.0, 0.38, 0.925])
     per_xyz = box_xyz + rng.uniform(-0.1, 0.1, size=(n, 3))
     per_quat = np.tile(box_quat, (n, 1))

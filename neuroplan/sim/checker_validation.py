@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from neuroplan.sim.collision_check import JOINT_LOWER, JOINT_UPPER, SphereChecker
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
+from neuroplan.sim.collision_check import SphereChecker
 from neuroplan.sim.queries import QueryWorld
 
 # The box centre lands within its half extent plus this (m) of a random sphere centre of the arm.
@@ -39,7 +40,7 @@ def random_quats(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def sample_near_box(checker: SphereChecker, rng: np.random.Generator, n: int) -> NearBoxCases:
     """``n`` random configurations, each with a box placed close to a random sphere of the arm."""
-    thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
+    thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(n, 7))
     centres = checker.centres(thetas, IDENTITY_BASE)  # (S, 3, N) world frame
     pick = rng.integers(len(centres), size=n)
     anchor = centres[pick, :, np.arange(n)].astype(np.float64)  # (N, 3)

@@ -21,14 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
 from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY, FLANGE_FACE_Z
 from neuroplan.sim.iiwa_geometry import JOINTS, SPHERES
 
 N_JOINTS = 7
 N_FRAMES = N_JOINTS + 1  # link 0 (base) .. link 7 (flange, which carries the magnet)
-JOINT_LOWER = np.array([j[3] for j in JOINTS])  # (7,) rad, URDF limits
-JOINT_UPPER = np.array([j[4] for j in JOINTS])
 TOOL_SPHERES = 3  # spheres along the magnet cylinder
 # Grows every radius: covers float32 rounding of the FK (~1e-6 m over the chain).
 FLOAT_SAFETY = 1e-5  # m
@@ -264,7 +263,7 @@ class SphereChecker:
 
         def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
             thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
-            ok = np.all((thetas >= JOINT_LOWER) & (thetas <= JOINT_UPPER), axis=1)
+            ok = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
             if base is None or not ok.any():
                 return ok
             return ok & ~self._collides(thetas, base)

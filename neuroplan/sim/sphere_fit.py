@@ -40,13 +40,14 @@ GENERATED = Path(__file__).with_name("iiwa_geometry.py")
 
 @dataclass(frozen=True)
 class Joint:
-    """One revolute joint of the URDF: fixed origin (parent link frame) then rotation about ``axis``."""
+    """One revolute joint of the URDF: fixed origin (parent link frame) then rotation about ``axis``.
+
+    (Its limits are :data:`neuroplan.codec.THETA_LOWER` / ``THETA_UPPER``.)
+    """
 
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]
     axis: tuple[float, float, float]
-    lower: float
-    upper: float
 
 
 def kuka_dir() -> Path:
@@ -63,17 +64,9 @@ def read_joints(urdf: Path) -> list[Joint]:
     for j in ET.parse(urdf).getroot().iter("joint"):
         if j.get("type") != "revolute":
             continue
-        origin, axis, limit = j.find("origin"), j.find("axis"), j.find("limit")
+        origin, axis = j.find("origin"), j.find("axis")
         vec = lambda s: tuple(float(v) for v in s.split())  # noqa: E731
-        joints.append(
-            Joint(
-                vec(origin.get("xyz")),
-                vec(origin.get("rpy")),
-                vec(axis.get("xyz")),
-                float(limit.get("lower")),
-                float(limit.get("upper")),
-            )
-        )
+        joints.append(Joint(vec(origin.get("xyz")), vec(origin.get("rpy")), vec(axis.get("xyz"))))
     return joints
 
 
@@ -166,10 +159,10 @@ def render_module(joints: list[Joint], spheres: np.ndarray) -> str:
         "conservative. Units: metres and radians; sphere centres are in the URDF link frames.",
         '"""',
         "",
-        "# Revolute joints 1..7: origin xyz, origin rpy (in the parent link frame), axis, lower, upper.",
+        "# Revolute joints 1..7: origin xyz, origin rpy (in the parent link frame), axis.",
         "JOINTS = (",
     ]
-    lines += [f"    ({j.xyz!r}, {j.rpy!r}, {j.axis!r}, {j.lower!r}, {j.upper!r})," for j in joints]
+    lines += [f"    ({j.xyz!r}, {j.rpy!r}, {j.axis!r})," for j in joints]
     lines += [")", "# Collision spheres: (link 0..7, x, y, z, radius).", "SPHERES = ("]
     lines += [f"    ({int(s[0])}, {s[1]:.6f}, {s[2]:.6f}, {s[3]:.6f}, {s[4]:.6f})," for s in spheres]
     lines += [")", ""]

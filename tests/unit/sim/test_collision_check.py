@@ -8,6 +8,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
 from neuroplan.sim.checker_validation import (
     IDENTITY_BASE,
@@ -17,8 +18,6 @@ from neuroplan.sim.checker_validation import (
 )
 from neuroplan.sim.collision_check import (
     CHUNK,
-    JOINT_LOWER,
-    JOINT_UPPER,
     SphereChecker,
     quat_matrix,
     robot_spheres,
@@ -47,10 +46,10 @@ def checker() -> Iterator[SphereChecker]:
 
 
 def test_limits_and_fk_match_pybullet(query_world: QueryWorld, checker: SphereChecker) -> None:
-    np.testing.assert_array_equal(query_world.lower, JOINT_LOWER)
-    np.testing.assert_array_equal(query_world.upper, JOINT_UPPER)
+    np.testing.assert_array_equal(query_world.lower, THETA_LOWER)
+    np.testing.assert_array_equal(query_world.upper, THETA_UPPER)
     w = query_world.world
-    thetas = np.random.default_rng(0).uniform(JOINT_LOWER, JOINT_UPPER, size=(25, 7))
+    thetas = np.random.default_rng(0).uniform(THETA_LOWER, THETA_UPPER, size=(25, 7))
     frames = checker.frames(thetas, IDENTITY_BASE)  # (8, 4, 3, N)
     for n, theta in enumerate(thetas):
         query_world.set_theta(theta)
@@ -97,7 +96,7 @@ def test_distance_is_exact_to_a_wide_face() -> None:
     """A box wider than the robot: every sphere's nearest box point is on one face."""
     cfg = SceneConfig(obstacle_size=[0.1, 6.0, 6.0])
     c = SphereChecker(cfg, margin=0.0, threads=1)
-    thetas = np.random.default_rng(1).uniform(JOINT_LOWER, JOINT_UPPER, size=(50, 7))
+    thetas = np.random.default_rng(1).uniform(THETA_LOWER, THETA_UPPER, size=(50, 7))
     world = c.centres(thetas, IDENTITY_BASE)  # (S, 3, N)
     radius = c.spheres.radius
     face_x = 1.5
@@ -114,7 +113,7 @@ def test_distance_is_exact_to_a_wide_face() -> None:
 def test_distance_matches_brute_force_for_oriented_boxes(checker: SphereChecker) -> None:
     rng = np.random.default_rng(2)
     n = 200
-    thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
+    thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(n, 7))
     xyz, quat = rng.uniform(-0.8, 0.8, size=(n, 3)), random_quats(rng, n)
     world = checker.centres(thetas, IDENTITY_BASE).astype(np.float64)  # (S, 3, N)
     radius = checker.spheres.radius
@@ -128,7 +127,7 @@ def test_distance_matches_brute_force_for_oriented_boxes(checker: SphereChecker)
 def test_batched_equals_single_and_threads_agree() -> None:
     rng = np.random.default_rng(3)
     n = CHUNK + 123  # crosses a block boundary
-    thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(n, 7))
+    thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(n, 7))
     box_xyz, box_quat = np.array([0.45, 0.1, 0.3]), random_quats(rng, 1)[0]
     one, two = SphereChecker(CFG, 0.02, threads=1), SphereChecker(CFG, 0.02, threads=2)
     batched = two.distance(thetas, box_xyz, box_quat)
@@ -145,7 +144,7 @@ def test_batched_equals_single_and_threads_agree() -> None:
 def test_validity_checks_limits_and_box() -> None:
     c = SphereChecker(CFG, CFG.clearance, threads=1)
     thetas = np.zeros((3, 7))
-    thetas[1, 0] = JOINT_UPPER[0] + 1e-6  # beyond a limit
+    thetas[1, 0] = THETA_UPPER[0] + 1e-6  # beyond a limit
     box_xyz, box_quat = np.array([0.0, 0.0, 1.2]), np.array([0.0, 0.0, 0.0, 1.0])  # touches the raised arm
     assert c.validity(None, None)(thetas).tolist() == [True, False, True]
     assert c.validity(box_xyz, box_quat)(thetas).tolist() == [False, False, False]
