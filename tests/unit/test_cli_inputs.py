@@ -1,0 +1,182 @@
+"""Bad command-line input fails early with one ``error:`` line and exit 1, losing nothing (issue 14
+items 5 and 7): ``plan --out``, ``scene render/sample`` arguments, ``repro`` help and preflight."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from neuroplan.cli import app
+from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.inference.queries import write_queries
+from neuroplan.models.tm_inference import save_tm
+from neuroplan.sim import sample_setup
+from neuroplan.training.tm import new_tm
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _one_error_line(result) -> str:
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("tm") / "model.pt"
+    save_tm(path, new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)))
+    return path
+
+
+@pytest.fixture
+def query_path(scene, tmp_path: Path) -> Path:
+    rows = []
+    for i in range(2):
+        s = sample_setup(scene, np.random.default_rng(i), with_obstacle=i == 0)
+        rows.append(
+            {
+                "query_id": i,
+                "theta_start": s.theta0,
+                "goal_xyz": s.goal_xyz,
+                "goal_quat": s.goal_quat,
+                "obstacle_xyz": s.obstacle_xyz,
+                "obstacle_quat": s.obstacle_quat,
+                "theta_goal": s.theta_goal,
+            }
+        )
+    return write_queries(tmp_path / "queries.parquet", rows)
+
+
+def _plan(model: Path, queries: Path, out: Path):
+    return CliRunner().invoke(
+        app, ["plan", "--model", str(model), "--queries", str(queries), "--out", str(out)]
+    )
+
+
+def test_plan_out_equal_to_queries_keeps_the_input(model_path: Path, query_path: Path) -> None:
+    before = query_path.read_bytes()
+    line = _one_error_line(_plan(model_path, query_path, query_path))
+    assert "input file" in line
+    assert query_path.read_bytes() == before
+
+
+def test_plan_out_through_a_symlink_to_the_queries(model_path: Path, query_path: Path) -> None:
+    link = query_path.with_name("alias.parquet")
+    link.symlink_to(query_path)
+    before = query_path.read_bytes()
+    assert "input file" in _one_error_line(_plan(model_path, query_path, link))
+    assert query_path.read_bytes() == before
+
+
+@pytest.mark.parametrize("case", ["directory", "parent_is_file"])
+def test_plan_bad_out_fails_before_planning(
+    case: str, model_path: Path, query_path: Path, tmp_path: Path
+) -> None:
+    if case == "directory":
+        out, needle = tmp_path, "is a directory"
+    else:
+        (tmp_path / "afile").write_text("x")
+        out, needle = tmp_path / "afile" / "plans.parquet", "is a file"
+    start = time.perf_counter()
+    line = _one_error_line(_plan(model_path, query_path, out))
+    assert needle in line and "--out" in line
+    assert time.perf_counter() - start < 5  # refused before any planning
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_plan_unwritable_out_dir(model_path: Path, query_path: Path, tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    assert "not writable" in _one_error_line(_plan(model_path, query_path, locked / "p.parquet"))
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["render", "--width", "-5"], "--width -5"),
+        (["render", "--width", "0"], "--width 0"),
+        (["render", "--height", "0"], "--height 0"),
+        (["render", "--seed", "-1"], "--seed -1"),
+        (["sample", "--seed", "-1"], "--seed -1"),
+    ],
+)
+def test_scene_bad_arguments(args: list[str], needle: str, tmp_path: Path, neuroplan_exe: str) -> None:
+    # A subprocess: TinyRenderer's std::bad_alloc would abort the interpreter, not raise.
+    cmd = [neuroplan_exe, "scene", *args, "--params", str(ROOT / "params.yaml")]
+    if args[0] == "render":
+        cmd += ["--out", str(tmp_path / "s.png")]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 1, (out.returncode, out.stderr[-2000:])
+    errors = [line for line in out.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and needle in errors[0], out.stderr
+    assert "Traceback" not in out.stderr
+    assert not (tmp_path / "s.png").exists()
+
+
+def _stage_names() -> set[str]:
+    """Every stage name ``dvc repro`` accepts: plain ones and ``<foreach>@<variant>``."""
+    dvc = yaml.safe_load((ROOT / "dvc.yaml").read_text())
+    variants = yaml.safe_load((ROOT / "params.yaml").read_text())["variants"]
+    names = set()
+    for name, spec in dvc["stages"].items():
+        names |= {f"{name}@{v}" for v in variants} if "foreach" in spec else {name}
+    return names
+
+
+def test_repro_help_names_real_stages() -> None:
+    result = CliRunner().invoke(app, ["repro", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    at_names = set(re.findall(r"\b\w+@\w+\b", result.output))
+    assert at_names, result.output  # the help gives a foreach example
+    assert at_names <= _stage_names(), at_names - _stage_names()
+
+
+def test_repro_unreachable_store_fails_before_dvc(tmp_path: Path, neuroplan_exe: str) -> None:
+    made = CliRunner().invoke(
+        app,
+        [
+            "profile",
+            "default",
+            "--out",
+            str(tmp_path / "params.yaml"),
+            "--profiles-dir",
+            str(ROOT / "profiles"),
+        ],
+    )
+    assert made.exit_code == 0, made.output
+    env = {**os.environ, "MLFLOW_TRACKING_URI": "http://127.0.0.1:9"}
+    start = time.perf_counter()
+    out = subprocess.run(
+        [neuroplan_exe, "repro"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
+    )  # fmt: skip
+    took = time.perf_counter() - start
+    assert out.returncode == 1, out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "unreachable" in lines[0] and "tracking.enabled: false" in lines[0]
+    assert took < 10, took
+    assert "dvc" not in out.stdout.lower()  # DVC never started
+
+
+def test_profile_tiny_says_it_will_rewrite_reports(tmp_path: Path) -> None:
+    out = tmp_path / "params.yaml"
+    result = CliRunner().invoke(
+        app, ["profile", "tiny", "--out", str(out), "--profiles-dir", str(ROOT / "profiles")]
+    )
+    assert result.exit_code == 0, result.output
+    assert "reports/" in result.stderr and "git checkout reports" in result.stderr
+    quiet = CliRunner().invoke(
+        app, ["profile", "default", "--out", str(out), "--profiles-dir", str(ROOT / "profiles")]
+    )
+    assert quiet.exit_code == 0 and "reports/" not in quiet.stderr

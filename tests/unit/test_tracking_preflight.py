@@ -1,0 +1,91 @@
+"""The tracking store is checked before a stage does any work: an unreachable server is one line in
+seconds, not minutes of MLflow retries (issue 14 item 4). Real sockets and a real sqlite store."""
+
+from __future__ import annotations
+
+import http.server
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from neuroplan.config import TrackingConfig
+from neuroplan.errors import NeuroplanError
+from neuroplan.pipeline.context import StageContext
+from neuroplan.tracking import check_store
+
+
+def _closed_port() -> int:
+    """A local port with nothing listening (bound, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def server(request) -> Iterator[str]:
+    """A real HTTP server answering every request with ``request.param`` (a status code)."""
+    status = request.param
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(status)
+            self.end_headers()
+            self.wfile.write(b"{}")
+
+        def log_message(self, *args) -> None:
+            pass
+
+    httpd = http.server.HTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+
+
+@pytest.mark.parametrize("uri", ["http://127.0.0.1:9", "closed"])
+def test_unreachable_server_fails_fast_in_one_line(uri: str, tmp_path: Path) -> None:
+    uri = f"http://127.0.0.1:{_closed_port()}" if uri == "closed" else uri
+    start = time.perf_counter()
+    with pytest.raises(NeuroplanError) as info:
+        check_store(TrackingConfig(), uri, tmp_path)
+    assert time.perf_counter() - start < 10
+    msg = str(info.value)
+    assert "\n" not in msg and uri in msg and "unreachable" in msg
+    assert "MLFLOW_TRACKING_URI" in msg and "tracking.enabled: false" in msg  # names the fix
+
+
+def test_silent_server_times_out_within_bounds(tmp_path: Path) -> None:
+    # A socket that accepts connections but never answers: the per-try timeout bounds the wait.
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(8)
+        uri = f"http://127.0.0.1:{s.getsockname()[1]}"
+        start = time.perf_counter()
+        with pytest.raises(NeuroplanError, match="unreachable"):
+            check_store(TrackingConfig(), uri, tmp_path, timeout_s=0.5, tries=2)
+        took = time.perf_counter() - start
+    assert 0.9 < took < 5, took
+
+
+@pytest.mark.parametrize("server", [503], indirect=True)
+def test_server_error_is_reported(server: str, tmp_path: Path) -> None:
+    with pytest.raises(NeuroplanError, match="HTTP 503"):
+        check_store(TrackingConfig(), server, tmp_path, timeout_s=1, tries=1)
+
+
+def test_sqlite_store_passes_and_disabled_touches_nothing(tmp_path: Path) -> None:
+    check_store(TrackingConfig(experiment="preflight"), None, tmp_path)  # embedded store: created
+    assert (tmp_path / "mlflow.db").is_file()
+    empty = tmp_path / "off"
+    empty.mkdir()
+    check_store(TrackingConfig(enabled=False), "http://127.0.0.1:9", empty)
+    assert list(empty.iterdir()) == []
+
+
+def test_stage_context_preflight(tmp_path: Path) -> None:
+    ctx = StageContext(TrackingConfig(), "http://127.0.0.1:9", tmp_path, "h")
+    with pytest.raises(NeuroplanError, match="unreachable"):
+        ctx.preflight()
