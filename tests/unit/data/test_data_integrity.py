@@ -145,3 +145,23 @@ def test_valid_looking_modified_shard_is_caught_by_checksum(tiny_data, tmp_path)
     pq.write_table(swapped, part, compression="zstd", use_dictionary=False, write_statistics=False)
     with pytest.raises(ArtifactError, match=r"part-00000\.parquet: checksum differs from meta\.json"):
         read_transitions(folder)
+
+
+def test_resume_rate_counts_only_generated_rows(tiny_data, tiny, gen, tmp_path) -> None:
+    """After a resume that reused every shard, the rate is 0/s, not transitions/elapsed (23,579/s)."""
+    from dataclasses import replace
+
+    from neuroplan.pipeline.data_stages import generate_transitions
+
+    root = _copy(tiny_data, tmp_path, gen.transition_sets)
+    (root / "d2" / "part-00000.parquet").unlink()
+    runtime = root / "runtime.json"
+    data = replace(tiny.data, workers=1)
+    outs = {n: root / n for n in gen.transition_sets}
+    generate_transitions(tiny.scene, data, outs, root / "m.json", gen.ctx(root), runtime)
+    figures = json.loads(runtime.read_text())
+    assert figures["d1"]["generated_shards"] == 0 and figures["d1"]["transitions_per_s"] == 0.0
+    assert figures["d2"]["generated_shards"] == 1 and figures["d2"]["reused_shards"] == 1
+    rows = pq.read_metadata(root / "d2" / "part-00000.parquet").num_rows
+    assert figures["d2"]["transitions_per_s"] == pytest.approx(rows / figures["d2"]["seconds"])
+    assert "git_commit" in figures and all("seconds" in figures[n] for n in gen.transition_sets)
