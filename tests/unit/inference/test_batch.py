@@ -9,12 +9,13 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from neuroplan.artifacts import write_meta
 from neuroplan.cli import app
 from neuroplan.codec import STATE
-from neuroplan.config import SceneConfig, TMConfig, VariantConfig
+from neuroplan.config import Params, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import trajectories_table, write_part
 from neuroplan.errors import ArtifactError, NeuroplanError
 from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries, query_states
@@ -278,7 +279,8 @@ def test_queries_from_dataset_and_show(scene: Scene, setups: list, model_path: P
     assert plan_queries(model_path, qpath, tmp_path / "p.parquet", progress=False) == 3
 
     params = tmp_path / "params.yaml"
-    params.write_text("{}\n")
+    # A full params file (every key listed, as `neuroplan profile default` writes it).
+    params.write_text(yaml.safe_dump(to_dict(Params()), sort_keys=False))
     png = tmp_path / "x.png"
     result = CliRunner().invoke(
         app,
