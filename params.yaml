@@ -48,6 +48,7 @@ planner:
   edge_resolution: 0.01
   timeout: 2.0
   shortcut_iterations: 60
+  margin: 0.02
 fm:
   trunk:
   - 512
@@ -55,6 +56,7 @@ fm:
   activation: tanh
   head_weights: {}
   cube_gate: true
+  collision_weight: 1.0
   train:
     lr: 0.001
     weight_decay: 0.0001
@@ -111,6 +113,7 @@ variants:
     prior_epochs: 0
     rectify_epochs: 80
     rectify_prior_scale: 0.0
+    w_col: 0.0
   TM2:
     n_gru: 2
     d_gru: 256
@@ -118,6 +121,7 @@ variants:
     prior_epochs: 0
     rectify_epochs: 80
     rectify_prior_scale: 0.0
+    w_col: 0.0
   TM3:
     n_gru: 2
     d_gru: 256
@@ -125,6 +129,7 @@ variants:
     prior_epochs: 20
     rectify_epochs: 60
     rectify_prior_scale: 1.0
+    w_col: 0.0
   TM4:
     n_gru: 2
     d_gru: 256
@@ -132,6 +137,7 @@ variants:
     prior_epochs: 0
     rectify_epochs: 60
     rectify_prior_scale: 0.0
+    w_col: 0.0
   TM5:
     n_gru: 2
     d_gru: 256
@@ -139,6 +145,15 @@ variants:
     prior_epochs: 0
     rectify_epochs: 0
     rectify_prior_scale: 0.0
+    w_col: 0.0
+  TM6:
+    n_gru: 1
+    d_gru: 64
+    supervised_epochs: 0
+    prior_epochs: 0
+    rectify_epochs: 80
+    rectify_prior_scale: 0.0
+    w_col: 1.0
 eval:
   episodes: 100
   max_repeats: 20

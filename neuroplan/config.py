@@ -89,6 +89,12 @@ class PlannerConfig:
     )
     timeout: float = _f(2.0, "planning time limit per query (s)", gt=0, le=600)
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
+    margin: float = _f(
+        0.02,
+        "obstacle distance the planner keeps where start and goal allow (m; >= scene.clearance)",
+        ge=0,
+        le=0.3,
+    )
 
 
 @dataclass(frozen=True)
@@ -110,6 +116,9 @@ class FMConfig:
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
     head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
     cube_gate: bool = _f(True, "scale the cube heads' change by a learned gate: a resting cube is copied")
+    collision_weight: float = _f(
+        1.0, "BCE weight of the collision head p(collided | s, a); 0 = no head", ge=0
+    )
     train: TrainConfig = _f(TrainConfig(), "optimisation")
 
 
@@ -163,6 +172,7 @@ class VariantConfig:
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
+    w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
 
     def phase_epochs(self, phase: str) -> int:
         """Epochs of ``phase`` (one of ``TM_PHASES``)."""
@@ -177,6 +187,7 @@ _DEFAULT_VARIANTS = {
     "TM3": {"n_gru": 2, "d_gru": 256, "prior_epochs": 20, "rectify_epochs": 60, "rectify_prior_scale": 1.0},
     "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 20, "rectify_epochs": 60},
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
+    "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 80, "w_col": 1.0},
 }
 
 

@@ -25,6 +25,12 @@ class Transitions:
     def __len__(self) -> int:
         return len(self.s)
 
+    @property
+    def collided(self) -> np.ndarray:
+        """(N,) bool: the robot touched the obstacle during the step (the simulator's label: a
+        transition is categorised COLLIDING exactly when its step collided)."""
+        return np.asarray(self.category) == COLLIDING
+
     def subset(self, idx: np.ndarray) -> Transitions:
         return Transitions(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
 

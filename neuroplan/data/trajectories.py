@@ -5,13 +5,14 @@ The expert plans collision-free in joint space with OMPL RRT-Connect (edges chec
 |dtheta| <= dq_max, executes it in the simulator one env step per waypoint and finishes with a
 magnet-on step. A trajectory is kept only if the executed run never touches the obstacle, leaves
 the cube where it lies until the magnet step (position control lags the plan, and 17 % of runs on
-the default profile grazed the cube on the final descent and pushed it), ends with the cube attached and has at
-most ``max_states`` states; rejections are counted by reason.
+the default profile grazed the cube on the final descent and pushed it), ends with the cube
+attached and has at most ``max_states`` states; rejections are counted by reason.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,8 @@ from neuroplan.errors import NeuroplanError
 
 REJECT_REASONS = ("no_ik", "planner_timeout", "too_long", "collision", "cube_disturbed", "not_attached")
 _G_XYZ = STATE["g_xyz"].slice
+MARGIN_SLACK = 1e-3  # m: the start and goal stay strictly valid under the expert's clearance
+MARGIN_SLOPE = 0.15  # m per rad: how fast the expert's clearance grows away from start and goal
 CUBE_DISTURB_TOL = 1e-3  # m: the cube centre may move this much (contact jitter) before the magnet step
 
 
@@ -40,6 +43,10 @@ class TrajectoryJob:
     @property
     def n_shards(self) -> int:
         return -(-self.n_total // self.shard_size)
+
+    def shard_rows(self, index: int) -> int:
+        """Rows of shard ``index``: ``shard_size`` except for a shorter last shard."""
+        return min((index + 1) * self.shard_size, self.n_total) - index * self.shard_size
 
     def obstacle_quota(self, index: int) -> tuple[int, int]:
         """(with obstacle, without) counts of shard ``index``; exact over the dataset."""
@@ -61,18 +68,48 @@ class ExpertResult:
     actions: np.ndarray | None = None  # (L-1, 8)
 
 
+def expert_clearance(scene, setup, margin: float) -> Callable[[np.ndarray], float]:
+    """The obstacle distance the expert keeps at a configuration: ``clearance(theta) -> m``.
+
+    ``margin`` away from the endpoints; near the start and the goal, which may lie closer to the box,
+    a funnel: their own distance (less a slack, so they stay valid) plus ``MARGIN_SLOPE`` per radian
+    of joint-space distance (max-norm) from them. Never below the scene's clearance.
+
+    Imitating a path that grazes the box at the planning clearance (2 cm; the median expert path on
+    the default profile came within 2.2 cm) fails with any error above 2 cm; a wider berth is what
+    makes the expert's paths learnable (docs/DECISIONS.md).
+    """
+    base = scene.cfg.clearance
+    if margin <= base or not setup.has_obstacle:
+        return lambda theta: base
+    c0 = scene.obstacle_distance(setup.theta0) - MARGIN_SLACK
+    cg = scene.obstacle_distance(setup.theta_goal) - MARGIN_SLACK
+    th0, thg = np.asarray(setup.theta0), np.asarray(setup.theta_goal)
+
+    def clearance(theta: np.ndarray) -> float:
+        near = min(
+            c0 + MARGIN_SLOPE * np.abs(theta - th0).max(), cg + MARGIN_SLOPE * np.abs(theta - thg).max()
+        )
+        return float(max(base, min(margin, near)))
+
+    return clearance
+
+
 def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.ndarray | None, str, float]:
     """RRT-Connect + shortcut + time parameterisation: (L, 7) waypoints or None, status, plan time."""
     from neuroplan.planning import plan_rrt_connect, shortcut, time_parameterise
 
     rng = np.random.default_rng(seed)
     scene.load_setup(setup)  # the collision checker must see this setup's obstacle
-    res = plan_rrt_connect(
-        setup.theta0, setup.theta_goal, scene.collision_free, cfg, seed, scene.lower, scene.upper
-    )
+    clearance = expert_clearance(scene, setup, cfg.margin)
+
+    def valid(theta: np.ndarray) -> bool:
+        return scene.collision_free(theta, clearance(theta))
+
+    res = plan_rrt_connect(setup.theta0, setup.theta_goal, valid, cfg, seed, scene.lower, scene.upper)
     if res.path is None:
         return None, res.status, res.time_s
-    path = shortcut(res.path, scene.collision_free, cfg.edge_resolution, cfg.shortcut_iterations, rng)
+    path = shortcut(res.path, valid, cfg.edge_resolution, cfg.shortcut_iterations, rng)
     return time_parameterise(path, scene.cfg.dq_max), "ok", res.time_s
 
 

@@ -21,6 +21,11 @@ The cube moves only while attached or pushed, yet its residual spread comes from
 per row from the trunk: the model can switch the cube's change off and copy a resting cube exactly,
 instead of having to output an exact zero on a scale set by the moving cubes.
 
+With ``collision_weight > 0`` the trunk also feeds a collision head: one logit of
+``p(collided | s_t, a_t)``, trained with BCE on the simulator's own ``collided`` label (SPEC §11). It
+is self-supervision from the robot's interaction, and it gives rectification (TM6) a gradient *away*
+from the box instead of only "the arm stopped here".
+
 Obstacle presence never changes within a step, so rows whose input carries the "no obstacle"
 sentinel get the sentinel ``-2`` back in all seven obstacle slots, exactly; those slots are then not
 unit quaternions (the losses normalise both sides, so they score 0).
@@ -113,6 +118,7 @@ class ForwardModel(nn.Module):
         # cube" is the right start, and the moving rows open it. Half open (logit 0) trained to
         # g_R errors ~5x larger on the default profile (docs/DECISIONS.md).
         self.cube_gate = nn.Linear(d, 1) if cfg.cube_gate else None
+        self.collision = nn.Linear(d, 1) if cfg.collision_weight > 0 else None
         if self.cube_gate is not None:
             nn.init.zeros_(self.cube_gate.weight)
             nn.init.constant_(self.cube_gate.bias, CUBE_GATE_INIT_LOGIT)
@@ -133,11 +139,30 @@ class ForwardModel(nn.Module):
         self.res_norm.set_stats(mean.float(), std.float())
         return self
 
+    def _features(self, s2: Tensor, a2: Tensor) -> Tensor:  # (N, 29), (N, 8) -> (N, d)
+        return self.trunk(self.in_norm(torch.cat([s2, a2], dim=-1)))
+
+    def collision_logit(self, s: Tensor, a: Tensor) -> Tensor:  # (..., 29), (..., 8) -> (...,)
+        """Logit of ``p(collided | s, a)``: the step ``a`` from ``s`` touches the obstacle."""
+        if self.collision is None:
+            raise ValueError("this FM has no collision head; train it with fm.collision_weight > 0")
+        z = self._features(s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM))
+        return self.collision(z).reshape(s.shape[:-1])
+
+    def forward_with_collision(self, s: Tensor, a: Tensor) -> tuple[Tensor, Tensor | None]:
+        """``(forward(s, a), collision logit (...,) or None)`` from one trunk pass."""
+        lead = s.shape[:-1]
+        s2, a2 = s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM)
+        z = self._features(s2, a2)  # (N, d)
+        logit = self.collision(z).reshape(lead) if self.collision is not None else None
+        return self._heads(s2, a2, z).reshape(*lead, STATE_DIM), logit
+
     def forward(self, s: Tensor, a: Tensor) -> Tensor:  # (..., 29), (..., 8) -> (..., 29)
         lead = s.shape[:-1]
         s2, a2 = s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM)
-        x = self.in_norm(torch.cat([s2, a2], dim=-1))  # (N, 37)
-        z = self.trunk(x)  # (N, d)
+        return self._heads(s2, a2, self._features(s2, a2)).reshape(*lead, STATE_DIM)
+
+    def _heads(self, s2: Tensor, a2: Tensor, z: Tensor) -> Tensor:  # (N, 29), (N, 8), (N, d) -> (N, 29)
         h = self.head_act(self.head_hidden(z))  # (N, H * hh)
         h = h.view(h.shape[0], self.head_w.shape[0], -1)  # (N, H, hh)
         out = torch.einsum("nhk,hkm->nhm", h, self.head_w) + self.head_b  # (N, H, max_size)
@@ -155,8 +180,7 @@ class ForwardModel(nn.Module):
         y = torch.cat(parts, dim=-1)
         keep = obstacle_mask(s2).unsqueeze(-1)  # (N, 1)
         o = torch.where(keep, y[:, OBSTACLE_SLICE], torch.full_like(y[:, OBSTACLE_SLICE], NO_OBSTACLE_VALUE))
-        y = torch.cat([y[:, : OBSTACLE_SLICE.start], o, y[:, OBSTACLE_SLICE.stop :]], dim=-1)
-        return y.reshape(*lead, STATE_DIM)
+        return torch.cat([y[:, : OBSTACLE_SLICE.start], o, y[:, OBSTACLE_SLICE.stop :]], dim=-1)
 
     def predict_state(self, s: Tensor, a: Tensor) -> Tensor:  # (..., 29), (..., 8) -> (..., 29)
         """Like :meth:`forward` but with ``mgt`` as a probability (sigmoid of the logit)."""

@@ -155,11 +155,13 @@ class QueryWorld:
         pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.robot, physicsClientId=w.cid)
         return any(pt[8] <= TOUCH_TOL for pt in pts)
 
-    def _near_box(self) -> bool:
-        """Whether the robot, as currently set, is within ``clearance`` of the obstacle (False if none)."""
+    def _near_box(self, clearance: float | None = None) -> bool:
+        """Whether the robot, as currently set, is within ``clearance`` (default: the scene's) of the
+        obstacle (False if none)."""
         w = self.world
+        dist = self.cfg.clearance if clearance is None else clearance
         return self.has_obstacle and bool(
-            pb.getClosestPoints(w.robot, w.obstacle, self.cfg.clearance, physicsClientId=w.cid)
+            pb.getClosestPoints(w.robot, w.obstacle, dist, physicsClientId=w.cid)
         )
 
     def clear_of_obstacle(self, theta: np.ndarray) -> bool:
@@ -169,12 +171,15 @@ class QueryWorld:
         self.set_theta(theta)
         return not self._near_box()
 
-    def collision_free(self, theta: np.ndarray) -> bool:
-        """Obstacle distance > clearance, no robot link (base excepted) on the table, no self contact."""
+    def collision_free(self, theta: np.ndarray, clearance: float | None = None) -> bool:
+        """Obstacle distance > ``clearance`` (default: the scene's), no robot link (base excepted) on
+        the table, no self contact."""
         w = self.world
         cid, robot = w.cid, w.robot
         self.set_theta(theta)
-        if self._near_box():  # cheapest decisive test first: one closest-points query against the box
+        if self._near_box(
+            clearance
+        ):  # cheapest decisive test first: one closest-points query against the box
             return False
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):

@@ -320,9 +320,10 @@ class Scene:
         seed = self._theta.copy() if seed_theta is None else np.asarray(seed_theta, dtype=np.float64)
         return self._qry.ik(xyz, quat, seed, tol, rot_tol)
 
-    def collision_free(self, theta: np.ndarray) -> bool:
-        """Static check at ``theta`` (7,): obstacle distance > clearance, no table, no self contact."""
-        return self._qry.collision_free(theta)
+    def collision_free(self, theta: np.ndarray, clearance: float | None = None) -> bool:
+        """Static check at ``theta`` (7,): obstacle distance > ``clearance`` (default
+        ``cfg.clearance``), no table, no self contact."""
+        return self._qry.collision_free(theta, clearance)
 
     def obstacle_distance(self, theta: np.ndarray) -> float:
         """Minimum robot-obstacle distance (m) at ``theta`` (7,); negative = penetration, inf = none."""

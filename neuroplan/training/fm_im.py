@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as nnf
 from torch import Tensor, nn
 
 from neuroplan.codec import reduce_state
@@ -24,7 +25,7 @@ from neuroplan.models.fm import ForwardModel
 from neuroplan.models.im import InverseModel
 from neuroplan.models.losses import action_loss, state_loss
 from neuroplan.names import CHECKPOINT
-from neuroplan.training.loop import FitResult, MetricsFn, fit
+from neuroplan.training.loop import FitResult, LossFn, MetricsFn, fit
 
 
 def check_finite(dataset: str, arrays: Mapping[str, np.ndarray]) -> None:
@@ -91,6 +92,22 @@ def _prepare(data: Transitions, train: TrainConfig, dataset: str, arrays: dict[s
     return tr, va, n_setups
 
 
+def fm_loss_fn(weights: dict[str, float], collision_weight: float) -> LossFn:
+    """``L_s(FM(s, a), s_next) + collision_weight * BCE(collision logit, collided)`` on
+    ``(s, a, s_next, collided)`` batches; the BCE is logged as the ``collision`` term."""
+
+    def loss_fn(m: nn.Module, batch: tuple[Tensor, ...]) -> tuple[Tensor, dict[str, Tensor]]:
+        bs, ba, bn, bc = batch
+        pred, logit = m.forward_with_collision(bs, ba)
+        loss, heads = state_loss(pred, bn, weights)
+        if logit is not None:
+            bce = nnf.binary_cross_entropy_with_logits(logit, bc)
+            loss, heads = loss + collision_weight * bce, {**heads, "collision": bce.detach()}
+        return loss, heads
+
+    return loss_fn
+
+
 def train_fm(
     d1: Transitions,
     cfg: FMConfig,
@@ -103,18 +120,15 @@ def train_fm(
     (best_val_loss, best_epoch, epochs_run, sizes, per-head ``train/<head>`` / ``val/<head>`` losses at
     the best epoch)."""
     s, a, s_next = (np.asarray(x, np.float64) for x in (d1.s, d1.a, d1.s_next))
+    collided = np.asarray(d1.collided, np.float64)  # (N,) the simulator's own contact label
     tr, va, (n_trs, n_vas) = _prepare(d1, cfg.train, "D1", {"s": s, "a": a, "s_next": s_next})
     model = _init_seeded(lambda: ForwardModel(cfg), cfg.train.seed)
     model.fit_normalization(s[tr], a[tr], s_next[tr])
-    weights = dict(cfg.head_weights)
-
-    def loss_fn(m: nn.Module, batch: tuple[Tensor, ...]) -> tuple[Tensor, dict[str, Tensor]]:
-        bs, ba, bn = batch
-        return state_loss(m(bs, ba), bn, weights)
-
+    loss_fn = fm_loss_fn(dict(cfg.head_weights), cfg.collision_weight)
     out = Path(out_dir)
     res = fit(
-        model, loss_fn, (s[tr], a[tr], s_next[tr]), (s[va], a[va], s_next[va]), cfg.train,
+        model, loss_fn, (s[tr], a[tr], s_next[tr], collided[tr]), (s[va], a[va], s_next[va], collided[va]),
+        cfg.train,
         on_metrics=on_metrics,
         checkpoint_fn=_checkpointer(out / CHECKPOINT, "fm", to_dict(cfg), len(tr)),
         device=device, progress=progress, name="fm",

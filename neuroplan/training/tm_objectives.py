@@ -18,7 +18,11 @@ Losses (per batch, scalars):
 - ``L_init = MSE(θ̂_1, θ_0) + w_ef · MSE(ef̂_1, ef_0)``, ``L_goal`` likewise for ŝ_{T-1} vs s_T;
 - supervised: ``L_s(ŝ, resampled s) + w_init·L_init + w_goal·L_goal``;
 - priors: ``w_init·L_init + w_goal·L_goal + priors(EE path with true endpoints)``;
-- rectify: ``mean_t L_s(ŝ_t, s̃_t) + w_init·L_init + w_goal·L_goal (+ scale · priors)``.
+- rectify: ``mean_t L_s(ŝ_t, s̃_t) + w_init·L_init + w_goal·L_goal (+ scale · priors)
+  (+ w_col · L_col)``, where ``L_col = mean_t p_col(ŝ_{t-1}, θ̂_t − θ̂_{t-1})`` is the frozen FM's
+  predicted collision probability of every proposed step, ``s_0 -> ŝ_1`` and ``ŝ_{T-1} -> s_T``
+  included (TM6, SPEC §11). The step is the proposal's own joint change (no IM in between), so the
+  gradient reaches θ̂ directly and points away from where the robot learned that it touches the box.
 ``L_s`` is ``neuroplan.models.losses.state_loss`` (BCE-with-logits on the mgt logit, so every mgt target is
 kept in [0, 1]: the rectified mgt is already a probability).
 """
@@ -31,8 +35,9 @@ import torch
 from neuroplan.codec import QUAT_HEADS, QUAT_REFERENCE, STATE, canonical_quat
 from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.losses import state_loss
+from neuroplan.models.tm import logits_to_probs
 from neuroplan.training.priors import ee_path_with_endpoints, geometric_prior_loss
-from neuroplan.training.rectification import rectify
+from neuroplan.training.rectification import frozen, rectify
 
 _THETA, _EF, _MGT = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["mgt"].slice
 
@@ -76,6 +81,21 @@ def endpoint_losses(
         return theta + w_ef * ef
 
     return term(pred[:, 0], s0), term(pred[:, -1], sT)
+
+
+def collision_loss(
+    pred: torch.Tensor, s0: torch.Tensor, sT: torch.Tensor, fm: torch.nn.Module
+) -> torch.Tensor:
+    """``L_col``: mean predicted collision probability of the T steps of ``s_0, ŝ_1..ŝ_{T-1}, s_T``.
+
+    ``pred`` (B, T-1, 29) raw TM output; gradients flow into ``pred``, never into the FM's weights.
+    """
+    path = torch.cat([s0[:, None], logits_to_probs(pred), sT[:, None]], dim=1)  # (B, T+1, 29)
+    dtheta = path[:, 1:, _THETA] - path[:, :-1, _THETA]  # (B, T, 7)
+    action = torch.cat([dtheta, torch.zeros_like(dtheta[..., :1])], dim=-1)  # (B, T, 8), magnet unchanged
+    with frozen(fm):
+        logit = fm.collision_logit(path[:, :-1], action)  # (B, T)
+    return torch.sigmoid(logit).mean()
 
 
 def _clamp_mgt(target: torch.Tensor) -> torch.Tensor:
@@ -123,6 +143,10 @@ def phase_loss(
         total = total + l_rect
         logs["l_rect"] = l_rect.detach()
         prior_scale = variant.rectify_prior_scale
+        if variant.w_col > 0:
+            l_col = collision_loss(pred, s0, sT, fm)
+            total = total + variant.w_col * l_col
+            logs["l_col"] = l_col.detach()
     else:
         raise ValueError(f"unknown TM phase {phase!r}; use supervised, priors or rectify")
     if prior_scale > 0:
@@ -134,4 +158,4 @@ def phase_loss(
     return total, logs
 
 
-__all__ = ["endpoint_losses", "phase_loss", "resample_all", "resample_trajectory"]
+__all__ = ["collision_loss", "endpoint_losses", "phase_loss", "resample_all", "resample_trajectory"]

@@ -1,44 +1,26 @@
 """End-to-end: a real ``dvc repro`` of the tiny profile in a throw-away copy of the project.
 
-One module-scoped fixture runs the three repros the checks need -- the first full run, a second
-run that must be a no-op, and a run after adding a TM6 variant in params.yaml only -- and the tests
-read what they left behind. The stage scripts import ``neuroplan`` from the editable install; the
-copied ``neuroplan/`` folder is there because dvc.yaml lists its files as stage dependencies.
+The session fixture ``tiny_project`` (tests/integration/conftest.py) runs the first full repro; the
+module fixture here adds the two more the checks need -- a second run that must be a no-op, and a run
+after adding a TM7 variant in params.yaml only -- and the tests read what they left behind.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
 import subprocess
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 import yaml
+from dvc_project import BIN, Repro, TinyProject
 
-ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
-VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5")
+VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
 DATA_STAGES = ("transitions", "trajectories", "train_fm", "train_im", "evaluate_fm_im", "evaluate_baselines")
-REPRO_TIMEOUT = 3600  # the tiny profile takes ~2-3 min on an idle 2-core machine
 
 pytestmark = pytest.mark.slow
-
-
-@dataclass
-class Repro:
-    returncode: int
-    output: str
-    seconds: float
-
-    @property
-    def ran(self) -> list[str]:
-        return re.findall(r"Running stage '([^']+)'", self.output)
 
 
 @dataclass
@@ -49,7 +31,7 @@ class Project:
     first: Repro
     second: Repro | None = None
     status_after_second: str = ""
-    tm6: Repro | None = None
+    tm7: Repro | None = None
 
     def run(self, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
         return subprocess.run(
@@ -57,95 +39,23 @@ class Project:
         )
 
 
-def _copy_project(dst: Path) -> None:
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for name in ("dvc.yaml", "params.yaml"):
-        shutil.copy2(ROOT / name, dst / name)
-    for name in ("profiles", "stages", "neuroplan"):
-        shutil.copytree(ROOT / name, dst / name, ignore=ignore)
-    shutil.copytree(ROOT / "reports" / "reference", dst / "reports" / "reference")
-    (dst / ".dvc").mkdir()
-    shutil.copy2(ROOT / ".dvc" / "config", dst / ".dvc" / "config")
-    (dst / ".gitignore").write_text("mlruns/\nmlartifacts/\n*.db\n")
-
-
-def _git(cwd: Path, *args: str) -> None:
-    ident = [
-        "-c",
-        "user.name=neuroplan-test",
-        "-c",
-        "user.email=test@example.invalid",
-        "-c",
-        "commit.gpgsign=false",
-    ]
-    subprocess.run(["git", *ident, *args], cwd=cwd, check=True, capture_output=True, timeout=60)
-
-
-def _repro(env: dict[str, str], cwd: Path) -> Repro:
-    start = time.perf_counter()
-    out = subprocess.run(
-        [str(BIN / "dvc"), "repro"],
-        cwd=cwd,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        timeout=REPRO_TIMEOUT,
-    )
-    return Repro(out.returncode, out.stdout, time.perf_counter() - start)
-
-
 def _fail(what: str, r: Repro) -> None:
     pytest.fail(f"{what} failed (exit {r.returncode}) after {r.seconds:.0f} s:\n{r.output[-6000:]}")
 
 
 @pytest.fixture(scope="module")
-def project(tmp_path_factory: pytest.TempPathFactory) -> Project:
-    if shutil.which("git") is None:
-        pytest.skip("git is not installed")
-    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
-        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
-    root = tmp_path_factory.mktemp("pipeline")
-    proj = root / "project"
-    proj.mkdir()
-    _copy_project(proj)
-    uri = f"sqlite:///{root / 'mlflow.db'}"
-    env = {
-        **os.environ,
-        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",  # `python` in dvc.yaml = this venv
-        "MLFLOW_TRACKING_URI": uri,
-        "PYTHONDONTWRITEBYTECODE": "1",
-        "DVC_NO_ANALYTICS": "1",
-        "DVC_SITE_CACHE_DIR": str(root / "dvc-site-cache"),
-    }
-    env.pop("VIRTUAL_ENV", None)
-    out = subprocess.run(
-        [str(BIN / "neuroplan"), "profile", "tiny"],
-        cwd=proj,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.returncode == 0, out.stderr
-    _git(proj, "init", "-q")
-    _git(proj, "add", "-A")
-    _git(proj, "commit", "-q", "-m", "tiny project")
+def project(tiny_project: TinyProject) -> Project:
+    p = Project(tiny_project.dir, tiny_project.env, tiny_project.tracking_uri, tiny_project.first)
+    p.second = tiny_project.dvc("repro")
+    p.status_after_second = tiny_project.status()
 
-    p = Project(proj, env, uri, _repro(env, proj))
-    if p.first.returncode != 0:
-        _fail("first dvc repro", p.first)
-
-    p.second = _repro(env, proj)
-    p.status_after_second = p.run(str(BIN / "dvc"), "status").stdout
-
-    params = yaml.safe_load((proj / "params.yaml").read_text())
-    params["variants"]["TM6"] = {**params["variants"]["TM1"], "d_gru": params["variants"]["TM1"]["d_gru"] + 8}
-    (proj / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    p.tm6 = _repro(env, proj)
+    params = yaml.safe_load((p.dir / "params.yaml").read_text())
+    params["variants"]["TM7"] = {**params["variants"]["TM1"], "d_gru": params["variants"]["TM1"]["d_gru"] + 8}
+    (p.dir / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    p.tm7 = tiny_project.dvc("repro")
     print(
         f"\ndvc repro timings: first {p.first.seconds:.0f} s, second {p.second.seconds:.0f} s, "
-        f"TM6 {p.tm6.seconds:.0f} s"
+        f"TM7 {p.tm7.seconds:.0f} s"
     )
     return p
 
@@ -284,7 +194,7 @@ def test_mlflow_runs_are_tagged(project: Project) -> None:
     assert {"transitions", "trajectories", "train_fm", "train_im", "train_tm", "evaluate_fm_im"} <= stages
     tm_runs = [r for r in runs if r.data.tags["stage"] == "train_tm"]
     assert all(r.data.tags.get("variant") for r in tm_runs)
-    for v in (*VARIANTS, "TM6"):
+    for v in (*VARIANTS, "TM7"):
         mine = [r for r in tm_runs if r.data.tags["variant"] == v]
         assert mine, v
         with_sim = [r for r in mine if any(k.startswith("sim/") for k in r.data.metrics)]
@@ -307,19 +217,19 @@ def test_second_repro_is_a_no_op(project: Project) -> None:
     assert "up to date" in project.status_after_second.lower(), project.status_after_second
 
 
-# ---------------------------------------------------------------- a TM6 variant added in params.yaml only
+# ---------------------------------------------------------------- a TM7 variant added in params.yaml only
 
 
 def test_new_variant_trains_without_rerunning_data(project: Project) -> None:
-    r = project.tm6
+    r = project.tm7
     assert r is not None
     if r.returncode != 0:
-        _fail("dvc repro after adding TM6", r)
+        _fail("dvc repro after adding TM7", r)
     ran = set(r.ran)
-    assert {"tm_rectify@TM6", "evaluate_tm@TM6"} <= ran, sorted(ran)
+    assert {"tm_rectify@TM7", "evaluate_tm@TM7"} <= ran, sorted(ran)
     assert not ran & set(DATA_STAGES), sorted(ran & set(DATA_STAGES))
-    assert not {x for x in ran if re.search(r"@TM[1-5]$", x)}, sorted(ran)
+    assert not {x for x in ran if re.search(r"@TM[1-6]$", x)}, sorted(ran)
     d = project.dir
-    assert (d / "data/tm/TM6/final/model.pt").is_file()
-    assert (d / "reports/metrics/eval/TM6.json").is_file()
-    assert "TM6" in (d / "reports/README.md").read_text()
+    assert (d / "data/tm/TM7/final/model.pt").is_file()
+    assert (d / "reports/metrics/eval/TM7.json").is_file()
+    assert "TM7" in (d / "reports/README.md").read_text()

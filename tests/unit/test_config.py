@@ -144,10 +144,10 @@ def test_committed_params_yaml_is_the_default_profile(project_root: Path) -> Non
 
 def test_added_variant_validates(project_root: Path) -> None:
     data = profile_params(project_root / "profiles", "tiny")
-    data["variants"]["TM6"] = {**data["variants"]["TM1"], "d_gru": 24}
+    data["variants"]["TM7"] = {**data["variants"]["TM1"], "d_gru": 24}
     p = params_from_dict(data)
-    assert p.variants["TM6"].d_gru == 24
-    assert p.variants["TM6"].rectify_epochs == p.variants["TM1"].rectify_epochs
+    assert p.variants["TM7"].d_gru == 24
+    assert p.variants["TM7"].rectify_epochs == p.variants["TM1"].rectify_epochs
 
 
 def test_cli_profile_writes_loadable_file(tmp_path: Path, project_root: Path) -> None:

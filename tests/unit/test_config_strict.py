@@ -86,5 +86,5 @@ def test_left_out_key_is_named(tmp_path: Path, drop: str) -> None:
 
 def test_hand_added_variant_may_use_defaults(tmp_path: Path) -> None:
     data = _full()
-    data["variants"]["TM6"] = {"n_gru": 1, "d_gru": 128, "prior_epochs": 5, "rectify_epochs": 20}  # README
-    assert load_params(_write(tmp_path / "p.yaml", data)).variants["TM6"].d_gru == 128
+    data["variants"]["TM7"] = {"n_gru": 1, "d_gru": 128, "prior_epochs": 5, "rectify_epochs": 20}  # README
+    assert load_params(_write(tmp_path / "p.yaml", data)).variants["TM7"].d_gru == 128

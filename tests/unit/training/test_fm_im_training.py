@@ -110,7 +110,7 @@ def test_split_is_by_setup_and_seeded(d1: Transitions) -> None:
 
 
 def test_train_fm_lowers_val_loss_and_writes_best(d1: Transitions, tmp_path: Path) -> None:
-    cfg = FMConfig(trunk=[64], head_hidden=32, train=FAST)
+    cfg = FMConfig(trunk=[64], head_hidden=32, collision_weight=0.0, train=FAST)
     logged: list[tuple[dict, int]] = []
     summary = train_fm(d1, cfg, tmp_path, on_metrics=lambda m, step: logged.append((m, step)), progress=False)
     val0 = logged[0][0]["val/loss"]
@@ -122,6 +122,20 @@ def test_train_fm_lowers_val_loss_and_writes_best(d1: Transitions, tmp_path: Pat
     assert ck["extra"]["epoch"] == summary["best_epoch"]
     fm = load_checkpoint(tmp_path / "model.pt", "fm", expected_cfg=to_dict(cfg))
     assert fm.in_norm.std.shape == (37,)
+
+
+def test_fm_collision_head_learns_the_collided_label(d1: Transitions, tmp_path: Path) -> None:
+    cfg = FMConfig(trunk=[64], head_hidden=32, collision_weight=1.0, train=FAST)
+    logged: list[tuple[dict, int]] = []
+    train_fm(d1, cfg, tmp_path, on_metrics=lambda m, step: logged.append((m, step)), progress=False)
+    bce0, bce = logged[0][0]["val/collision"], min(m["val/collision"] for m, _ in logged)
+    assert bce0 == pytest.approx(np.log(2), abs=0.15) and bce < 0.9 * bce0, (bce0, bce)
+    fm = load_checkpoint(tmp_path / "model.pt", "fm")
+    with torch.no_grad():
+        p = torch.sigmoid(fm.collision_logit(torch.as_tensor(d1.s).float(), torch.as_tensor(d1.a).float()))
+    # In the toy data only "no obstacle" is predictable from (s, a): those rows never collide.
+    free = d1.category == NO_OBSTACLE
+    assert float(p[d1.collided].mean()) > float(p[free].mean()) + 0.2
 
 
 def test_train_fm_is_deterministic(d1: Transitions, tmp_path: Path) -> None:

@@ -179,3 +179,34 @@ def test_resampling() -> None:
     np.testing.assert_allclose(np.linalg.norm(out[:, STATE["ef_R"].slice], axis=-1), 1.0)
     assert np.all(out[:, OBSTACLE_SLICE] == states[0, OBSTACLE_SLICE])
     assert L >= 6
+
+
+class ToyCollisionFM(ToyFM):
+    """ToyFM plus a collision head that fires near a joint-space 'box' at theta = 0 (a ball of 0.5)."""
+
+    def collision_logit(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:  # (..., 29), (..., 8)
+        theta_next = s[..., _TH] + a[..., :7]
+        return 8.0 * (0.25 - theta_next.pow(2).sum(-1))
+
+
+def test_collision_term_pushes_the_proposal_out_of_the_box() -> None:
+    """TM6: rectification + w_col * L_col lowers the predicted collision probability of the plans,
+    and more than rectification alone does."""
+    from neuroplan.training.tm_objectives import collision_loss
+
+    d3 = toy_d3(16)
+    for st in d3.states:  # start and goal on opposite sides of the ball: the straight line crosses it
+        st[0, _TH], st[-1, _TH] = -0.6, 0.6
+    s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
+    fm = ToyCollisionFM()
+    col = {}
+    for w_col in (0.0, 5.0):
+        variant = VariantConfig(n_gru=1, d_gru=24, w_col=w_col)
+        model = new_tm(TM_CFG, variant, d3)
+        with torch.no_grad():
+            before = float(collision_loss(model(s0, sT), s0, sT, fm))
+        fit_tm_phase("rectify", model, d3, fm, ToyIM(), TM_CFG, variant, 15, progress=False)
+        with torch.no_grad():
+            col[w_col] = float(collision_loss(model(s0, sT), s0, sT, fm))
+    assert before > 0.2  # the untrained TM proposes the straight line through the ball
+    assert col[5.0] < 0.5 * before and col[5.0] < col[0.0], (before, col)
