@@ -23,7 +23,7 @@ from threadpoolctl import ThreadpoolController
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
-from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY, FLANGE_FACE_Z
+from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY, FLANGE_FACE_Z, rpy_matrix
 from neuroplan.sim.iiwa_geometry import JOINTS, SPHERES
 
 N_JOINTS = 7
@@ -69,16 +69,6 @@ def robot_spheres(cfg: SceneConfig) -> RobotSpheres:
     if np.any(np.diff(link) < 0):
         raise ValueError("robot_spheres: spheres must be listed link by link")  # SphereChecker.centres
     return RobotSpheres(link, centre, radius)
-
-
-def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    """(3, 3) URDF fixed-axis roll-pitch-yaw rotation Rz(y) Ry(p) Rx(r)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return rz @ ry @ rx
 
 
 def quat_matrix(q: np.ndarray) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from neuroplan.config import SceneConfig
 
 # PyBullet grows every URDF mesh (turned into its convex hull) and every URDF cylinder (turned into
@@ -16,3 +18,13 @@ FLANGE_FACE_Z = 0.045
 def tool_offset(cfg: SceneConfig) -> float:
     """Distance (m) along the flange z axis from the link-7 URDF frame to the end-effector point."""
     return FLANGE_FACE_Z + cfg.tool_length
+
+
+def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    """(3, 3) URDF fixed-axis roll-pitch-yaw rotation Rz(y) Ry(p) Rx(r)."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx

@@ -8,9 +8,8 @@ Why the spheres are *conservative* (every point of the PyBullet collision shape 
 
 * PyBullet turns each URDF mesh of a moving body into the convex hull of its vertices, grown by a
   collision margin of ``BULLET_MESH_MARGIN``.
-* Each link's hull is split into convex pieces (hull intersected with the Voronoi cell of a k-means
-  centre of points inside the hull). A ball that holds all vertices of a convex piece holds the
-  whole piece, and the pieces cover the hull.
+* Each link's hull is split into convex pieces by planes (:func:`fit_link`). A ball that holds
+  all vertices of a convex piece holds the whole piece, and the pieces cover the hull.
 * Each radius is then grown by the margin plus ``COVER_SAFETY``.
 
 So the robot-box distance of the spheres is a lower bound on PyBullet's, and a sphere check never
@@ -28,13 +27,11 @@ import numpy as np
 
 from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY
 
-N_LINKS = 8  # lbr_iiwa_link_0 (base) .. lbr_iiwa_link_7 (flange)
-# Spheres per link 0..7: more where a link is long or L-shaped (a trade of speed for tightness).
-SPHERES_PER_LINK = (4, 6, 6, 6, 6, 6, 5, 3)
-GRID_STEP = 0.004  # m: spacing of the interior points that k-means clusters
-KMEANS_ITERATIONS = 40
-BALL_ITERATIONS = 2000
-FIT_SEED = 0
+# Spheres per link 0..7 (more spheres: tighter fit, slower checks; 2x these bought ~1 point of
+# false positives, benchmarks/collision_check.py).
+SPHERES_PER_LINK = (4, 8, 8, 8, 8, 8, 8, 3)
+MIN_PIECE_DEPTH = 1e-9  # m: a Voronoi piece thinner than this has no interior
+BALL_ITERATIONS = 20000
 GENERATED = Path(__file__).with_name("iiwa_geometry.py")
 
 
@@ -78,38 +75,29 @@ def read_stl(path: Path) -> np.ndarray:
     return np.frombuffer(data, rec, n, 84)["v"].reshape(-1, 3).astype(np.float64)
 
 
-def _interior_grid(equations: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(P, 3) grid points inside the hull ``equations`` (F, 4), normal . x + offset <= 0 inside."""
-    axes = [np.arange(a, b + GRID_STEP, GRID_STEP) for a, b in zip(lo, hi, strict=True)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    inside = (pts @ equations[:, :3].T + equations[:, 3]).max(axis=1) < 0.0
-    return pts[inside]
+def _chebyshev_centre(halfspaces: np.ndarray) -> np.ndarray | None:
+    """(3,) point deepest inside ``halfspaces`` (H, 4) (``n . x + d <= 0``), None if no interior."""
+    from scipy.optimize import linprog
+
+    norm = np.linalg.norm(halfspaces[:, :3], axis=1, keepdims=True)
+    res = linprog(
+        c=[0.0, 0.0, 0.0, -1.0],  # maximise the inscribed radius
+        A_ub=np.hstack([halfspaces[:, :3], norm]),
+        b_ub=-halfspaces[:, 3],
+        bounds=[(None, None)] * 3 + [(0.0, None)],
+    )
+    return res.x[:3] if res.status == 0 and res.x[3] > MIN_PIECE_DEPTH else None
 
 
-def _kmeans(pts: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
-    """(k, 3) Lloyd's k-means centres of ``pts`` (P, 3), k-means++ seeded from ``rng``."""
-    centres = [pts[rng.integers(len(pts))]]
-    for _ in range(1, k):
-        d2 = ((pts[:, None, :] - np.array(centres)[None]) ** 2).sum(-1).min(axis=1)
-        centres.append(pts[rng.choice(len(pts), p=d2 / d2.sum())])
-    c = np.array(centres)
-    for _ in range(KMEANS_ITERATIONS):
-        label = ((pts[:, None, :] - c[None]) ** 2).sum(-1).argmin(axis=1)
-        c = np.array([pts[label == j].mean(axis=0) for j in range(k)])
-    return c
+def _piece(halfspaces: np.ndarray) -> np.ndarray | None:
+    """(V, 3) vertices of the convex piece ``halfspaces`` (H, 4); None if it has no interior.
 
-
-def _piece_vertices(equations: np.ndarray, centres: np.ndarray, j: int, pts: np.ndarray) -> np.ndarray:
-    """(V, 3) vertices of the hull ``equations`` cut to the Voronoi cell of ``centres[j]``."""
+    A piece without interior lies on the boundary of its (closed) sibling, which covers it.
+    """
     from scipy.spatial import HalfspaceIntersection
 
-    others = np.delete(centres, j, axis=0)
-    normal = others - centres[j]  # x . (c_k - c_j) <= (|c_k|^2 - |c_j|^2) / 2
-    offset = -((others**2).sum(1) - (centres[j] ** 2).sum()) / 2.0
-    halfspaces = np.vstack([equations, np.column_stack([normal, offset])])
-    # Interior point: the grid point of this cell farthest inside every halfspace.
-    slack = pts @ halfspaces[:, :3].T + halfspaces[:, 3]
-    return HalfspaceIntersection(halfspaces, pts[slack.max(axis=1).argmin()]).intersections
+    inner = _chebyshev_centre(halfspaces)
+    return None if inner is None else HalfspaceIntersection(halfspaces, inner).intersections
 
 
 def enclosing_ball(v: np.ndarray) -> tuple[np.ndarray, float]:
@@ -125,29 +113,59 @@ def enclosing_ball(v: np.ndarray) -> tuple[np.ndarray, float]:
     return c, float(np.linalg.norm(v - c, axis=1).max())
 
 
-def fit_link(vertices: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
-    """(k, 4) spheres (x, y, z, r) in the link frame covering the hull of ``vertices`` (V, 3)."""
+@dataclass(frozen=True)
+class _Leaf:
+    """One convex piece of a link hull and the ball that holds it."""
+
+    halfspaces: np.ndarray  # (H, 4) hull facets plus the cuts that made this piece
+    centre: np.ndarray  # (3,)
+    radius: float
+    excess: float  # radius - depth of the centre in the hull: how far the ball can stick out
+
+
+def _leaf(halfspaces: np.ndarray, hull_eq: np.ndarray) -> _Leaf | None:
+    v = _piece(halfspaces)
+    if v is None:
+        return None
+    c, r = enclosing_ball(v)
+    depth = max(0.0, float(-(hull_eq[:, :3] @ c + hull_eq[:, 3]).max()))
+    return _Leaf(halfspaces, c, r, r - depth)
+
+
+def _split(leaf: _Leaf, hull_eq: np.ndarray) -> list[_Leaf]:
+    """The two halves of ``leaf`` cut through its vertex centroid across its longest axis."""
+    v = _piece(leaf.halfspaces)
+    m = v.mean(axis=0)
+    u = np.linalg.eigh(np.cov((v - m).T))[1][:, -1]  # principal direction of the vertices
+    halves = (np.vstack([leaf.halfspaces, [*(sgn * u), -sgn * (u @ m)]]) for sgn in (1.0, -1.0))
+    return [x for x in (_leaf(h, hull_eq) for h in halves) if x is not None]
+
+
+def fit_link(vertices: np.ndarray, k: int) -> np.ndarray:
+    """(<= k, 4) spheres (x, y, z, r) in the link frame covering the hull of ``vertices`` (V, 3).
+
+    Greedy binary space partition: the piece whose ball sticks out farthest beyond the hull is cut
+    in two, until there are ``k`` pieces. The pieces always partition the hull.
+    """
     from scipy.spatial import ConvexHull
 
-    hull = ConvexHull(vertices)
-    pts = _interior_grid(hull.equations, vertices.min(0), vertices.max(0))
-    centres = _kmeans(pts, k, rng)
-    out = []
-    for j in range(k):
-        c, r = enclosing_ball(_piece_vertices(hull.equations, centres, j, pts))
-        out.append([*c, r + BULLET_MESH_MARGIN + COVER_SAFETY])
-    return np.array(out)
+    eq = ConvexHull(vertices).equations
+    leaves = [_leaf(eq, eq)]
+    while len(leaves) < k:
+        worst = max(range(len(leaves)), key=lambda i: leaves[i].excess)
+        leaves[worst : worst + 1] = _split(leaves[worst], eq)
+    return np.array([[*x.centre, x.radius + BULLET_MESH_MARGIN + COVER_SAFETY] for x in leaves])
 
 
-def fit_all(seed: int = FIT_SEED) -> tuple[list[Joint], np.ndarray]:
-    """The URDF joints and (S, 5) spheres (link, x, y, z, r) of links 0..7, deterministic in ``seed``."""
+def fit_all() -> tuple[list[Joint], np.ndarray]:
+    """The URDF joints and (S, 5) spheres (link, x, y, z, r) of links 0..7 (deterministic)."""
     d = kuka_dir()
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    joints = read_joints(d / "model.urdf")
     rows = []
     for link, k in enumerate(SPHERES_PER_LINK):
-        spheres = fit_link(read_stl(d / "meshes" / f"link_{link}.stl"), k, rng)
+        spheres = fit_link(read_stl(d / "meshes" / f"link_{link}.stl"), k)
         rows.extend([link, *s] for s in spheres)
-    return read_joints(d / "model.urdf"), np.array(rows)
+    return joints, np.array(rows)
 
 
 def render_module(joints: list[Joint], spheres: np.ndarray) -> str:
