@@ -102,6 +102,26 @@ def generate_transitions(
     return metrics
 
 
+def _trajectory_counts(stats: list[dict]) -> tuple[dict, np.ndarray]:
+    """The dataset's metrics (counts, acceptance, rejections, lengths) and its lengths (N,)."""
+    lengths = np.concatenate([s["lengths"] for s in stats])
+    kept = int(sum(s["kept"] for s in stats))
+    with_obs = int(sum(s["with_obstacle"] for s in stats))
+    attempts = int(sum(s["attempts"] for s in stats))
+    m = {
+        "trajectories": kept,
+        "with_obstacle": with_obs,
+        "without_obstacle": kept - with_obs,
+        "obstacle_to_free": with_obs / max(kept - with_obs, 1),
+        "attempts": attempts,
+        "acceptance": kept / max(attempts, 1),
+        **{f"rejected_{r}": int(sum(s["rejected"][r] for s in stats)) for r in REJECT_REASONS},
+        "length_mean": float(lengths.mean()),
+        "length_max": int(lengths.max()),
+    }
+    return m, lengths
+
+
 def generate_trajectories(
     scene: SceneConfig,
     data: DataConfig,
@@ -136,21 +156,7 @@ def generate_trajectories(
             )
             report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             stats = report.stats
-            lengths = np.concatenate([s["lengths"] for s in stats])
-            kept = int(sum(s["kept"] for s in stats))
-            with_obs = int(sum(s["with_obstacle"] for s in stats))
-            attempts = int(sum(s["attempts"] for s in stats))
-            m = {
-                "trajectories": kept,
-                "with_obstacle": with_obs,
-                "without_obstacle": kept - with_obs,
-                "obstacle_to_free": with_obs / max(kept - with_obs, 1),
-                "attempts": attempts,
-                "acceptance": kept / max(attempts, 1),
-                **{f"rejected_{r}": int(sum(s["rejected"][r] for s in stats)) for r in REJECT_REASONS},
-                "length_mean": float(lengths.mean()),
-                "length_max": int(lengths.max()),
-            }
+            m, lengths = _trajectory_counts(stats)
             hist = np.bincount(lengths, minlength=data.max_states + 1).tolist()
             write_meta(
                 outs[name],
