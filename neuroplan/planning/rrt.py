@@ -25,6 +25,7 @@ from neuroplan.config import PlannerConfig
 
 PlanStatus = Literal["ok", "timeout", "invalid_start", "invalid_goal"]
 N_JOINTS = 7
+BatchValidity = Callable[[np.ndarray], np.ndarray]  # thetas (N, 7) -> (N,) bool
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,34 @@ def _in_bounds(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
     return bool(np.all(theta >= lower) and np.all(theta <= upper))
 
 
+def _batch_motion_validator(
+    si: object, is_valid_batch: BatchValidity, resolution: float, errors: list[BaseException]
+) -> object:
+    """An OMPL motion validator checking an edge's samples in one ``is_valid_batch`` call.
+
+    Same samples as OMPL's discrete validator: ``n = ceil(|b - a| / resolution)`` even steps,
+    ``a`` excluded (a tree state, already valid) and ``b`` included.
+    """
+    from ompl import base as ob
+
+    class BatchMotionValidator(ob.MotionValidator):
+        def checkMotion(self, s1: object, s2: object, *last_valid: object) -> bool:
+            if errors or last_valid:  # the lastValid overload is not used by RRT-Connect
+                return False
+            try:
+                a = np.fromiter((s1[j] for j in range(N_JOINTS)), dtype=np.float64, count=N_JOINTS)
+                b = np.fromiter((s2[j] for j in range(N_JOINTS)), dtype=np.float64, count=N_JOINTS)
+                n = max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
+                steps = a + (b - a) * (np.arange(1, n + 1, dtype=np.float64)[:, None] / n)  # (n, 7)
+                steps[-1] = b
+                return bool(np.all(is_valid_batch(steps)))
+            except BaseException as exc:
+                errors.append(exc)
+                return False
+
+    return BatchMotionValidator(si)
+
+
 def plan_rrt_connect(
     start: np.ndarray,
     goal: np.ndarray,
@@ -80,11 +109,15 @@ def plan_rrt_connect(
     seed: int,
     lower: np.ndarray,
     upper: np.ndarray,
+    *,
+    is_valid_batch: BatchValidity | None = None,
 ) -> PlanResult:
     """Plan a collision-free joint-space path from ``start`` (7,) to ``goal`` (7,).
 
     Edges are validated by OMPL's discrete motion validator every ``cfg.edge_resolution`` rad of
-    joint-space (Euclidean) distance; the tree extension step is ``cfg.range`` rad. The search stops
+    joint-space (Euclidean) distance -- or, given ``is_valid_batch``, by one batched call per edge
+    on the same samples (:func:`_batch_motion_validator`); single states still go through
+    ``is_valid``. The tree extension step is ``cfg.range`` rad. The search stops
     at the first connection or after ``cfg.timeout`` s. An approximate OMPL solution counts as
     "timeout". The returned path is OMPL's raw RRT-Connect path (smooth it with
     :func:`neuroplan.planning.smoothing.shortcut`).
@@ -133,6 +166,9 @@ def plan_rrt_connect(
         si.setStateValidityChecker(_checker)
         # OMPL's resolution is a fraction of the space's maximum extent (the bounds' diagonal).
         si.setStateValidityCheckingResolution(min(1.0, cfg.edge_resolution / si.getMaximumExtent()))
+        if is_valid_batch is not None:
+            validator = _batch_motion_validator(si, is_valid_batch, cfg.edge_resolution, errors)
+            si.setMotionValidator(validator)
         si.setup()
 
         s_start, s_goal = si.allocState(), si.allocState()

@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 Validity = Callable[[np.ndarray], bool]
+BatchValidity = Callable[[np.ndarray], np.ndarray]  # thetas (N, 7) -> (N,) bool
 
 
 def path_length(path: np.ndarray) -> float:
@@ -38,25 +39,46 @@ def _bisection_order(n: int) -> list[int]:
     return order
 
 
-def edge_valid(a: np.ndarray, b: np.ndarray, is_valid: Validity, resolution: float) -> bool:
+def edge_samples(a: np.ndarray, b: np.ndarray, resolution: float) -> np.ndarray:
+    """(n + 1, D) the samples :func:`edge_valid` checks on ``a (D,) -> b (D,)``, both ends included."""
+    n = max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
+    samples = a + (b - a) * (np.arange(n + 1, dtype=np.float64)[:, None] / n)
+    samples[-1] = b
+    return samples
+
+
+def edge_valid(
+    a: np.ndarray,
+    b: np.ndarray,
+    is_valid: Validity,
+    resolution: float,
+    is_valid_batch: BatchValidity | None = None,
+) -> bool:
     """Whether the straight joint-space edge ``a (7,) -> b (7,)`` is valid at every sample.
 
     Samples are spaced at most ``resolution`` rad apart (Euclidean); both endpoints are checked.
+    With ``is_valid_batch`` all samples go in one call (``is_valid`` is then unused).
     """
     if resolution <= 0:
         raise ValueError("edge_valid: resolution must be > 0")
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     n = max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))
+    delta = b - a
+    if is_valid_batch is not None:
+        return bool(np.all(is_valid_batch(edge_samples(a, b, resolution))))
     if not is_valid(b) or not is_valid(a):
         return False
-    delta = b - a
     return all(is_valid(a + delta * (i / n)) for i in _bisection_order(n))
 
 
-def path_valid(path: np.ndarray, is_valid: Validity, resolution: float) -> bool:
+def path_valid(
+    path: np.ndarray, is_valid: Validity, resolution: float, is_valid_batch: BatchValidity | None = None
+) -> bool:
     """Whether every edge of ``path`` (K, 7) passes :func:`edge_valid`."""
-    return all(edge_valid(path[i], path[i + 1], is_valid, resolution) for i in range(len(path) - 1))
+    return all(
+        edge_valid(path[i], path[i + 1], is_valid, resolution, is_valid_batch) for i in range(len(path) - 1)
+    )
 
 
 def remove_collinear(path: np.ndarray, atol: float = 1e-9) -> np.ndarray:
@@ -100,6 +122,7 @@ def shortcut(
     edge_resolution: float,
     iterations: int,
     rng: np.random.Generator,
+    is_valid_batch: BatchValidity | None = None,
 ) -> np.ndarray:
     """Random shortcutting of a valid path ``(K, 7)`` -> ``(K', 7)`` with the same endpoints.
 
@@ -107,14 +130,22 @@ def shortcut(
     between them by a straight edge if that edge is valid (checked every ``edge_resolution`` rad).
     The two cut pieces of the old edges are re-checked too, so every edge of the result has passed
     :func:`edge_valid`. By the triangle inequality the length never grows. Collinear leftovers are
-    removed at the end.
+    removed at the end. ``is_valid_batch``: check each edge in one call (see :func:`edge_valid`).
     """
     path = np.asarray(path, dtype=np.float64).copy()
     if len(path) < 3:
         return path
 
     def ok(a: np.ndarray, b: np.ndarray) -> bool:
-        return edge_valid(a, b, is_valid, edge_resolution)
+        return edge_valid(a, b, is_valid, edge_resolution, is_valid_batch)
+
+    def all_ok(edges: list[tuple[np.ndarray, np.ndarray]]) -> bool:
+        if is_valid_batch is None:
+            return all(ok(a, b) for a, b in edges)  # short-circuits: the shortcut edge first
+        # One call for all edges: per-call overhead dominates a batched checker's cost.
+        return bool(
+            np.all(is_valid_batch(np.vstack([edge_samples(a, b, edge_resolution) for a, b in edges])))
+        )
 
     for _ in range(iterations):
         if len(path) < 3:
@@ -132,10 +163,34 @@ def shortcut(
         candidate = np.vstack([path[: i1 + 1], q1, q2, path[i2 + 1 :]])
         if path_length(candidate) >= path_length(path) - 1e-12:
             continue
-        if not ok(q1, q2) or not ok(path[i1], q1) or not ok(q2, path[i2 + 1]):
+        if not all_ok([(q1, q2), (path[i1], q1), (q2, path[i2 + 1])]):
             continue
         path = remove_collinear(candidate)
     return remove_collinear(path)
+
+
+def segment_steps(path: np.ndarray, max_step: float) -> np.ndarray:
+    """(K-1,) int: how many rows :func:`densify` gives each segment of ``path`` (K, D) (0 = duplicate).
+
+    Row ``sum(steps[:k])`` of the densified path is waypoint k, exactly.
+    """
+    if max_step <= 0:
+        raise ValueError("densify: max_step must be > 0")
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or len(path) == 0:
+        raise ValueError(f"densify: expected a (K, D) path, got shape {path.shape}")
+    steps = []
+    for a, b in itertools.pairwise(path):
+        span = float(np.max(np.abs(b - a))) if len(a) else 0.0
+        if span == 0.0:
+            steps.append(0)  # duplicate waypoint: no env step needed
+            continue
+        n = int(np.ceil(span / max_step))
+        # Guard against ceil() landing one short through rounding (span / n marginally > max_step).
+        if span / n > max_step:
+            n += 1
+        steps.append(n)
+    return np.array(steps, dtype=np.int64)
 
 
 def densify(path: np.ndarray, max_step: float) -> np.ndarray:
@@ -143,20 +198,12 @@ def densify(path: np.ndarray, max_step: float) -> np.ndarray:
 
     Every original waypoint is kept (each segment is split evenly), so start and goal are exact.
     """
-    if max_step <= 0:
-        raise ValueError("densify: max_step must be > 0")
+    steps = segment_steps(path, max_step)
     path = np.asarray(path, dtype=np.float64)
-    if path.ndim != 2 or len(path) == 0:
-        raise ValueError(f"densify: expected a (K, D) path, got shape {path.shape}")
     out = [path[:1]]
-    for a, b in itertools.pairwise(path):
-        span = float(np.max(np.abs(b - a))) if len(a) else 0.0
-        if span == 0.0:
-            continue  # duplicate waypoint: no env step needed
-        n = int(np.ceil(span / max_step))
-        # Guard against ceil() landing one short through rounding (span / n marginally > max_step).
-        if span / n > max_step:
-            n += 1
+    for (a, b), n in zip(itertools.pairwise(path), steps, strict=True):
+        if n == 0:
+            continue
         frac = np.arange(1, n + 1, dtype=np.float64)[:, None] / n  # (n, 1)
         seg = a + (b - a) * frac
         seg[-1] = b

@@ -120,3 +120,19 @@ def test_same_seed_same_path_across_processes() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     here = plan_rrt_connect(START, GOAL, slab_valid, PlannerConfig(), 11, LOWER, UPPER)
     assert out.stdout.strip() == here.path.tobytes().hex()
+
+
+def test_batched_edge_checks_give_a_valid_path_in_fewer_calls() -> None:
+    calls = {"batch": 0, "states": 0}
+
+    def slab_batch(q: np.ndarray) -> np.ndarray:
+        calls["batch"] += 1
+        calls["states"] += len(q)
+        return ~((np.abs(q[:, 0]) < 0.3) & (q[:, 1] < 1.0))
+
+    res = plan_rrt_connect(
+        START, GOAL, slab_valid, PlannerConfig(), seed=3, lower=LOWER, upper=UPPER, is_valid_batch=slab_batch
+    )
+    assert res.ok and res.path is not None
+    assert path_valid(res.path, slab_valid, 0.005)
+    assert calls["states"] > 5 * calls["batch"] > 0  # whole edges per call, not single states

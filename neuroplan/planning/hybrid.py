@@ -1,0 +1,263 @@
+"""Verified hybrid planner (SPEC §11): a proposal checked densely, repaired where it collides.
+
+A proposal (e.g. a trajectory model's theta waypoints) becomes a plan in these steps:
+
+1. **check** -- start, goal and the proposal's polyline densified to ``CHECK_STEP`` rad per joint per
+   step go through the batched checker in one call. An invalid start or goal ends the query.
+2. **repair** -- each colliding stretch is cut out between the nearest collision-free *waypoints*
+   around it (they exist: start and goal are valid) and re-planned there with RRT-Connect; a stretch
+   may use ``REPAIR_SHARE`` of the remaining time budget.
+3. **rrt** -- if a repair fails, RRT-Connect from start to goal with the rest of the budget.
+4. **smooth** -- random shortcutting (edges checked in one batched call each).
+5. **verify** -- the final polyline is densified to ``CHECK_STEP`` again and checked; a plan that
+   fails goes back to step 2 (up to ``MAX_ROUNDS``). A shortcut that fails is dropped for the
+   polyline it came from, which had passed.
+
+Every returned plan passed the dense check; a query that cannot be solved in the budget gets a
+status and no path. Only numpy and the planning modules: the checker is a callable
+``is_valid_batch(thetas (N, 7)) -> (N,) bool`` (e.g. ``SphereChecker.validity``) and the
+proposal is an array, so this module knows neither the simulator nor the models.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from neuroplan.config import PlannerConfig
+from neuroplan.planning.rrt import BatchValidity, plan_rrt_connect
+from neuroplan.planning.smoothing import densify, remove_collinear, segment_steps, shortcut
+
+HybridStatus = Literal[
+    "ok_proposal", "ok_repaired", "ok_rrt", "invalid_start", "invalid_goal", "timeout", "failed"
+]
+SolvedBy = Literal["proposal", "repair", "rrt"]
+CHECK_STEP = 0.01  # rad per joint between consecutive checked states (SPEC §11)
+REPAIR_SHARE = 0.5  # at most this share of the remaining budget per repaired stretch
+MAX_ROUNDS = 3  # check -> repair rounds before the query counts as failed
+STEPS = ("check", "repair", "rrt", "smooth", "verify")
+
+
+@dataclass(frozen=True)
+class HybridResult:
+    """Outcome of one hybrid query; ``path`` and ``dense`` are None unless the status starts "ok"."""
+
+    path: np.ndarray | None  # (K, 7) waypoints from start to goal, inside the joint limits
+    dense: np.ndarray | None  # (L, 7) the same polyline at <= CHECK_STEP per joint; every row passed
+    status: HybridStatus
+    solved_by: SolvedBy | None  # which step produced the collision-free path
+    times: dict[str, float] = field(default_factory=dict)  # seconds per step (STEPS) and "total"
+    repaired: int = 0  # colliding stretches repaired
+
+    @property
+    def ok(self) -> bool:
+        return self.status.startswith("ok")
+
+
+class _Clock:
+    """Per-step stopwatch against one budget."""
+
+    def __init__(self, budget: float) -> None:
+        self.t0 = time.perf_counter()
+        self.budget = budget
+        self.times = dict.fromkeys(STEPS, 0.0)
+
+    def left(self) -> float:
+        return self.budget - (time.perf_counter() - self.t0)
+
+    def add(self, step: str, since: float) -> None:
+        self.times[step] += time.perf_counter() - since
+
+    def done(self) -> dict[str, float]:
+        return {**self.times, "total": time.perf_counter() - self.t0}
+
+
+def _single(is_valid_batch: BatchValidity) -> Callable[[np.ndarray], bool]:
+    """``is_valid(theta (7,)) -> bool`` from the batched checker (OMPL's single-state queries)."""
+    return lambda theta: bool(is_valid_batch(np.asarray(theta, dtype=np.float64)[None])[0])
+
+
+def _next_seed(seeds: np.random.SeedSequence) -> int:
+    """A fresh RRT-Connect seed from the query's seed sequence (deterministic order)."""
+    return int(seeds.spawn(1)[0].generate_state(1)[0])
+
+
+def check_polyline(nodes: np.ndarray, is_valid_batch: BatchValidity) -> tuple[np.ndarray, np.ndarray]:
+    """Dense check of ``nodes`` (K, 7): (valid (L,) bool per dense row, row of each node (K,) int)."""
+    node_row = np.concatenate([[0], np.cumsum(segment_steps(nodes, CHECK_STEP))])
+    return np.asarray(is_valid_batch(densify(nodes, CHECK_STEP)), dtype=bool), node_row
+
+
+def colliding_stretches(valid: np.ndarray, node_row: np.ndarray) -> list[tuple[int, int]]:
+    """Node index pairs (i, j), i < j, in path order: each invalid dense row lies between the last
+    valid node i before it and the first valid node j after it.
+
+    ``valid`` (L,) per dense row, ``node_row`` (K,) increasing row of each node; node 0 and node
+    K-1 must be valid. Rows between the same two valid nodes share one stretch, so stretches never
+    overlap (a later row's valid node before it is never earlier than an earlier row's).
+    """
+    ok_nodes = np.flatnonzero(valid[node_row])
+    ok_rows = node_row[ok_nodes]
+    bad = np.flatnonzero(~valid)
+    before = ok_nodes[np.searchsorted(ok_rows, bad) - 1]
+    after = ok_nodes[np.searchsorted(ok_rows, bad, side="right")]
+    return list(dict.fromkeys(zip(before.tolist(), after.tolist(), strict=True)))
+
+
+def _rrt(
+    a: np.ndarray,
+    b: np.ndarray,
+    is_valid_batch: BatchValidity,
+    cfg: PlannerConfig,
+    timeout: float,
+    seed: int,
+    bounds: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """(M, 7) RRT-Connect path a -> b within ``timeout`` s, edges checked in batches; None if none."""
+    if timeout <= 0:
+        return None
+    res = plan_rrt_connect(
+        a,
+        b,
+        _single(is_valid_batch),
+        dataclasses.replace(cfg, timeout=timeout),
+        seed,
+        *bounds,
+        is_valid_batch=is_valid_batch,
+    )
+    return res.path if res.ok else None
+
+
+def _repair(
+    nodes: np.ndarray,
+    stretches: list[tuple[int, int]],
+    is_valid_batch: BatchValidity,
+    cfg: PlannerConfig,
+    clock: _Clock,
+    seeds: np.random.SeedSequence,
+    bounds: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """``nodes`` (K, 7) with each stretch (i, j) replaced by an RRT-Connect path; None if one fails."""
+    pieces, last = [], 0
+    for i, j in stretches:
+        sub = _rrt(
+            nodes[i], nodes[j], is_valid_batch, cfg, clock.left() * REPAIR_SHARE, _next_seed(seeds), bounds
+        )
+        if sub is None:
+            return None
+        pieces += [nodes[last:i], sub[:-1]]
+        last = j
+    pieces.append(nodes[last:])
+    return np.vstack(pieces)
+
+
+def _ends(
+    start: np.ndarray, goal: np.ndarray, is_valid_batch: BatchValidity, lower: np.ndarray, upper: np.ndarray
+) -> HybridStatus | None:
+    """ "invalid_start" / "invalid_goal" when an end is outside the limits or collides, else None."""
+    ends = np.stack([start, goal])
+    inside = np.all((ends >= lower) & (ends <= upper), axis=1)
+    ok = inside & np.asarray(is_valid_batch(ends), dtype=bool)
+    if not ok[0]:
+        return "invalid_start"
+    return None if ok[1] else "invalid_goal"
+
+
+def plan_hybrid(
+    start: np.ndarray,
+    goal: np.ndarray,
+    proposal: np.ndarray,
+    is_valid_batch: BatchValidity,
+    cfg: PlannerConfig,
+    seed: int,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    budget: float | None = None,
+) -> HybridResult:
+    """Plan ``start`` (7,) -> ``goal`` (7,) from ``proposal`` (K, 7) waypoints (K >= 0; they are
+    clipped to ``lower``/``upper`` (7,)); see the module docstring for the steps.
+
+    ``budget`` (s, default ``cfg.timeout``) bounds the whole query. Deterministic in ``seed`` apart
+    from where the budget cuts RRT-Connect short.
+    """
+    clock = _Clock(cfg.timeout if budget is None else budget)
+    start, goal = (np.asarray(x, dtype=np.float64) for x in (start, goal))
+    lower, upper = (np.asarray(x, dtype=np.float64) for x in (lower, upper))
+    proposal = np.clip(np.asarray(proposal, dtype=np.float64).reshape(-1, len(start)), lower, upper)
+    t = time.perf_counter()
+    bad_end = _ends(start, goal, is_valid_batch, lower, upper)
+    if bad_end is not None:
+        clock.add("check", t)
+        return HybridResult(None, None, bad_end, None, clock.done())
+    nodes = np.vstack([start, proposal, goal])
+    seeds = np.random.SeedSequence(seed)
+    return _solve(nodes, is_valid_batch, cfg, clock, seeds, (lower, upper), t)
+
+
+def _solve(
+    nodes: np.ndarray,
+    is_valid_batch: BatchValidity,
+    cfg: PlannerConfig,
+    clock: _Clock,
+    seeds: np.random.SeedSequence,
+    bounds: tuple[np.ndarray, np.ndarray],
+    t: float,
+) -> HybridResult:
+    """Rounds of dense check -> repair (or full RRT-Connect) until a polyline passes; then smooth."""
+    solved_by: SolvedBy = "proposal"
+    repaired = 0
+    for rnd in range(MAX_ROUNDS + 1):
+        valid, node_row = check_polyline(nodes, is_valid_batch)
+        clock.add("check" if rnd == 0 else "verify", t)
+        if valid.all():
+            return _finish(nodes, solved_by, repaired, is_valid_batch, cfg, clock, seeds)
+        if rnd == MAX_ROUNDS:
+            break
+        stretches = colliding_stretches(valid, node_row)
+        t = time.perf_counter()
+        fixed = _repair(nodes, stretches, is_valid_batch, cfg, clock, seeds, bounds)
+        clock.add("repair", t)
+        if fixed is not None:
+            solved_by = "repair" if solved_by == "proposal" else solved_by
+            repaired += len(stretches)
+        else:
+            t = time.perf_counter()
+            fixed = _rrt(nodes[0], nodes[-1], is_valid_batch, cfg, clock.left(), _next_seed(seeds), bounds)
+            clock.add("rrt", t)
+            if fixed is None:
+                return HybridResult(None, None, "timeout", None, clock.done(), repaired)
+            solved_by = "rrt"
+        nodes = fixed
+        t = time.perf_counter()
+    return HybridResult(None, None, "failed", None, clock.done(), repaired)
+
+
+def _finish(
+    nodes: np.ndarray,
+    solved_by: SolvedBy,
+    repaired: int,
+    is_valid_batch: BatchValidity,
+    cfg: PlannerConfig,
+    clock: _Clock,
+    seeds: np.random.SeedSequence,
+) -> HybridResult:
+    """Shortcut ``nodes`` (K, 7), which passed the dense check; keep the result only if it passes too."""
+    t = time.perf_counter()
+    rng = np.random.default_rng(seeds.spawn(1)[0])
+    single = _single(is_valid_batch)
+    short = shortcut(
+        remove_collinear(nodes), single, cfg.edge_resolution, cfg.shortcut_iterations, rng, is_valid_batch
+    )
+    clock.add("smooth", t)
+    t = time.perf_counter()
+    dense = densify(short, CHECK_STEP)
+    if not np.all(is_valid_batch(dense)):
+        short, dense = nodes, densify(nodes, CHECK_STEP)  # exactly the polyline that passed
+    clock.add("verify", t)
+    status: HybridStatus = {"proposal": "ok_proposal", "repair": "ok_repaired", "rrt": "ok_rrt"}[solved_by]
+    return HybridResult(short, dense, status, solved_by, clock.done(), repaired)
