@@ -1,0 +1,138 @@
+"""Planning time per query: RRT-Connect with the PyBullet checker vs the sphere checker vs the hybrid.
+
+Run: ``.venv/bin/python benchmarks/hybrid.py [--setups 60] [--seed 0]``. Prints one table.
+
+On obstacle setups from ``neuroplan.sim.sampling.sample_setup`` (the data generator's draw, no
+planner screening), each query is timed for
+
+* ``rrt_connect / pybullet``: the expert and baseline as used today (``expert_waypoints``: PyBullet
+  ``collision_free`` with the clearance funnel, OMPL RRT-Connect, shortcut, time parameterisation);
+* ``rrt_connect / spheres``: the same RRT-Connect + shortcut + time parameterisation on the sphere
+  checker (contact margin 0), edges checked in one batched call each;
+* ``hybrid / straight line``: :func:`neuroplan.planning.hybrid.plan_hybrid` with the straight
+  joint line as the proposal (what a trajectory model's output would be replaced by), same checker.
+
+The planners run one after the other on each setup, so machine load hits all of them alike. Every
+returned plan is then densified to 0.01 rad per joint and checked by PyBullet: ``contact-free``
+counts plans with no box contact (distance > 0) in any state; ``fully free`` also excludes table and
+self contact, which the sphere checker does not model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from collections.abc import Callable
+
+import numpy as np
+
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
+from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.data.trajectories import expert_waypoints
+from neuroplan.planning import interpolate, plan_rrt_connect, shortcut, time_parameterise
+from neuroplan.planning.hybrid import CHECK_STEP, plan_hybrid
+from neuroplan.planning.smoothing import densify
+from neuroplan.sim import Scene, Setup, sample_setup
+from neuroplan.sim.collision_check import SphereChecker
+
+PROPOSAL_WAYPOINTS = 12  # straight-line proposal: as many waypoints as a short TM output
+Planner = Callable[[Setup, int], tuple[np.ndarray | None, str]]
+
+
+def sphere_rrt(checker: SphereChecker, cfg: PlannerConfig, dq_max: float) -> Planner:
+    """RRT-Connect + shortcut + time parameterisation on the sphere checker."""
+
+    def plan(setup: Setup, seed: int) -> tuple[np.ndarray | None, str]:
+        valid = checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+
+        def single(theta: np.ndarray) -> bool:
+            return bool(valid(theta[None])[0])
+
+        res = plan_rrt_connect(
+            setup.theta0, setup.theta_goal, single, cfg, seed, THETA_LOWER, THETA_UPPER, is_valid_batch=valid
+        )
+        if res.path is None:
+            return None, res.status
+        rng = np.random.default_rng(seed)
+        path = shortcut(res.path, single, cfg.edge_resolution, cfg.shortcut_iterations, rng, valid)
+        return time_parameterise(path, dq_max), "ok"
+
+    return plan
+
+
+def hybrid_line(checker: SphereChecker, cfg: PlannerConfig) -> Planner:
+    """The hybrid planner fed the straight joint line from start to goal."""
+
+    def plan(setup: Setup, seed: int) -> tuple[np.ndarray | None, str]:
+        valid = checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+        proposal = interpolate(setup.theta0, setup.theta_goal, n=PROPOSAL_WAYPOINTS)[1:-1]
+        res = plan_hybrid(
+            setup.theta0, setup.theta_goal, proposal, valid, cfg, seed, THETA_LOWER, THETA_UPPER
+        )
+        return res.path, res.status
+
+    return plan
+
+
+def pybullet_verdict(scene: Scene, setup: Setup, path: np.ndarray) -> tuple[bool, bool]:
+    """(no box contact, no box/table/self contact) in every state of ``path`` at CHECK_STEP."""
+    scene.load_setup(setup)
+    dense = densify(path, CHECK_STEP)
+    box_free = not any(scene.penetrates(theta) for theta in dense)
+    return box_free, box_free and all(scene.collision_free(theta, 0.0) for theta in dense)
+
+
+def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
+    """Per planner: times (s), statuses, PyBullet verdicts of every query."""
+    cfg, planner_cfg = SceneConfig(), PlannerConfig()
+    checker = SphereChecker(cfg, 0.0, threads=1)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    out: dict[str, dict[str, list]] = {}
+    with Scene(cfg) as scene:
+        planners: dict[str, Planner] = {
+            "rrt_connect / pybullet (today)": lambda s, k: expert_waypoints(scene, s, planner_cfg, k)[:2],
+            "rrt_connect / spheres": sphere_rrt(checker, planner_cfg, cfg.dq_max),
+            "hybrid / straight line": hybrid_line(checker, planner_cfg),
+        }
+        for name in planners:
+            out[name] = {"time": [], "status": [], "box_free": [], "free": []}
+        for k in range(n_setups):
+            setup = sample_setup(scene, rng, with_obstacle=True)
+            for name, plan in planners.items():
+                scene.load_setup(setup)
+                t0 = time.perf_counter()
+                path, status = plan(setup, seed + k)
+                out[name]["time"].append(time.perf_counter() - t0)
+                out[name]["status"].append(status)
+                if path is not None:
+                    box_free, free = pybullet_verdict(scene, setup, path)
+                    out[name]["box_free"].append(box_free)
+                    out[name]["free"].append(free)
+    checker.close()
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--setups", type=int, default=60, help="obstacle setups (queries)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    out = run(args.setups, args.seed)
+    print(
+        "| planner | median ms | p95 ms | max ms | success | contact-free (PyBullet) | fully free "
+        "| statuses |"
+        "\n|---|---:|---:|---:|---:|---:|---:|---|"
+    )
+    for name, r in out.items():
+        ms = np.array(r["time"]) * 1e3
+        n, solved = len(ms), len(r["box_free"])
+        statuses = ", ".join(f"{s} {c}" for s, c in sorted(Counter(r["status"]).items()))
+        print(
+            f"| {name} | {np.median(ms):.1f} | {np.percentile(ms, 95):.1f} | {ms.max():.1f} | "
+            f"{solved}/{n} | {sum(r['box_free'])}/{solved} | {sum(r['free'])}/{solved} | {statuses} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
