@@ -107,10 +107,12 @@ class SphereChecker:
     """Batched sphere-model distances of the iiwa + magnet to the scene's oriented box.
 
     ``margin`` (m): a configuration collides when the spheres come within ``margin`` of the box
-    (``cfg.clearance`` gives the planners' notion of free; 0 gives contact).
+    (0: contact; the spheres themselves keep ~1-2 cm of real clearance, so ``cfg.clearance`` on top
+    rejects ~1 in 5 sampled goal configurations that PyBullet finds clear). ``threads`` > 1 splits
+    large batches over a thread pool (numpy releases the GIL); on 2 busy cores 1 was faster.
     """
 
-    def __init__(self, cfg: SceneConfig, margin: float, threads: int = 2) -> None:
+    def __init__(self, cfg: SceneConfig, margin: float, threads: int = 1) -> None:
         if margin < 0:
             raise ValueError("SphereChecker: margin must be >= 0")
         self.margin = float(margin)
