@@ -105,3 +105,11 @@ def test_no_time_means_no_path(checker: SphereChecker, blocked: Setup) -> None:
     proposal = interpolate(blocked.theta0, blocked.theta_goal, n=12)[1:-1]
     res = _plan(blocked, checker, proposal, budget=0.0)
     assert (res.status, res.path, res.solved_by) == ("timeout", None, None)
+
+
+def test_proposal_beyond_the_joint_limits_is_clipped(scene: Scene, checker: SphereChecker) -> None:
+    setup = sample_setup(scene, np.random.default_rng(5), with_obstacle=False)
+    wild = interpolate(setup.theta0, setup.theta_goal, n=6)[1:-1] + 4.0  # far past every upper limit
+    res = _plan(setup, checker, wild)
+    assert res.ok and res.dense is not None
+    assert np.all((res.dense >= THETA_LOWER) & (res.dense <= THETA_UPPER))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections.abc import Iterator
 
 import numpy as np
@@ -151,3 +153,13 @@ def test_validity_checks_limits_and_box() -> None:
     far = c.validity(np.array([3.0, 0.0, 0.0]), box_quat)
     assert far(thetas).tolist() == [True, False, True]
     c.close()
+
+
+def test_imports_without_pybullet() -> None:
+    code = (
+        "import sys; sys.modules['pybullet'] = None; sys.modules['pybullet_data'] = None\n"
+        "from neuroplan.sim.collision_check import SphereChecker\n"
+        "from neuroplan.planning.hybrid import plan_hybrid\n"
+        "assert 'pybullet' not in [m for m, v in sys.modules.items() if v is not None]\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
