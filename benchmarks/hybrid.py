@@ -10,7 +10,9 @@ planner screening), each query is timed for
 * ``rrt_connect / spheres``: the same RRT-Connect + shortcut + time parameterisation on the sphere
   checker (contact margin 0), edges checked in one batched call each;
 * ``hybrid / straight line``: :func:`neuroplan.planning.hybrid.plan_hybrid` with the straight
-  joint line as the proposal (what a trajectory model's output would be replaced by), same checker.
+  joint line as the proposal (what a trajectory model's output would be replaced by), same checker;
+* ``... spheres + pybullet``: the same two on the tiered checker (spheres at the scene clearance,
+  PyBullet ``clear_of_obstacle`` only for the states they reject: exactly PyBullet's box verdict).
 
 The planners run one after the other on each setup, so machine load hits all of them alike. Every
 returned plan is then densified to 0.01 rad per joint and checked by PyBullet: ``contact-free``
@@ -34,17 +36,35 @@ from neuroplan.planning import interpolate, plan_rrt_connect, shortcut, time_par
 from neuroplan.planning.hybrid import CHECK_STEP, plan_hybrid
 from neuroplan.planning.smoothing import densify
 from neuroplan.sim import Scene, Setup, sample_setup
-from neuroplan.sim.collision_check import SphereChecker
+from neuroplan.sim.collision_check import SphereChecker, ValidityBatch, tiered_validity
 
 PROPOSAL_WAYPOINTS = 12  # straight-line proposal: as many waypoints as a short TM output
 Planner = Callable[[Setup, int], tuple[np.ndarray | None, str]]
+ValidityFor = Callable[[Setup], ValidityBatch]
 
 
-def sphere_rrt(checker: SphereChecker, cfg: PlannerConfig, dq_max: float) -> Planner:
-    """RRT-Connect + shortcut + time parameterisation on the sphere checker."""
+def sphere_validity(checker: SphereChecker) -> ValidityFor:
+    """The sphere checker alone (conservative: no PyBullet contact when it passes)."""
+    return lambda setup: checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+
+
+def exact_validity(checker: SphereChecker, scene: Scene) -> ValidityFor:
+    """Spheres at the scene clearance, PyBullet's ``clear_of_obstacle`` for the states they reject."""
+
+    def make(setup: Setup) -> ValidityBatch:
+        scene.load_setup(setup)
+        return tiered_validity(
+            checker.validity(setup.obstacle_xyz, setup.obstacle_quat), scene.clear_of_obstacle
+        )
+
+    return make
+
+
+def sphere_rrt(validity_for: ValidityFor, cfg: PlannerConfig, dq_max: float) -> Planner:
+    """RRT-Connect + shortcut + time parameterisation on a batched checker."""
 
     def plan(setup: Setup, seed: int) -> tuple[np.ndarray | None, str]:
-        valid = checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+        valid = validity_for(setup)
 
         def single(theta: np.ndarray) -> bool:
             return bool(valid(theta[None])[0])
@@ -61,11 +81,11 @@ def sphere_rrt(checker: SphereChecker, cfg: PlannerConfig, dq_max: float) -> Pla
     return plan
 
 
-def hybrid_line(checker: SphereChecker, cfg: PlannerConfig) -> Planner:
+def hybrid_line(validity_for: ValidityFor, cfg: PlannerConfig) -> Planner:
     """The hybrid planner fed the straight joint line from start to goal."""
 
     def plan(setup: Setup, seed: int) -> tuple[np.ndarray | None, str]:
-        valid = checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+        valid = validity_for(setup)
         proposal = interpolate(setup.theta0, setup.theta_goal, n=PROPOSAL_WAYPOINTS)[1:-1]
         res = plan_hybrid(
             setup.theta0, setup.theta_goal, proposal, valid, cfg, seed, THETA_LOWER, THETA_UPPER
@@ -86,14 +106,17 @@ def pybullet_verdict(scene: Scene, setup: Setup, path: np.ndarray) -> tuple[bool
 def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
     """Per planner: times (s), statuses, PyBullet verdicts of every query."""
     cfg, planner_cfg = SceneConfig(), PlannerConfig()
-    checker = SphereChecker(cfg, 0.0, threads=1)
+    contact, clearance = SphereChecker(cfg, 0.0), SphereChecker(cfg, cfg.clearance)
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     out: dict[str, dict[str, list]] = {}
     with Scene(cfg) as scene:
+        spheres, exact = sphere_validity(contact), exact_validity(clearance, scene)
         planners: dict[str, Planner] = {
             "rrt_connect / pybullet (today)": lambda s, k: expert_waypoints(scene, s, planner_cfg, k)[:2],
-            "rrt_connect / spheres": sphere_rrt(checker, planner_cfg, cfg.dq_max),
-            "hybrid / straight line": hybrid_line(checker, planner_cfg),
+            "rrt_connect / spheres": sphere_rrt(spheres, planner_cfg, cfg.dq_max),
+            "rrt_connect / spheres + pybullet": sphere_rrt(exact, planner_cfg, cfg.dq_max),
+            "hybrid / straight line, spheres": hybrid_line(spheres, planner_cfg),
+            "hybrid / straight line, spheres + pybullet": hybrid_line(exact, planner_cfg),
         }
         for name in planners:
             out[name] = {"time": [], "status": [], "box_free": [], "free": []}
@@ -109,7 +132,8 @@ def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
                     box_free, free = pybullet_verdict(scene, setup, path)
                     out[name]["box_free"].append(box_free)
                     out[name]["free"].append(free)
-    checker.close()
+    contact.close()
+    clearance.close()
     return out
 
 

@@ -266,3 +266,23 @@ class SphereChecker:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+
+
+def tiered_validity(fast: ValidityBatch, exact: Callable[[np.ndarray], bool]) -> ValidityBatch:
+    """Exact verdicts at the fast checker's speed where it can: ``fast`` accepts, ``exact`` decides
+    only the configurations ``fast`` rejects.
+
+    ``fast`` must be conservative for the same notion of free as ``exact`` (e.g.
+    ``SphereChecker(cfg, cfg.clearance).validity(box)`` with ``Scene.clear_of_obstacle``): then the
+    result is exactly ``exact``'s verdict, with ``exact`` called once per rejected row only.
+    """
+
+    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+        ok = np.asarray(fast(thetas), dtype=bool).copy()
+        inside = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
+        for i in np.flatnonzero(~ok & inside):
+            ok[i] = bool(exact(thetas[i]))
+        return ok
+
+    return is_valid_batch

@@ -23,6 +23,7 @@ from neuroplan.sim.collision_check import (
     SphereChecker,
     quat_matrix,
     robot_spheres,
+    tiered_validity,
 )
 from neuroplan.sim.geometry import BULLET_MESH_MARGIN, FLANGE_FACE_Z
 from neuroplan.sim.queries import QueryWorld
@@ -163,3 +164,22 @@ def test_imports_without_pybullet() -> None:
         "assert 'pybullet' not in [m for m, v in sys.modules.items() if v is not None]\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_tiered_validity_is_exactly_pybullet_and_asks_it_rarely(query_world: QueryWorld) -> None:
+    box_xyz, box_quat = np.array([0.45, 0.1, 0.35]), np.array([0.0, 0.0, 0.38, 0.925])
+    query_world.place(np.array([100.0, 100.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]), box_xyz, box_quat)
+    thetas = np.random.default_rng(9).uniform(THETA_LOWER, THETA_UPPER, size=(1500, 7))
+    exact = np.array([query_world.clear_of_obstacle(t) for t in thetas])  # PyBullet, distance > clearance
+    asked = []
+
+    def ask(theta: np.ndarray) -> bool:
+        asked.append(theta)
+        return query_world.clear_of_obstacle(theta)
+
+    c = SphereChecker(CFG, CFG.clearance)
+    fast = c.validity(box_xyz, box_quat)
+    got = tiered_validity(fast, ask)(thetas)
+    np.testing.assert_array_equal(got, exact)
+    assert 0.05 < (~exact).mean() < 0.95  # the box is in the way of many configurations
+    assert len(asked) == int((~fast(thetas)).sum()) < len(thetas) / 2
