@@ -148,23 +148,30 @@ class SphereChecker:
         out = np.empty((N_FRAMES, 4, 3, n), dtype=np.float32)
         out[0] = np.moveaxis(base, 0, -1).transpose(1, 0, 2)  # (4, 3, B) broadcast over N
         th = thetas.T.astype(np.float32)
-        trig = {1.0: (np.cos(th), np.sin(th))}  # (7, N) each; the negated pair only if needed
-        trig[-1.0] = (-trig[1.0][0], -trig[1.0][1])
+        cos, sin = np.cos(th), np.sin(th)  # (7, N) each
+        # Rows by sign, so that a signed axis needs no extra multiplication.
+        trig = {1.0: (list(cos), list(sin)), -1.0: (list(-cos), list(-sin))}
         tmp = np.empty((3, n), dtype=np.float32)
+        mul = np.multiply
         for i, (offsets, (a, sa), (b, sb), (c, sc)) in enumerate(self._plans):
             f, g = out[i], out[i + 1]
-            np.copyto(g[3], f[3])  # origin: parent origin + the joint offset along parent axes
-            for axis, v in offsets:
-                np.multiply(f[axis], v, out=tmp)
-                g[3] += tmp
+            fa, fb = f[a], f[b]
+            # Origin: parent origin + the joint offset along the parent axes.
+            if offsets:
+                for k, (axis, v) in enumerate(offsets):
+                    mul(f[axis], v, out=tmp)
+                    np.add(f[3] if k == 0 else g[3], tmp, out=g[3])
+            else:
+                np.copyto(g[3], f[3])
             # Axes: the origin rotation picks +-parent axes a, b, c; then the rotation about z.
-            np.multiply(f[a], trig[sa][0][i], out=g[0])  # x' = cos * a + sin * b
-            np.multiply(f[b], trig[sb][1][i], out=tmp)
-            g[0] += tmp
-            np.multiply(f[b], trig[sb][0][i], out=g[1])  # y' = cos * b - sin * a
-            np.multiply(f[a], trig[sa][1][i], out=tmp)
-            g[1] -= tmp
-            np.multiply(f[c], sc, out=g[2])
+            g0, g1 = g[0], g[1]
+            mul(fa, trig[sa][0][i], out=g0)  # x' = cos * a + sin * b
+            mul(fb, trig[sb][1][i], out=tmp)
+            g0 += tmp
+            mul(fb, trig[sb][0][i], out=g1)  # y' = cos * b - sin * a
+            mul(fa, trig[sa][1][i], out=tmp)
+            g1 -= tmp
+            mul(f[c], sc, out=g[2])
         return out
 
     def centres(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
