@@ -188,7 +188,10 @@ def plan_hybrid(
     clock = _Clock(cfg.timeout if budget is None else budget)
     start, goal = (np.asarray(x, dtype=np.float64) for x in (start, goal))
     lower, upper = (np.asarray(x, dtype=np.float64) for x in (lower, upper))
-    proposal = np.clip(np.asarray(proposal, dtype=np.float64).reshape(-1, len(start)), lower, upper)
+    proposal = np.asarray(proposal, dtype=np.float64).reshape(-1, len(start))
+    if start.shape != goal.shape or not np.all(np.isfinite(np.vstack([start, goal, proposal]))):
+        raise ValueError("plan_hybrid: start, goal (D,) and proposal (K, D) must be finite")
+    proposal = np.clip(proposal, lower, upper)
     t = time.perf_counter()
     bad_end = _ends(start, goal, is_valid_batch, lower, upper)
     if bad_end is not None:

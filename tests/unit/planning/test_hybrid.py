@@ -113,3 +113,9 @@ def test_proposal_beyond_the_joint_limits_is_clipped(scene: Scene, checker: Sphe
     res = _plan(setup, checker, wild)
     assert res.ok and res.dense is not None
     assert np.all((res.dense >= THETA_LOWER) & (res.dense <= THETA_UPPER))
+
+
+def test_a_non_finite_proposal_is_an_error(checker: SphereChecker, blocked: Setup) -> None:
+    proposal = np.full((3, 7), np.nan)
+    with pytest.raises(ValueError, match="finite"):
+        _plan(blocked, checker, proposal)
