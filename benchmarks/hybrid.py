@@ -11,13 +11,17 @@ planner screening), each query is timed for
   checker (contact margin 0), edges checked in one batched call each;
 * ``hybrid / straight line``: :func:`neuroplan.planning.hybrid.plan_hybrid` with the straight
   joint line as the proposal (what a trajectory model's output would be replaced by), same checker;
+* ``..., funnel``: the sphere checker keeping the scene clearance (2 cm) except near start and goal,
+  where the margin narrows to their own distance (``SphereChecker.funnel_validity``, the expert's
+  funnel on sphere distances);
 * ``... spheres + pybullet``: the same two on the tiered checker (spheres at the scene clearance,
   PyBullet ``clear_of_obstacle`` only for the states they reject: exactly PyBullet's box verdict).
 
 The planners run one after the other on each setup, so machine load hits all of them alike. Every
 returned plan is then densified to 0.01 rad per joint and checked by PyBullet: ``contact-free``
 counts plans with no box contact (distance > 0) in any state; ``fully free`` also excludes table and
-self contact, which the sphere checker does not model.
+self contact, which the sphere checker does not model; ``closest`` is the smallest box distance on
+the plan (the expert keeps 2 cm where start and goal allow: executed paths closer than that graze).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import numpy as np
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.data.trajectories import expert_waypoints
+from neuroplan.data.trajectories import MARGIN_SLOPE, expert_waypoints
 from neuroplan.planning import interpolate, plan_rrt_connect, shortcut, time_parameterise
 from neuroplan.planning.hybrid import CHECK_STEP, plan_hybrid
 from neuroplan.planning.smoothing import densify
@@ -46,6 +50,13 @@ ValidityFor = Callable[[Setup], ValidityBatch]
 def sphere_validity(checker: SphereChecker) -> ValidityFor:
     """The sphere checker alone (conservative: no PyBullet contact when it passes)."""
     return lambda setup: checker.validity(setup.obstacle_xyz, setup.obstacle_quat)
+
+
+def funnel_validity(checker: SphereChecker, clearance: float) -> ValidityFor:
+    """Spheres keeping ``clearance`` except near the ends (the expert's funnel, sphere distances)."""
+    return lambda setup: checker.funnel_validity(
+        setup.obstacle_xyz, setup.obstacle_quat, setup.theta0, setup.theta_goal, clearance, MARGIN_SLOPE
+    )
 
 
 def exact_validity(checker: SphereChecker, scene: Scene) -> ValidityFor:
@@ -95,12 +106,14 @@ def hybrid_line(validity_for: ValidityFor, cfg: PlannerConfig) -> Planner:
     return plan
 
 
-def pybullet_verdict(scene: Scene, setup: Setup, path: np.ndarray) -> tuple[bool, bool]:
-    """(no box contact, no box/table/self contact) in every state of ``path`` at CHECK_STEP."""
+def pybullet_verdict(scene: Scene, setup: Setup, path: np.ndarray) -> tuple[bool, bool, float]:
+    """(no box contact, no box/table/self contact, smallest box distance (m)) over every state of
+    ``path`` at CHECK_STEP, by PyBullet."""
     scene.load_setup(setup)
     dense = densify(path, CHECK_STEP)
-    box_free = not any(scene.penetrates(theta) for theta in dense)
-    return box_free, box_free and all(scene.collision_free(theta, 0.0) for theta in dense)
+    closest = min(scene.obstacle_distance(theta) for theta in dense)
+    box_free = closest > 0.0
+    return box_free, box_free and all(scene.collision_free(theta, 0.0) for theta in dense), closest
 
 
 def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
@@ -111,15 +124,18 @@ def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
     out: dict[str, dict[str, list]] = {}
     with Scene(cfg) as scene:
         spheres, exact = sphere_validity(contact), exact_validity(clearance, scene)
+        funnel = funnel_validity(contact, cfg.clearance)
         planners: dict[str, Planner] = {
             "rrt_connect / pybullet (today)": lambda s, k: expert_waypoints(scene, s, planner_cfg, k)[:2],
             "rrt_connect / spheres": sphere_rrt(spheres, planner_cfg, cfg.dq_max),
+            "rrt_connect / spheres, funnel": sphere_rrt(funnel, planner_cfg, cfg.dq_max),
             "rrt_connect / spheres + pybullet": sphere_rrt(exact, planner_cfg, cfg.dq_max),
             "hybrid / straight line, spheres": hybrid_line(spheres, planner_cfg),
+            "hybrid / straight line, spheres, funnel": hybrid_line(funnel, planner_cfg),
             "hybrid / straight line, spheres + pybullet": hybrid_line(exact, planner_cfg),
         }
         for name in planners:
-            out[name] = {"time": [], "status": [], "box_free": [], "free": []}
+            out[name] = {"time": [], "status": [], "box_free": [], "free": [], "closest": []}
         for k in range(n_setups):
             setup = sample_setup(scene, rng, with_obstacle=True)
             for name, plan in planners.items():
@@ -129,9 +145,10 @@ def run(n_setups: int, seed: int) -> dict[str, dict[str, list]]:
                 out[name]["time"].append(time.perf_counter() - t0)
                 out[name]["status"].append(status)
                 if path is not None:
-                    box_free, free = pybullet_verdict(scene, setup, path)
+                    box_free, free, closest = pybullet_verdict(scene, setup, path)
                     out[name]["box_free"].append(box_free)
                     out[name]["free"].append(free)
+                    out[name]["closest"].append(closest)
     contact.close()
     clearance.close()
     return out
@@ -145,8 +162,8 @@ def main() -> None:
     out = run(args.setups, args.seed)
     print(
         "| planner | median ms | p95 ms | max ms | success | contact-free (PyBullet) | fully free "
-        "| statuses |"
-        "\n|---|---:|---:|---:|---:|---:|---:|---|"
+        "| closest mm (median / min) | statuses |"
+        "\n|---|---:|---:|---:|---:|---:|---:|---:|---|"
     )
     for name, r in out.items():
         ms = np.array(r["time"]) * 1e3
@@ -154,7 +171,8 @@ def main() -> None:
         statuses = ", ".join(f"{s} {c}" for s, c in sorted(Counter(r["status"]).items()))
         print(
             f"| {name} | {np.median(ms):.1f} | {np.percentile(ms, 95):.1f} | {ms.max():.1f} | "
-            f"{solved}/{n} | {sum(r['box_free'])}/{solved} | {sum(r['free'])}/{solved} | {statuses} |"
+            f"{solved}/{n} | {sum(r['box_free'])}/{solved} | {sum(r['free'])}/{solved} | "
+            f"{np.median(r['closest']) * 1e3:.1f} / {min(r['closest']) * 1e3:.1f} | {statuses} |"
         )
 
 

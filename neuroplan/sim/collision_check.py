@@ -32,6 +32,8 @@ TOOL_SPHERES = 3  # spheres along the magnet cylinder
 # Grows every radius: covers float32 rounding of the FK (~1e-6 m over the chain).
 FLOAT_SAFETY = 1e-5  # m
 CHUNK = 4096  # configurations per block: the block's temporaries stay in cache
+# m: the ends stay strictly valid under funnel_validity's margin (float32 distances are ~1e-6 off).
+FUNNEL_SLACK = 1e-4
 SMALL_BATCH = 512  # up to this many configurations a call skips the BLAS thread limit (costs ~7 us)
 _BLAS = ThreadpoolController()
 ValidityBatch = Callable[[np.ndarray], np.ndarray]  # (N, 7) -> (N,) bool
@@ -232,10 +234,15 @@ class SphereChecker:
         """
         return self._collides(*self._prepare(thetas, box_xyz, box_quat))
 
-    def _collides(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
+    def _collides(
+        self, thetas: np.ndarray, base: np.ndarray, margins: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(N,) collision flags; ``margins`` (N,) m per configuration replaces ``self.margin``."""
+
         def block(s: slice) -> np.ndarray:
             b = base if len(base) == 1 else base[s]
-            return (self._excess2(thetas[s], b) <= self._limit2).any(axis=0)
+            limit2 = self._limit2 if margins is None else (self._radius[:, None] + margins[None, s]) ** 2
+            return (self._excess2(thetas[s], b) <= limit2).any(axis=0)
 
         return self._blocks(block, len(thetas)).astype(bool)
 
@@ -244,8 +251,9 @@ class SphereChecker:
 
         Same arguments as :meth:`collides`; a sphere whose centre is inside the box gives -radius.
         """
-        thetas, base = self._prepare(thetas, box_xyz, box_quat)
+        return self._distance(*self._prepare(thetas, box_xyz, box_quat))
 
+    def _distance(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         def block(s: slice) -> np.ndarray:
             b = base if len(base) == 1 else base[s]
             return (np.sqrt(self._excess2(thetas[s], b)) - self._radius[:, None]).min(axis=0)
@@ -266,6 +274,38 @@ class SphereChecker:
             if base is None or not ok.any():
                 return ok
             return ok & ~self._collides(thetas, base)
+
+        return is_valid_batch
+
+    def funnel_validity(
+        self,
+        box_xyz: np.ndarray,
+        box_quat: np.ndarray,
+        start: np.ndarray,
+        goal: np.ndarray,
+        clearance: float,
+        slope: float,
+    ) -> ValidityBatch:
+        """Like :meth:`validity` with a margin that depends on the configuration theta (7,):
+
+        ``clip(min(d_s + slope |theta - start|_inf, d_g + slope |theta - goal|_inf), margin, clearance)``
+        with ``d_s``, ``d_g`` the spheres' distances at ``start`` and ``goal`` (7,) less
+        ``FUNNEL_SLACK``. So a plan keeps ``clearance`` (m) except near an end that lies closer to the
+        box, where the margin narrows (``slope`` m per rad) to what that end has -- as the expert's
+        clearance funnel does with PyBullet's distances. An end within ``margin`` stays invalid.
+        """
+        base = self._box_base(box_xyz, box_quat)
+        ends = np.stack([start, goal]).astype(np.float64)  # (2, 7)
+        d_end = self._distance(ends, base) - FUNNEL_SLACK  # (2,)
+
+        def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+            thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+            ok = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
+            if not ok.any():
+                return ok
+            far = np.abs(thetas[None] - ends[:, None]).max(axis=2)  # (2, N) rad
+            margins = np.clip((d_end[:, None] + slope * far).min(axis=0), self.margin, clearance)
+            return ok & ~self._collides(thetas, base, margins.astype(np.float32))
 
         return is_valid_batch
 

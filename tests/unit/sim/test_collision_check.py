@@ -183,3 +183,23 @@ def test_tiered_validity_is_exactly_pybullet_and_asks_it_rarely(query_world: Que
     np.testing.assert_array_equal(got, exact)
     assert 0.05 < (~exact).mean() < 0.95  # the box is in the way of many configurations
     assert len(asked) == int((~fast(thetas)).sum()) < len(thetas) / 2
+
+
+def test_funnel_keeps_clearance_away_from_ends_and_narrows_at_them() -> None:
+    c = SphereChecker(CFG, 0.0)
+    rng = np.random.default_rng(12)
+    box_xyz, box_quat = np.array([0.45, 0.1, 0.35]), np.array([0.0, 0.0, 0.38, 0.925])
+    thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(4000, 7))
+    d = c.distance(thetas, box_xyz, box_quat)
+    close = np.flatnonzero((d > 0.002) & (d < CFG.clearance / 2))  # clear, but within the clearance
+    start, goal = thetas[close[0]], thetas[close[1]]
+    slope = 0.15
+    funnel = c.funnel_validity(box_xyz, box_quat, start, goal, CFG.clearance, slope)
+    assert funnel(np.stack([start, goal])).all()  # the ends pass although they are that close
+    far = np.abs(thetas[:, None] - np.stack([start, goal])[None]).max(axis=2)  # (N, 2) rad
+    margin = np.clip((d[close[:2]][None] - 1e-4 + slope * far).min(axis=1), 0.0, CFG.clearance)
+    got = funnel(thetas)
+    decided = np.abs(d - margin) > 1e-5  # float32 ties aside
+    np.testing.assert_array_equal(got[decided], (d > margin)[decided])
+    away = (far.min(axis=1) > 0.2) & (d > 0) & (d < CFG.clearance)
+    assert away.any() and not got[away].any()  # full clearance away from the ends
