@@ -590,6 +590,7 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/report_stage.py
       - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/ablations.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/report.py
       - neuroplan/reporting/tables.py

@@ -248,3 +248,51 @@ def show(
         typer.echo(f"wrote {out}")
 
     _guard(run)
+
+
+@app.command()
+def ablate(
+    names: list[str] = typer.Argument(None, help="settings to run (all if omitted)"),
+    settings: Path = typer.Option(Path("ablations.yaml"), "--settings", help="the ablations file"),
+    params: Path = PARAMS,
+    out: Path = typer.Option(Path("reports/metrics/ablations"), "--out", help="one JSON per setting"),
+    skip_done: bool = typer.Option(False, "--skip-done", help="keep settings whose JSON exists"),
+    device: str = typer.Option(None, "--device", help="torch device (default: CUDA if available)"),
+    d3: Path = typer.Option(Path("data/trajectories/d3"), "--d3", help="the pipeline's D3"),
+    tm_test: Path = typer.Option(Path("data/trajectories/tm_test"), "--tm-test", help="evaluation setups"),
+    models: Path = typer.Option(Path("data/models"), "--models", help="folder holding fm/ and im/"),
+) -> None:
+    """Train and evaluate ablation settings (docs/EXPERIMENTS.md); the report tabulates the results."""
+    import yaml
+
+    from neuroplan.config import load_params, params_hash
+    from neuroplan.errors import ConfigError
+    from neuroplan.pipeline.ablation import d3_sources, load_ablations, run_ablation
+    from neuroplan.pipeline.context import StageContext
+
+    def run() -> None:
+        p = load_params(params)
+        base = yaml.safe_load(params.read_text())
+        spec = load_ablations(settings)
+        unknown = [n for n in names or [] if n not in spec.settings]
+        if unknown:
+            raise ConfigError(
+                f"ablation {unknown[0]!r}: not in {settings}; defined: {', '.join(spec.settings)}"
+            )
+        chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
+        sources = d3_sources(
+            base, list(spec.settings.values()), Path("data/trajectories/d3"), Path("data/ablations")
+        )
+        ctx = StageContext(
+            p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd(), params_hash(p), device=device
+        )
+        ctx.preflight()
+        for s in chosen:
+            if skip_done and (out / f"{s.name}.json").is_file():
+                continue
+            d3_dir, generate = sources[s.name]
+            r = run_ablation(s, base, d3_dir, generate, tm_test, models, spec.episodes, out, ctx)
+            typer.echo(f"{s.name}: c {r['c']:.1f} ± {r['c_se']:.1f} %, m {r['m']:.1f} ± {r['m_se']:.1f} % "
+                       f"({r['episodes']} obstacle episodes, D3 {r['d3_trajectories']})")  # fmt: skip
+
+    _guard(run)

@@ -55,6 +55,22 @@ def table1_frame(fm_im_json: Path) -> pd.DataFrame:
     return pd.DataFrame.from_dict(data, orient="index")
 
 
+def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
+    """One row per ablation setting from ``ablations/<name>.json`` (None when there is none)."""
+    from neuroplan.reporting.ablations import flatten_overrides
+
+    rows = []
+    for path in sorted(Path(ablation_dir).glob("*.json")):
+        d = _load_json(path)
+        rows.append(
+            {
+                **{k: v for k, v in d.items() if not isinstance(v, dict)},
+                "overrides": flatten_overrides(d["overrides"]),
+            }
+        )
+    return pd.DataFrame(rows) if rows else None
+
+
 def report_stage(
     metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict
 ) -> Path:
@@ -71,6 +87,11 @@ def report_stage(
             data_counts.update(
                 {k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()}
             )
+    ablations = ablation_frame(metrics_dir / "ablations")
+    if ablations is not None:
+        from neuroplan.reporting.ablations import plot_learning_curves
+
+        plot_learning_curves(ablations, Path(figures_dir) / "learning_curves.png")
     figures = sorted(Path(figures_dir).glob("*.png"))
     notes = {**notes, "counts": data_counts}
     return write_report(
@@ -82,4 +103,5 @@ def report_stage(
         figures,
         reference_dir,
         notes,
+        ablations,
     )

@@ -23,6 +23,7 @@ from typing import Any
 import pandas as pd
 
 from neuroplan.artifacts import write_text
+from neuroplan.reporting.ablations import render_ablations
 from neuroplan.reporting.reference import MODELS, load_reference
 from neuroplan.reporting.tables import (
     EXPLOITATION_METRICS,
@@ -167,6 +168,7 @@ def write_report(
     figures: list[Path],
     reference_dir: Path,
     notes: dict,
+    ablations: pd.DataFrame | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -179,7 +181,8 @@ def write_report(
     r2 = render_table2(table2, paper2)
     rt = render_timing(timing) if timing is not None else None
     rg = render_geometric(geometric) if geometric is not None else None
-    for rendered in (r1, r2, rt, rg):
+    ra = render_ablations(ablations) if ablations is not None else None
+    for rendered in (r1, r2, rt, rg, ra):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -208,6 +211,14 @@ def write_report(
             "" if table2 is not None else "Ours: not available in this run (paper values only).",
         ),
         "### Paper findings, checked on our numbers\n\n" + _claims_md(table2, paper2),
+        _section(
+            "Ablations — what limits obstacle avoidance",
+            "One TM trained from scratch per setting (`ablations.yaml`, `neuroplan ablate`), executed in "
+            "Cfg mode on the same fixed obstacle episodes of the TM test set; ± is the standard error "
+            "√(p(1−p)/n). The learning curves are under Figures.",
+            ra,
+            "No ablation results in reports/metrics/ablations (run `make ablations`).",
+        ),
         _section(
             "Planning time per query",
             "Median, 95th percentile and maximum over the timed queries.",

@@ -1,0 +1,19 @@
+# Obstacle-avoidance diagnosis (issue 10). `neuroplan ablate [NAME...]` (or `make ablations`) trains
+# one TM from scratch per setting and executes it in Cfg mode on `episodes` fixed obstacle setups of
+# the TM test set; results: reports/metrics/ablations/<name>.json (+ MLflow), tabulated by the report.
+# `params:` overrides params.yaml (any section); `d3_limit`: train on the first n D3 trajectories
+# (shards are pure functions of their index, so that is the D3 of size n); `group`: a learning curve.
+episodes: 200
+settings:
+  tm5_margin0.02:
+    variant: TM5
+    params: {planner: {margin: 0.02}}
+    group: margin
+  tm5_margin0.06:
+    variant: TM5
+    params: {planner: {margin: 0.06}}
+    group: margin
+  tm5_margin0.10:
+    variant: TM5
+    params: {planner: {margin: 0.10}}
+    group: margin
