@@ -214,7 +214,8 @@ def _check_states(name: str, s: np.ndarray, where: Path) -> None:
         raise ArtifactError(f"{where}: column {name} holds NaN/inf values; regenerate the dataset")
     for h in QUAT_HEADS:
         q = s[:, h.slice]
-        norm = np.linalg.norm(q, axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):  # damaged bytes can hold huge values
+            norm = np.linalg.norm(q, axis=1)
         sentinel = np.all(q == -2.0, axis=1)
         if not np.all(sentinel | (np.abs(norm - 1) < 1e-6)):
             raise ArtifactError(f"{where}: column {name}.{h.name} has non-unit quaternions; regenerate")
