@@ -90,6 +90,7 @@ class Run:
         self._client = client
         self.run_id = run_id
         self._warned = False
+        self._gone = False  # set once the store stopped answering (see _safe)
 
     @property
     def enabled(self) -> bool:
@@ -161,13 +162,23 @@ class Run:
         fn = self._client.log_artifacts if path.is_dir() else self._client.log_artifact
         self._safe("log_artifact", fn, self.run_id, str(path), artifact_path)
 
+    # A failed call that took this long was MLflow's client retrying a store that went away during
+    # the stage (minutes per call): further calls to this run are skipped instead of repeating that.
+    give_up_after_s = 5.0
+
     def _safe(self, what: str, fn: Any, *args: Any, **kwargs: Any) -> None:
+        if self._gone:
+            return
+        start = time.perf_counter()
         try:
             fn(*args, **kwargs)
         except Exception as exc:  # a logging failure must not cost a finished stage its result
             self._warn(
                 f"{what} failed ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
             )
+            if time.perf_counter() - start >= self.give_up_after_s:
+                self._gone = True
+                log.warning("MLflow run %s: store unreachable; no further logging to it", self.run_id)
 
     def _warn(self, msg: str) -> None:
         # One warning per run is enough to notice; repeating it every epoch would bury the progress bar.

@@ -85,6 +85,38 @@ def test_sqlite_store_passes_and_disabled_touches_nothing(tmp_path: Path) -> Non
     assert list(empty.iterdir()) == []
 
 
+def test_store_lost_during_a_stage_is_given_up_after_one_slow_failure(monkeypatch) -> None:
+    """A store that dies mid-stage costs one failed call, not one per epoch (each of which MLflow
+    would retry for minutes); the stage itself goes on."""
+    from mlflow.tracking import MlflowClient
+
+    from neuroplan.tracking import Run
+
+    hits = []
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_POST(self) -> None:
+            hits.append(self.path)
+            self.send_response(503)
+            self.end_headers()
+
+        def log_message(self, *args) -> None:
+            pass
+
+    httpd = http.server.HTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    monkeypatch.setenv("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "0")  # this test's stand-in for minutes of retries
+    try:
+        run = Run(MlflowClient(tracking_uri=f"http://127.0.0.1:{httpd.server_address[1]}"), "run-id")
+        run.give_up_after_s = 0.0  # any failure counts as slow here
+        for epoch in range(5):
+            run.log_metrics({"loss": 1.0 / (epoch + 1)}, step=epoch)  # never raises
+        run.set_tags({"a": "b"})
+    finally:
+        httpd.shutdown()
+    assert len(hits) == 1, hits
+
+
 def test_stage_context_preflight(tmp_path: Path) -> None:
     ctx = StageContext(TrackingConfig(), "http://127.0.0.1:9", tmp_path, "h")
     with pytest.raises(NeuroplanError, match="unreachable"):
