@@ -147,9 +147,13 @@ def decode_action(a: np.ndarray) -> dict[str, np.ndarray]:
     return {h.name: a[..., h.slice] for h in ACTION_HEADS}
 
 
-def has_obstacle(s: np.ndarray) -> np.ndarray:
-    """(...,) bool: whether the state's obstacle slot holds a real pose."""
-    return ~np.all(np.isclose(s[..., OBSTACLE_SLICE], NO_OBSTACLE_VALUE), axis=-1)
+SENTINEL_TOL = 1e-6  # a slot within this of the sentinel is the sentinel
+
+
+def has_obstacle(s):
+    """(...,) bool: whether the state's obstacle slot holds a real pose; ``s`` (..., 29) is a numpy
+    array or a torch tensor (the result is of the same kind)."""
+    return ~(abs(s[..., OBSTACLE_SLICE] - NO_OBSTACLE_VALUE) < SENTINEL_TOL).all(axis=-1)
 
 
 def reduce_state(s: np.ndarray) -> np.ndarray:

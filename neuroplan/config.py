@@ -406,11 +406,12 @@ def load_params(path: str | Path = "params.yaml") -> Params:
 
 
 def to_dict(obj: Any) -> Any:
-    """Plain-YAML view of a config object (tuples become lists)."""
-    if dataclasses.is_dataclass(obj):
+    """Plain-YAML view of a config object (tuples become lists, mapping keys strings), so that
+    comparisons and hashes are stable; checkpoints and MLflow use it too."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, dict):
-        return {k: to_dict(v) for k, v in obj.items()}
+    if isinstance(obj, typing.Mapping):
+        return {str(k): to_dict(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [to_dict(v) for v in obj]
     return obj

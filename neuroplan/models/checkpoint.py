@@ -14,9 +14,6 @@ kind (the trajectory model) passes ``build=`` to :func:`load_checkpoint`.
 
 from __future__ import annotations
 
-import dataclasses
-import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -24,8 +21,8 @@ from typing import Any
 import torch
 from torch import nn
 
-from neuroplan.artifacts import file_mode
-from neuroplan.config import FMConfig, IMConfig, build
+from neuroplan.artifacts import atomic_write
+from neuroplan.config import FMConfig, IMConfig, build, to_dict
 from neuroplan.errors import ArtifactError, ConfigError
 
 SCHEMA_VERSION = 1
@@ -46,17 +43,6 @@ def _build_im(cfg: dict) -> nn.Module:
 
 
 BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im}
-
-
-def plain(obj: Any) -> Any:
-    """Config-like value -> plain dict/list/scalar (tuples become lists), so comparisons are stable."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, Mapping):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    return obj
 
 
 def first_difference(stored: Any, expected: Any, prefix: str = "") -> str | None:
@@ -100,24 +86,12 @@ def save_checkpoint(
         "format": FORMAT,
         "schema_version": SCHEMA_VERSION,
         "kind": kind,
-        "model_cfg": plain(model_cfg),
+        "model_cfg": to_dict(model_cfg),
         "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
-        "extra": plain(dict(extra)),
+        "extra": to_dict(dict(extra)),
         "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-safe
     }
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(payload, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, file_mode(path))  # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException:
-        # Ctrl-C or a full disk must not leave a half-written temp file behind.
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: torch.save(payload, tmp))
 
 
 def read_checkpoint(path: str | Path) -> dict:
@@ -164,7 +138,7 @@ def load_checkpoint(
         raise ArtifactError(f"{path}: checkpoint holds a {payload['kind']!r} model, expected {kind!r}")
     stored = payload["model_cfg"]
     if expected_cfg is not None:
-        want = plain(expected_cfg)
+        want = to_dict(expected_cfg)
         key = first_difference(stored, want)
         if key is not None:
             raise ArtifactError(

@@ -46,6 +46,7 @@ from neuroplan.codec import (
     STATE,
     STATE_DIM,
     STATE_HEADS,
+    has_obstacle,
 )
 from neuroplan.config import FMConfig
 from neuroplan.models.normalization import (
@@ -63,11 +64,6 @@ _THETA, _MGT, _DTHETA = STATE["theta"].slice, STATE["mgt"].slice, ACTION["dtheta
 _O_COLS = np.arange(OBSTACLE_SLICE.start, OBSTACLE_SLICE.stop)
 _O_COLS_T = torch.as_tensor(_O_COLS)
 _CUBE_COLS = torch.as_tensor([i for h in ("g_xyz", "g_R") for i in range(STATE_DIM)[STATE[h].slice]])
-
-
-def obstacle_mask(s: Tensor) -> Tensor:
-    """(...,) bool: the state ``s`` (..., 29) holds a real obstacle pose (not the ``-2`` sentinel)."""
-    return ~((s[..., OBSTACLE_SLICE] - NO_OBSTACLE_VALUE).abs() < 1e-6).all(dim=-1)
 
 
 def _base(s: Tensor, a: Tensor) -> Tensor:
@@ -132,7 +128,7 @@ class ForwardModel(nn.Module):
         mean, std = (t.double() for t in _moments_or_default(res, RESIDUAL_STD_FLOOR))
         # Obstacle residuals only from rows that have an obstacle: sentinel rows are passed through
         # and would only pull the spread towards 0.
-        with_obs = obstacle_mask(torch.as_tensor(s)).numpy()
+        with_obs = has_obstacle(torch.as_tensor(s)).numpy()
         o_mean, o_std = _moments_or_default(res[with_obs][:, _O_COLS], RESIDUAL_STD_FLOOR)
         mean[_O_COLS_T], std[_O_COLS_T] = o_mean.double(), o_std.double()
         mean[_MGT], std[_MGT] = 0.0, 1.0  # the mgt slot is a plain logit
@@ -178,7 +174,7 @@ class ForwardModel(nn.Module):
             part = y[:, hd.slice]
             parts.append(nnf.normalize(part, dim=-1) if hd.is_quaternion else part)
         y = torch.cat(parts, dim=-1)
-        keep = obstacle_mask(s2).unsqueeze(-1)  # (N, 1)
+        keep = has_obstacle(s2).unsqueeze(-1)  # (N, 1)
         o = torch.where(keep, y[:, OBSTACLE_SLICE], torch.full_like(y[:, OBSTACLE_SLICE], NO_OBSTACLE_VALUE))
         return torch.cat([y[:, : OBSTACLE_SLICE.start], o, y[:, OBSTACLE_SLICE.stop :]], dim=-1)
 

@@ -36,6 +36,7 @@ from neuroplan.codec import (
     STATE_HEADS,
     THETA_LOWER,
     THETA_UPPER,
+    has_obstacle,
 )
 from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 
@@ -135,7 +136,7 @@ class TrajectoryModel(nn.Module):
         out = torch.cat(parts, dim=-1)  # (B, T-1, 29)
         # Like the FM: a query without obstacle gets the exact sentinel back in all 7 obstacle slots,
         # so the IM/FM see the input layout they were trained on (those slots are then not unit).
-        keep = has_obstacle_t(s0)[:, None, None]  # (B, 1, 1)
+        keep = has_obstacle(s0)[:, None, None]  # (B, 1, 1)
         o = torch.where(
             keep, out[..., OBSTACLE_SLICE], torch.full_like(out[..., OBSTACLE_SLICE], NO_OBSTACLE_VALUE)
         )
@@ -146,15 +147,10 @@ class TrajectoryModel(nn.Module):
         return logits_to_probs(self.forward(s0, sT))
 
 
-def has_obstacle_t(s: torch.Tensor) -> torch.Tensor:
-    """(...,) bool: ``s`` (..., 29) holds a real obstacle pose (torch twin of ``codec.has_obstacle``)."""
-    return ~((s[..., OBSTACLE_SLICE] - NO_OBSTACLE_VALUE).abs() < 1e-6).all(dim=-1)
-
-
 def logits_to_probs(s_raw: torch.Tensor) -> torch.Tensor:
     """(..., 29) raw states -> same with ``mgt = sigmoid(logit)`` (out of place)."""
     sl = STATE["mgt"].slice
     return torch.cat([s_raw[..., : sl.start], torch.sigmoid(s_raw[..., sl]), s_raw[..., sl.stop :]], dim=-1)
 
 
-__all__ = ["TrajectoryModel", "has_obstacle_t", "logits_to_probs"]
+__all__ = ["TrajectoryModel", "logits_to_probs"]

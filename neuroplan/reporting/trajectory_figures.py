@@ -4,13 +4,11 @@ Two panels: setups *with* an obstacle (left) and *without* (right). Per path: it
 thin line, the ground-truth start (green point) and goal (red point), a blue cross where the planned
 path starts and an orange cross where it ends. The obstacle (a constant-size oriented box) is drawn as a
 translucent box with a wireframe. Uses the object-oriented matplotlib API (no pyplot global state) and
-writes the PNG atomically (temp file + ``os.replace``).
+writes the PNG atomically (:func:`neuroplan.artifacts.atomic_write`).
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,7 +18,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from neuroplan.artifacts import file_mode
+from neuroplan.artifacts import atomic_write
 from neuroplan.codec import NO_OBSTACLE_VALUE
 
 # Unit-cube corners and faces (corner indices); the box is scaled, rotated and moved onto them.
@@ -117,17 +115,7 @@ def plot_trajectories(
         idx = np.flatnonzero(mask)[:max_per_panel]
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
         _draw_panel(ax, paths[idx], starts[idx], goals[idx], [poses[i] for i in idx], box_size, label)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".png", dir=out_path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png")
-        os.chmod(tmp, file_mode(out_path))  # mkstemp makes 0600
-        os.replace(tmp, out_path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    out_path = atomic_write(Path(out_path), lambda tmp: fig.savefig(tmp, format="png"))
     return out_path
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from neuroplan.errors import NeuroplanError
 from neuroplan.sim.queries import quat_angle, yaw_box_distance
 from neuroplan.sim.scene import Scene, Setup
-from neuroplan.sim.world import tool_offset
+from neuroplan.sim.world import rest_cube_xyz, tool_offset
 
 # EE point above the cube's top face at the goal (m): inside magnet_radius of the cube centre
 # (cube_size / 2 + 0.01 = 0.035 m for the reference 5 cm cube) without touching the cube.
@@ -172,7 +172,7 @@ def sample_setup(scene: Scene, rng: np.random.Generator, with_obstacle: bool) ->
     """
     try:
         for _ in range(SETUP_ATTEMPTS):
-            scene._set_query_scene(np.array([0.6, 0.0, scene.cfg.cube_size / 2.0]), yaw_quat(0.0), None, None)
+            scene._set_query_scene(rest_cube_xyz(scene.cfg), yaw_quat(0.0), None, None)
             goal = _sample_goal(scene, rng)
             if goal is None:
                 continue

@@ -29,7 +29,14 @@ from neuroplan.codec import STATE, canonical_quat, encode_state, has_obstacle
 from neuroplan.config import SceneConfig
 from neuroplan.sim.queries import ID_QUAT, TOUCH_TOL, QueryWorld, place
 from neuroplan.sim.render import render_rgb
-from neuroplan.sim.world import ARM_JOINTS, FLANGE_LINK, MAGNET_LINK, build_world, flush_contacts
+from neuroplan.sim.world import (
+    ARM_JOINTS,
+    FLANGE_LINK,
+    MAGNET_LINK,
+    build_world,
+    flush_contacts,
+    rest_cube_xyz,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +118,7 @@ class Scene:
         self._magnet_on = False
         self._obs_xyz: np.ndarray | None = None
         self._obs_quat: np.ndarray | None = None
-        self._goal_xyz = np.array([0.6, 0.0, cfg.cube_size / 2.0])
+        self._goal_xyz = rest_cube_xyz(cfg)
         self._goal_quat = np.array(ID_QUAT)
         self._theta = np.zeros(self._n)
         self._closed = False

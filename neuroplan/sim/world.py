@@ -27,6 +27,7 @@ from neuroplan.sim.geometry import tool_offset
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FLANGE_LINK = 6  # pybullet link index of lbr_iiwa_link_7
 MAGNET_LINK = 7  # the fixed magnet link added below
+REST_CUBE_XY = (0.6, 0.0)  # m: where the cube rests before a setup places it (in reach, facing +x)
 CUBE_MASS = 0.1  # kg; light enough that the constraint holds it without sagging
 MAGNET_MASS = 0.1
 
@@ -35,6 +36,11 @@ COLOUR_OBSTACLE = (0.35, 0.45, 0.75, 1.0)
 COLOUR_MAGNET = (0.08, 0.08, 0.08, 1.0)
 COLOUR_ROBOT = (0.92, 0.55, 0.15, 1.0)
 COLOUR_TABLE = (0.85, 0.85, 0.82, 1.0)
+
+
+def rest_cube_xyz(cfg: SceneConfig) -> np.ndarray:
+    """(3,) the resting cube's centre: on the table at :data:`REST_CUBE_XY`."""
+    return np.array([*REST_CUBE_XY, cfg.cube_size / 2.0])
 
 
 def _robot_urdf(cfg: SceneConfig) -> str:
@@ -138,7 +144,7 @@ def build_world(cfg: SceneConfig, mode: int = pb.DIRECT, dynamic: bool = True) -
         baseMass=CUBE_MASS if dynamic else 0.0,
         baseCollisionShapeIndex=cube_col,
         baseVisualShapeIndex=cube_vis,
-        basePosition=(0.6, 0.0, h),
+        basePosition=(*REST_CUBE_XY, h),
         physicsClientId=cid,
     )
     half = [s / 2.0 for s in cfg.obstacle_size]
