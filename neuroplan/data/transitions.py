@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from neuroplan.codec import encode_action
+from neuroplan.codec import STATE, encode_action
 from neuroplan.config import SceneConfig
 from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
 from neuroplan.errors import NeuroplanError
@@ -38,6 +38,10 @@ class TransitionJob:
     @property
     def n_shards(self) -> int:
         return -(-self.n_total // self.shard_size)
+
+    def shard_rows(self, index: int) -> int:
+        """Rows of shard ``index``: ``shard_size`` except for a shorter last shard."""
+        return min((index + 1) * self.shard_size, self.n_total) - index * self.shard_size
 
     def quotas(self, index: int) -> dict[int, int]:
         """Exact per-category counts of shard ``index`` (cumulative rounding over the dataset)."""
@@ -137,6 +141,66 @@ def _record(rows: dict, setup_id: int, step: int, cat: int, s, a, res) -> None:
     rows["self_collision"].append(res.self_collision)
 
 
+ROW_KEYS = (
+    "setup_id",
+    "step",
+    "category",
+    "s",
+    "a",
+    "a_real",
+    "s_next",
+    "collided",
+    "table_contact",
+    "self_collision",
+)
+SETUP_ID_STRIDE = 1_000_000  # setup ids are shard * stride + episode: unique across shards
+MAX_EPISODES_PER_ROW = 50  # a shard that needs more setups than this per row cannot fill its quotas
+MAGNET_START_JITTER = 0.02  # rad: magnet episodes start this close to the goal configuration
+MAGNET_FIRST_STEP, MAGNET_STEP = 0.1, 0.6  # x dq_max: the first step stays within magnet reach
+MAGNET_ON_P, MAGNET_OFF_P = 0.5, 0.15  # per step: switch on while off, switch off while on
+PUSH_SPEED = (0.5, 1.0)  # x dq_max along the contact direction, uniform
+PUSH_NOISE = 0.1  # x dq_max: per-joint noise on a push
+_THETA, _MGT = STATE["theta"].slice, STATE["mgt"].slice
+
+
+def _episode_start(
+    scene, rng, setup, target: int, job: TransitionJob
+) -> tuple[bool, np.ndarray | None] | None:
+    """Place the robot for an episode aiming at category ``target``: (magnet episode, push direction
+    or None), or None when no contact start was found. The RNG draws are the generator's contract."""
+    magnet = target != COLLIDING and rng.random() < job.magnet_fraction
+    if magnet:
+        scene.reset_robot(setup.theta_goal + rng.normal(0, MAGNET_START_JITTER, 7))
+        return True, None
+    if target == COLLIDING:
+        found = _contact_start(scene, rng, setup, job.scene.dq_max)
+        if found is None:
+            return None
+        theta, direction = found
+        scene.reset_robot(theta)
+        return False, direction
+    scene.reset_robot(_free_start(scene, rng, setup))
+    return False, None
+
+
+def _episode_action(scene, rng, step: int, magnet: bool, direction, theta, setup, dq: float):
+    """(dtheta (7,), dmgt) of one step: magnet switching near the cube, a push into the box, or a
+    random move."""
+    dmgt = 0
+    if magnet:
+        dtheta = rng.uniform(-1, 1, 7) * dq * (MAGNET_FIRST_STEP if step == 0 else MAGNET_STEP)
+        if step == 0 or (not scene.magnet_on and rng.random() < MAGNET_ON_P):
+            dmgt = 1
+        elif scene.magnet_on and rng.random() < MAGNET_OFF_P:
+            dmgt = -1
+    elif direction is not None:
+        push = direction * dq * rng.uniform(*PUSH_SPEED) + rng.normal(0, PUSH_NOISE * dq, 7)
+        dtheta = np.clip(push, -dq, dq)
+    else:
+        dtheta = _random_action(rng, theta, setup.theta_goal, dq)
+    return dtheta, dmgt
+
+
 def generate_transition_shard(
     job: TransitionJob, index: int, seed: np.random.SeedSequence
 ) -> tuple[pa.Table, dict]:
@@ -147,71 +211,34 @@ def generate_transition_shard(
     rng = np.random.default_rng(seed)
     quotas = job.quotas(index)
     left = dict(quotas)
-    rows: dict[str, list] = {
-        k: []
-        for k in (
-            "setup_id",
-            "step",
-            "category",
-            "s",
-            "a",
-            "a_real",
-            "s_next",
-            "collided",
-            "table_contact",
-            "self_collision",
-        )
-    }
+    rows: dict[str, list] = {k: [] for k in ROW_KEYS}
     dq = job.scene.dq_max
     episodes, magnet_eps, contact_fail = 0, 0, 0
     with Scene(job.scene) as scene:
         while any(v > 0 for v in left.values()):
             episodes += 1
-            if episodes > 50 * max(job.shard_size, 1):
+            if episodes > MAX_EPISODES_PER_ROW * max(job.shard_size, 1):
                 raise NeuroplanError(
                     f"transition shard {index}: cannot fill quotas {left}; check scene params"
                 )
             open_cats = [c for c in CATEGORIES if left[c] > 0]
             target = open_cats[int(rng.integers(len(open_cats)))]
             setup = sample_setup(scene, rng, with_obstacle=target != NO_OBSTACLE)
-            setup_id = index * 1_000_000 + episodes
+            setup_id = index * SETUP_ID_STRIDE + episodes
             scene.load_setup(setup)
-            magnet = target != COLLIDING and rng.random() < job.magnet_fraction
-            direction = None
-            if magnet:
-                magnet_eps += 1
-                scene.reset_robot(setup.theta_goal + rng.normal(0, 0.02, 7))
-            elif target == COLLIDING:
-                found = _contact_start(scene, rng, setup, dq)
-                if found is None:
-                    contact_fail += 1
-                    continue
-                theta, direction = found
-                scene.reset_robot(theta)
-            else:
-                scene.reset_robot(_free_start(scene, rng, setup))
+            start = _episode_start(scene, rng, setup, target, job)
+            if start is None:
+                contact_fail += 1
+                continue
+            magnet, direction = start
+            magnet_eps += magnet
             for step in range(job.steps_per_setup):
                 s = scene.state()
-                theta = s[:7]
-                dmgt = 0
-                if magnet:
-                    dtheta = rng.uniform(-1, 1, 7) * dq * (0.1 if step == 0 else 0.6)
-                    if step == 0 or (not scene.magnet_on and rng.random() < 0.5):
-                        dmgt = 1
-                    elif scene.magnet_on and rng.random() < 0.15:
-                        dmgt = -1
-                elif direction is not None:
-                    dtheta = np.clip(
-                        direction * dq * rng.uniform(0.5, 1.0) + rng.normal(0, 0.1 * dq, 7), -dq, dq
-                    )
-                else:
-                    dtheta = _random_action(rng, theta, setup.theta_goal, dq)
+                dtheta, dmgt = _episode_action(scene, rng, step, magnet, direction, s[_THETA], setup, dq)
                 a = encode_action(dtheta, dmgt)
                 res = scene.step(dtheta, dmgt)
                 cat = (
-                    NO_OBSTACLE
-                    if setup.obstacle_xyz is None
-                    else (COLLIDING if res.collided else NON_COLLIDING)
+                    NO_OBSTACLE if not setup.has_obstacle else (COLLIDING if res.collided else NON_COLLIDING)
                 )
                 if left[cat] > 0:
                     left[cat] -= 1
@@ -222,6 +249,6 @@ def generate_transition_shard(
         "episodes": episodes,
         "magnet_episodes": magnet_eps,
         "contact_search_failures": contact_fail,
-        "attached_transitions": int(np.sum(cols["s_next"][:, 7] > 0.5)),
+        "attached_transitions": int(np.sum(cols["s_next"][:, _MGT] > 0.5)),
     }
     return transitions_table(cols), stats
