@@ -240,86 +240,76 @@ def _table2_rows(ours: pd.DataFrame | None) -> list[tuple[str, str]]:
     return rows
 
 
+def _check_table2(ours: pd.DataFrame) -> None:
+    """One-line ArtifactError for missing columns, unknown keys or duplicate rows."""
+    _require(ours, [*TABLE2_KEYS, "value"], "table 2 (ours)")
+    for key, allowed in (("mode", MODES), ("setup", SETUPS), ("metric", TABLE2_METRICS)):
+        unknown = sorted(set(map(str, ours[key])) - set(allowed))
+        if unknown:
+            raise ArtifactError(f"table 2 (ours): unknown {key} {unknown[0]!r}; use {', '.join(allowed)}")
+    if ours.duplicated(list(TABLE2_KEYS)).any():
+        raise ArtifactError("table 2 (ours): duplicate model/mode/setup/metric rows")
+
+
+def _value_map(frame: pd.DataFrame | None) -> dict[tuple[str, ...], float]:
+    """(model, mode, setup, metric) -> value of a long Table 2 frame."""
+    if frame is None:
+        return {}
+    return {tuple(map(str, k)): float(v) for *k, v in frame[[*TABLE2_KEYS, "value"]].itertuples(index=False)}
+
+
+def _table2_header() -> tuple[list[str], str]:
+    """Markdown header cells and the LaTeX header row of a Table 2 sub-table."""
+    meta = [TABLE2_META[m] for m in TABLE2_METRICS]
+    md = ["Model", "Mode"] + [f"{c.label} [{c.unit}]" if c.unit else c.label for c in meta]
+    tex = " & ".join(c.latex + (f" [{_tex_unit(c.unit)}]" if c.unit else "") for c in meta)
+    return md, f"Model & Mode & {tex} \\\\"
+
+
+def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: dict) -> tuple[str, str, list]:
+    """One setup's sub-table: (markdown, latex, long rows of ours/paper values)."""
+    header, tex_head = _table2_header()
+    md_rows, tex_rows, long_rows = [], [], []
+    prev_model = None
+    for model, mode in rows:
+        md = [model, MODE_LABELS.get(mode, mode)]
+        tex = [_tex_model(model) if model != prev_model else "", MODE_LABELS.get(mode, mode)]
+        if prev_model is not None and model != prev_model:
+            tex_rows.append(r"\midrule")
+        prev_model = model
+        for metric in TABLE2_METRICS:
+            key = (model, mode, setup, metric)
+            o = ours.get(key, float("nan"))
+            p = paper.get(key, float("nan")) if model in MODELS else None
+            md.append(_md_cell(o, p, TABLE2_META[metric].fmt))
+            tex.append(_tex_cell(o, p, TABLE2_META[metric].fmt))
+            long_rows.append(
+                dict(zip((*TABLE2_KEYS, "ours", "paper"), (*key, o, np.nan if p is None else p), strict=True))
+            )
+        md_rows.append(md)
+        tex_rows.append(" & ".join(tex) + r" \\")
+    n = len(TABLE2_METRICS)
+    markdown = f"**{SETUP_LABELS[setup]}**\n\n" + _md_table(header, md_rows, "ll" + "r" * n)
+    caption = (
+        rf"Simulator metrics, {SETUP_LABELS[setup].lower()} setups (ours / paper; rows without "
+        r"a paper value are our baselines). ``--'': not computable (IK failure) or not run."
+    )
+    latex = _tex_table("@{}ll" + "c" * n + "@{}", [tex_head], tex_rows, caption, f"tab:sim_{setup}_ours")
+    return markdown, latex, long_rows
+
+
 def render_table2(ours: pd.DataFrame | None, paper: pd.DataFrame) -> Rendered:
     """Paper Table 2 (simulator metrics), one sub-table per setup, ours beside the paper's."""
     if ours is not None:
-        _require(ours, [*TABLE2_KEYS, "value"], "table 2 (ours)")
-        for key, allowed in (("mode", MODES), ("setup", SETUPS), ("metric", TABLE2_METRICS)):
-            unknown = sorted(set(map(str, ours[key])) - set(allowed))
-            if unknown:
-                raise ArtifactError(f"table 2 (ours): unknown {key} {unknown[0]!r}; use {', '.join(allowed)}")
-        if ours.duplicated(list(TABLE2_KEYS)).any():
-            raise ArtifactError("table 2 (ours): duplicate model/mode/setup/metric rows")
-    ours_map = (
-        {}
-        if ours is None
-        else {tuple(map(str, k)): float(v) for *k, v in ours[[*TABLE2_KEYS, "value"]].itertuples(index=False)}
-    )
-    paper_map = {
-        tuple(map(str, k)): float(v) for *k, v in paper[[*TABLE2_KEYS, "value"]].itertuples(index=False)
-    }
-    rows = _table2_rows(ours)
-    metrics = TABLE2_METRICS
-    header = ["Model", "Mode"] + [
-        f"{TABLE2_META[m].label} [{TABLE2_META[m].unit}]" if TABLE2_META[m].unit else TABLE2_META[m].label
-        for m in metrics
-    ]
-    md_parts, tex_parts, long_rows = [], [], []
-    for setup in SETUPS:
-        md_rows, tex_rows = [], []
-        prev_model = None
-        for model, mode in rows:
-            in_paper = model in MODELS
-            md = [model, MODE_LABELS.get(mode, mode)]
-            tex = [_tex_model(model) if model != prev_model else "", MODE_LABELS.get(mode, mode)]
-            if prev_model is not None and model != prev_model:
-                tex_rows.append(r"\midrule")
-            prev_model = model
-            for metric in metrics:
-                key = (model, mode, setup, metric)
-                o = ours_map.get(key, float("nan"))
-                p = paper_map.get(key, float("nan")) if in_paper else None
-                spec = TABLE2_META[metric].fmt
-                md.append(_md_cell(o, p, spec))
-                tex.append(_tex_cell(o, p, spec))
-                long_rows.append(
-                    {
-                        "model": model,
-                        "mode": mode,
-                        "setup": setup,
-                        "metric": metric,
-                        "ours": o,
-                        "paper": np.nan if p is None else p,
-                    }
-                )
-            md_rows.append(md)
-            tex_rows.append(" & ".join(tex) + r" \\")
-        md_parts.append(
-            f"**{SETUP_LABELS[setup]}**\n\n" + _md_table(header, md_rows, "ll" + "r" * len(metrics))
-        )
-        tex_head = [
-            "Model & Mode & "
-            + " & ".join(
-                TABLE2_META[m].latex + (f" [{_tex_unit(TABLE2_META[m].unit)}]" if TABLE2_META[m].unit else "")
-                for m in metrics
-            )
-            + r" \\"
-        ]
-        caption = (
-            rf"Simulator metrics, {SETUP_LABELS[setup].lower()} setups (ours / paper; rows without "
-            r"a paper value are our baselines). ``--'': not computable (IK failure) or not run."
-        )
-        tex_parts.append(
-            _tex_table(
-                "@{}ll" + "c" * len(metrics) + "@{}", tex_head, tex_rows, caption, f"tab:sim_{setup}_ours"
-            )
-        )
+        _check_table2(ours)
+    rows, ours_map, paper_map = _table2_rows(ours), _value_map(ours), _value_map(paper)
+    parts = [_table2_setup(setup, rows, ours_map, paper_map) for setup in SETUPS]
     return Rendered(
         name="table2_sim",
         title="Table 2 — simulator evaluation",
-        markdown="\n".join(md_parts),
-        csv=_csv(pd.DataFrame(long_rows)),
-        latex="\n".join(tex_parts),
+        markdown="\n".join(p[0] for p in parts),
+        csv=_csv(pd.DataFrame([r for p in parts for r in p[2]])),
+        latex="\n".join(p[1] for p in parts),
     )
 
 
