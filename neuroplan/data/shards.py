@@ -50,8 +50,9 @@ class ShardPlan:
     fn: ShardFn  # module-level function (picklable) returning (pyarrow.Table, stats dict)
     job: Any  # picklable description (frozen configs, counts)
     n_shards: int
-    job_hash: str  # changes whenever the job's params change
+    job_hash: str  # changes whenever the job's params change (the total size excepted)
     base_seed: int
+    shard_rows: Callable[[int], int] | None = None  # expected rows of shard i (checked on reuse)
 
 
 def shard_seed(base_seed: int, name: str, index: int) -> np.random.SeedSequence:
@@ -68,7 +69,8 @@ def part_path(out_dir: Path, index: int) -> Path:
 def run_shard(plan: ShardPlan, out_dir: Path, index: int) -> dict:
     """Generate and atomically write one shard; returns its stats."""
     table, stats = plan.fn(plan.job, index, shard_seed(plan.base_seed, plan.name, index))
-    write_part(part_path(out_dir, index), table, {"job_hash": plan.job_hash, "index": index, "stats": stats})
+    meta = {"job_hash": plan.job_hash, "index": index, "rows": table.num_rows, "stats": stats}
+    write_part(part_path(out_dir, index), table, meta)
     return stats
 
 
@@ -114,6 +116,10 @@ def _finished(plan: ShardPlan, out_dir: Path, index: int, recorded: dict[str, di
         return None
     meta = part_metadata(path)
     if meta is None or meta.get("job_hash") != plan.job_hash or meta.get("index") != index:
+        return None
+    # The job hash leaves out the dataset's total size (so growing a dataset reuses its shards);
+    # a shard's own row count, which the total fixes for the last shard, is checked here instead.
+    if plan.shard_rows is not None and meta.get("rows") != plan.shard_rows(index):
         return None
     return meta["stats"]
 

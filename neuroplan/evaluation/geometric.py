@@ -30,6 +30,7 @@ import torch
 
 from neuroplan.codec import STATE, has_obstacle
 from neuroplan.data.tables import Trajectories
+from neuroplan.evaluation.polyline import step_lengths, turning_angles
 from neuroplan.models.tm_inference import plan
 from neuroplan.names import ALL_SETUPS, SETUPS
 
@@ -72,12 +73,10 @@ def path_metrics(
     """Per-trajectory metrics: ``pred_ef`` (B, K, 3), K >= 3, true ``ef0``/``efT`` (B, 3) -> (B,) each."""
     P, ef0, efT = _np(pred_ef), _np(ef0), _np(efT)
     v = np.diff(P, axis=1)  # (B, K-1, 3)
-    step = np.linalg.norm(v, axis=-1)  # (B, K-1)
+    step = step_lengths(P)  # (B, K-1)
     n_steps = step.shape[1]
-    u = v / np.maximum(step, _ZERO_LEN)[..., None]
-    cos = np.clip((u[:, :-1] * u[:, 1:]).sum(-1), -1.0, 1.0)  # (B, K-2)
-    has_dir = (step[:, :-1] > _ZERO_LEN) & (step[:, 1:] > _ZERO_LEN)
-    angle = 180.0 - np.degrees(np.arccos(cos))  # 180 = straight on
+    angle, has_dir = turning_angles(P, _ZERO_LEN)  # (B, K-2), 180 = straight on
+    cos = np.cos(np.radians(180.0 - np.nan_to_num(angle, nan=0.0)))  # turn cosine between segments
     moving = step > move_threshold  # (B, K-1)
     moving_pair = moving[:, :-1] & moving[:, 1:]
     # Index (1-based) of the last moving step; 0 when the path never moves.

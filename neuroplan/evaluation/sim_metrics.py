@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from neuroplan.evaluation.execution import Episode
+from neuroplan.evaluation.polyline import step_lengths, turning_angles
 
 METRIC_NAMES: tuple[str, ...] = ("c%", "m_raw%", "m%", "w%", "r", "d_goal", "s_bar", "alpha_bar", "d_exec")
 MIN_SEGMENT_M = 1e-6  # an executed step shorter than this has no direction
@@ -47,24 +48,11 @@ def executed_path(ep: Episode) -> np.ndarray:
     return ep.executed_xyz[ep.executed]
 
 
-def step_lengths(path: np.ndarray) -> np.ndarray:
-    """(M-1,) segment lengths of an (M, 3) polyline."""
-    return np.linalg.norm(np.diff(path, axis=0), axis=1) if len(path) > 1 else np.zeros(0)
-
-
 def segment_angles_deg(path: np.ndarray, min_segment: float = MIN_SEGMENT_M) -> np.ndarray:
-    """(<= M-2,) angles (deg) at interior points of an (M, 3) polyline; 180 = straight on.
-
-    The angle at point i is between ``p[i-1] - p[i]`` and ``p[i+1] - p[i]``.
-    """
-    if len(path) < 3:
-        return np.zeros(0)
-    back = path[:-2] - path[1:-1]  # (M-2, 3)
-    fwd = path[2:] - path[1:-1]  # (M-2, 3)
-    nb, nf = np.linalg.norm(back, axis=1), np.linalg.norm(fwd, axis=1)
-    ok = (nb >= min_segment) & (nf >= min_segment)
-    cos = np.einsum("ij,ij->i", back[ok], fwd[ok]) / (nb[ok] * nf[ok])
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    """(<= M-2,) angles (deg) at interior points of an (M, 3) polyline with both segments of at least
+    ``min_segment``; 180 = straight on (:func:`neuroplan.evaluation.polyline.turning_angles`)."""
+    angles, valid = turning_angles(path, min_segment)
+    return angles[valid]
 
 
 def _mean(x: np.ndarray) -> float:

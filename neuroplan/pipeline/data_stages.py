@@ -62,13 +62,15 @@ def generate_transitions(
     with ctx.run("transitions") as run:
         run.log_params({"scene": scene, "data": data})
         for name, job in _transition_jobs(scene, data).items():
+            # No total count in the hash: a larger dataset reuses the shards it shares with a smaller one.
             job_hash = params_hash(
-                scene, job.n_total, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
+                scene, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
             )
             code = source_hash(_GENERATOR_SOURCES)
             plan = ShardPlan(
-                name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
-            )
+                name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
+                shard_rows=job.shard_rows,
+            )  # fmt: skip
             report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             stats = report.stats
             counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
@@ -147,13 +149,12 @@ def generate_trajectories(
     with ctx.run("trajectories") as run:
         run.log_params({"scene": scene, "data": data, "planner": planner})
         for name, job in jobs.items():
-            job_hash = params_hash(
-                scene, planner, job.n_total, job.shard_size, job.obstacle_fraction, job.max_states
-            )
+            job_hash = params_hash(scene, planner, job.shard_size, job.obstacle_fraction, job.max_states)
             code = source_hash((*_GENERATOR_SOURCES, _PACKAGE / "planning"))
             plan = ShardPlan(
-                name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed
-            )
+                name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
+                shard_rows=job.shard_rows,
+            )  # fmt: skip
             report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
             stats = report.stats
             m, lengths = _trajectory_counts(stats)

@@ -104,6 +104,27 @@ def _phase_metrics(phase: str, emit: MetricsFn, step_offset: int) -> MetricsFn:
     return on_metrics
 
 
+def _pass_through(
+    phase: str, model: TrajectoryModel, eval_fn: EvalFn | None, on_metrics: MetricsFn | None, step: int
+) -> dict:
+    """A phase with no epochs: the model is unchanged (a rectify phase needs no FM/IM then); only
+    the evaluation runs, so every phase reports its model's metrics."""
+    evals = eval_fn(model, 0) if eval_fn is not None else {}
+    if evals and on_metrics is not None:
+        on_metrics(evals, step)
+    return {
+        "phase": phase,
+        "epochs": 0,
+        "loss_history": [],
+        "val_history": [],
+        "final_loss": float("nan"),
+        "final_val_loss": float("nan"),
+        "train_seconds": 0.0,
+        "trajectories_per_s": float("nan"),
+        "eval": {k.removeprefix("tm_eval/"): v for k, v in evals.items()},
+    }
+
+
 def fit_tm_phase(
     phase: Phase,
     model: TrajectoryModel,
@@ -129,6 +150,8 @@ def fit_tm_phase(
         raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(TM_PHASES)}")
     if phase == "rectify" and epochs > 0 and (fm is None or im is None):
         raise ValueError("the rectify phase needs the FM and IM")
+    if epochs == 0:
+        return _pass_through(phase, model, eval_fn, on_metrics, step_offset)
     cfg = phase_train_config(tm_cfg, phase, epochs)
     arrays = phase_arrays(phase, d3, tm_cfg.n_timesteps)
     tr, va = split_by_setup(np.asarray(d3.traj_id), cfg.val_fraction, cfg.seed)

@@ -99,6 +99,23 @@ def test_complete_rerun_regenerates_nothing(tiny_data, tiny, gen):
     assert all((f / "meta.json").is_file() for f in folders)
 
 
+def test_a_larger_dataset_reuses_the_shards_of_a_smaller_one(tiny_data, tiny, gen, tmp_path):
+    """Growing D3 (a data-scale curve) generates only the new shards: shard i depends on its index only."""
+    import shutil
+    from dataclasses import replace
+
+    for name in gen.trajectory_sets:
+        shutil.copytree(tiny_data.root / name, tmp_path / name)
+    d3 = tmp_path / "d3"
+    before = {p.name: _ident(p) for p in d3.glob("part-*.parquet")}
+    size = tiny.data.shard_trajectories
+    bigger = replace(tiny, data=replace(tiny.data, d3_trajectories=tiny.data.d3_trajectories + size))
+    gen.trajectories(bigger, tmp_path)
+    after = {p.name: _ident(p) for p in d3.glob("part-*.parquet")}
+    assert len(after) == len(before) + 1
+    assert {k: after[k] for k in before} == before  # the old shards were not rewritten
+
+
 _KILLED_RUN = """
 import sys
 from dataclasses import replace

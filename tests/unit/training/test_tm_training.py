@@ -210,3 +210,11 @@ def test_collision_term_pushes_the_proposal_out_of_the_box() -> None:
             col[w_col] = float(collision_loss(model(s0, sT), s0, sT, fm))
     assert before > 0.2  # the untrained TM proposes the straight line through the ball
     assert col[5.0] < 0.5 * before and col[5.0] < col[0.0], (before, col)
+
+
+def test_a_phase_without_epochs_needs_no_fm_and_passes_the_model_through() -> None:
+    d3 = toy_d3(8)
+    model = new_tm(TM_CFG, VARIANT, d3)
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    s = fit_tm_phase("rectify", model, d3, None, None, TM_CFG, VARIANT, 0, progress=False)
+    assert s["epochs"] == 0 and all(torch.equal(before[k], v) for k, v in model.state_dict().items())
