@@ -14,8 +14,9 @@ planner screening), each query is timed for
 * ``..., funnel``: the sphere checker keeping the scene clearance (2 cm) except near start and goal,
   where the margin narrows to their own distance (``SphereChecker.funnel_validity``, the expert's
   funnel on sphere distances);
-* ``... spheres + pybullet``: the same two on the tiered checker (spheres at the scene clearance,
-  PyBullet ``clear_of_obstacle`` only for the states they reject: exactly PyBullet's box verdict).
+* ``... spheres + pybullet``: the same two on the tiered checker (outer and inner spheres at the
+  scene clearance, PyBullet ``clear_of_obstacle`` only where they disagree: exactly PyBullet's box
+  verdict).
 
 The planners run one after the other on each setup, so machine load hits all of them alike. Every
 returned plan is then densified to 0.01 rad per joint and checked by PyBullet: ``contact-free``
@@ -40,7 +41,7 @@ from neuroplan.planning import interpolate, plan_rrt_connect, shortcut, time_par
 from neuroplan.planning.hybrid import CHECK_STEP, plan_hybrid
 from neuroplan.planning.smoothing import densify
 from neuroplan.sim import Scene, Setup, sample_setup
-from neuroplan.sim.collision_check import SphereChecker, ValidityBatch, tiered_validity
+from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
 
 PROPOSAL_WAYPOINTS = 12  # straight-line proposal: as many waypoints as a short TM output
 Planner = Callable[[Setup, int], tuple[np.ndarray | None, str]]
@@ -60,13 +61,11 @@ def funnel_validity(checker: SphereChecker, clearance: float) -> ValidityFor:
 
 
 def exact_validity(checker: SphereChecker, scene: Scene) -> ValidityFor:
-    """Spheres at the scene clearance, PyBullet's ``clear_of_obstacle`` for the states they reject."""
+    """Spheres at the scene clearance, PyBullet's ``clear_of_obstacle`` where they cannot tell."""
 
     def make(setup: Setup) -> ValidityBatch:
         scene.load_setup(setup)
-        return tiered_validity(
-            checker.validity(setup.obstacle_xyz, setup.obstacle_quat), scene.clear_of_obstacle
-        )
+        return checker.tiered_validity(setup.obstacle_xyz, setup.obstacle_quat, scene.clear_of_obstacle)
 
     return make
 

@@ -29,6 +29,9 @@ from neuroplan.sim.iiwa_geometry import JOINTS, SPHERES
 N_JOINTS = 7
 N_FRAMES = N_JOINTS + 1  # link 0 (base) .. link 7 (flange, which carries the magnet)
 TOOL_SPHERES = 3  # spheres along the magnet cylinder
+# PyBullet turns the magnet cylinder into a prism inscribed in it (32 sides: getMeshData gives 64
+# vertices); with >= 16 sides its inner radius is at least this fraction of the cylinder's.
+TOOL_PRISM_COS = float(np.cos(np.pi / 16))
 # Grows every radius: covers float32 rounding of the FK (~1e-6 m over the chain).
 FLOAT_SAFETY = 1e-5  # m
 CHUNK = 4096  # configurations per block: the block's temporaries stay in cache
@@ -45,32 +48,38 @@ class RobotSpheres:
 
     link: np.ndarray  # (S,) int, 0..7
     centre: np.ndarray  # (S, 3) m, in the URDF frame of its link
-    radius: np.ndarray  # (S,) m
+    radius: np.ndarray  # (S,) m: together the balls hold the robot's collision shape
+    inner: np.ndarray  # (S,) m: each concentric ball of this radius lies inside the robot
 
 
 def tool_spheres(cfg: SceneConfig) -> np.ndarray:
-    """(TOOL_SPHERES, 4) spheres (x, y, z, r) in the link-7 frame covering the magnet cylinder.
+    """(TOOL_SPHERES, 5) spheres (x, y, z, r, r_in) in the link-7 frame for the magnet cylinder.
 
     The cylinder (``tool_radius`` x ``tool_length``) runs along link 7's z axis from the flange face.
     Each sphere sits on the axis at the middle of an equal slab; its radius reaches the slab's rim,
-    plus PyBullet's collision margin around the cylinder and ``COVER_SAFETY``.
+    plus PyBullet's collision margin around the cylinder and ``COVER_SAFETY``. ``r_in``: the largest
+    concentric ball inside the cylinder (PyBullet's prism is inscribed in it: a cos(pi/n) factor
+    for n sides is left to the ``COVER_SAFETY`` taken off).
     """
     h = cfg.tool_length / TOOL_SPHERES
     z = FLANGE_FACE_Z + h * (np.arange(TOOL_SPHERES) + 0.5)
     r = np.hypot(cfg.tool_radius, h / 2.0) + BULLET_MESH_MARGIN + COVER_SAFETY
-    return np.column_stack([np.zeros((TOOL_SPHERES, 2)), z, np.full(TOOL_SPHERES, r)])
+    ends = np.minimum(z - FLANGE_FACE_Z, FLANGE_FACE_Z + cfg.tool_length - z)
+    inner = np.maximum(np.minimum(cfg.tool_radius * TOOL_PRISM_COS, ends), 0.0)
+    return np.column_stack([np.zeros((TOOL_SPHERES, 2)), z, np.full(TOOL_SPHERES, r), inner])
 
 
 def robot_spheres(cfg: SceneConfig) -> RobotSpheres:
     """The fitted link spheres plus the magnet's, radii grown by ``FLOAT_SAFETY``."""
-    arm = np.array(SPHERES, dtype=np.float64)  # (S_arm, 5)
+    arm = np.array(SPHERES, dtype=np.float64)  # (S_arm, 6)
     tool = tool_spheres(cfg)
     link = np.concatenate([arm[:, 0].astype(int), np.full(len(tool), N_FRAMES - 1)])
     centre = np.vstack([arm[:, 1:4], tool[:, :3]])
     radius = np.concatenate([arm[:, 4], tool[:, 3]]) + FLOAT_SAFETY
+    inner = np.maximum(np.concatenate([arm[:, 5], tool[:, 4]]) - FLOAT_SAFETY, 0.0)
     if np.any(np.diff(link) < 0):
         raise ValueError("robot_spheres: spheres must be listed link by link")  # SphereChecker.centres
-    return RobotSpheres(link, centre, radius)
+    return RobotSpheres(link, centre, radius, inner)
 
 
 def quat_matrix(q: np.ndarray) -> np.ndarray:
@@ -134,6 +143,7 @@ class SphereChecker:
                 w = np.column_stack([sph.centre[rows], np.ones(len(rows))]).astype(np.float32)
                 self._link_w.append((link, slice(rows[0], rows[-1] + 1), w))
         self._radius = sph.radius.astype(np.float32)
+        self._inner = sph.inner.astype(np.float32)
         self._limit2 = ((self._radius + self.margin) ** 2)[:, None]  # (S, 1)
         self._half32 = self.half.astype(np.float32)[None, :, None]  # (1, 3, 1)
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
@@ -253,6 +263,25 @@ class SphereChecker:
         """
         return self._distance(*self._prepare(thetas, box_xyz, box_quat))
 
+    def bounds(
+        self, thetas: np.ndarray, box_xyz: np.ndarray, box_quat: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) lower and (N,) upper bound (m) on the robot-box distance (arguments of :meth:`collides`).
+
+        The upper bound comes from the balls inside the robot; it is 0 where one touches the box.
+        """
+        thetas, base = self._prepare(thetas, box_xyz, box_quat)
+
+        def block(s: slice) -> np.ndarray:
+            b = base if len(base) == 1 else base[s]
+            d = np.sqrt(self._excess2(thetas[s], b))  # (S, n) centre-box distances
+            lower = (d - self._radius[:, None]).min(axis=0)
+            upper = np.maximum(d - self._inner[:, None], 0.0).min(axis=0)
+            return np.stack([lower, upper], axis=1)
+
+        out = self._blocks(block, len(thetas)).astype(np.float64)
+        return out[:, 0], out[:, 1]
+
     def _distance(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         def block(s: slice) -> np.ndarray:
             b = base if len(base) == 1 else base[s]
@@ -274,6 +303,36 @@ class SphereChecker:
             if base is None or not ok.any():
                 return ok
             return ok & ~self._collides(thetas, base)
+
+        return is_valid_batch
+
+    def tiered_validity(
+        self, box_xyz: np.ndarray, box_quat: np.ndarray, exact: Callable[[np.ndarray], bool]
+    ) -> ValidityBatch:
+        """Exactly ``exact``'s verdicts, asking it only where the spheres cannot tell.
+
+        Valid where the outer balls keep ``margin`` from the box, invalid where an inner ball comes
+        within ``margin`` of it (or beyond the joint limits); ``exact(theta (7,)) -> bool`` decides
+        the rest. ``exact`` must mean "robot-box distance > margin", e.g. ``Scene.clear_of_obstacle``
+        for ``margin = cfg.clearance``.
+        """
+        base = self._box_base(box_xyz, box_quat)
+        margin = np.float32(self.margin)
+
+        def block(s: slice, thetas: np.ndarray) -> np.ndarray:
+            d = np.sqrt(self._excess2(thetas[s], base))  # (S, n)
+            sure_ok = ((d - self._radius[:, None]).min(axis=0) > margin).astype(np.int8)
+            sure_bad = (np.maximum(d - self._inner[:, None], 0.0).min(axis=0) <= margin).astype(np.int8)
+            return sure_ok - sure_bad  # 1 valid, -1 invalid, 0 undecided
+
+        def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+            thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+            inside = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
+            verdict = self._blocks(lambda s: block(s, thetas), len(thetas))
+            ok = inside & (verdict > 0)
+            for i in np.flatnonzero(inside & (verdict == 0)):
+                ok[i] = bool(exact(thetas[i]))
+            return ok
 
         return is_valid_batch
 
@@ -313,23 +372,3 @@ class SphereChecker:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
-
-
-def tiered_validity(fast: ValidityBatch, exact: Callable[[np.ndarray], bool]) -> ValidityBatch:
-    """Exact verdicts at the fast checker's speed where it can: ``fast`` accepts, ``exact`` decides
-    only the configurations ``fast`` rejects.
-
-    ``fast`` must be conservative for the same notion of free as ``exact`` (e.g.
-    ``SphereChecker(cfg, cfg.clearance).validity(box)`` with ``Scene.clear_of_obstacle``): then the
-    result is exactly ``exact``'s verdict, with ``exact`` called once per rejected row only.
-    """
-
-    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
-        thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
-        ok = np.asarray(fast(thetas), dtype=bool).copy()
-        inside = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
-        for i in np.flatnonzero(~ok & inside):
-            ok[i] = bool(exact(thetas[i]))
-        return ok
-
-    return is_valid_batch

@@ -120,7 +120,8 @@ class _Leaf:
     halfspaces: np.ndarray  # (H, 4) hull facets plus the cuts that made this piece
     centre: np.ndarray  # (3,)
     radius: float
-    excess: float  # radius - depth of the centre in the hull: how far the ball can stick out
+    depth: float  # distance of the centre to the hull's boundary: the inscribed ball's radius
+    excess: float  # radius - depth: how far the ball can stick out of the hull
 
 
 def _leaf(halfspaces: np.ndarray, hull_eq: np.ndarray) -> _Leaf | None:
@@ -129,7 +130,7 @@ def _leaf(halfspaces: np.ndarray, hull_eq: np.ndarray) -> _Leaf | None:
         return None
     c, r = enclosing_ball(v)
     depth = max(0.0, float(-(hull_eq[:, :3] @ c + hull_eq[:, 3]).max()))
-    return _Leaf(halfspaces, c, r, r - depth)
+    return _Leaf(halfspaces, c, r, depth, r - depth)
 
 
 def _split(leaf: _Leaf, hull_eq: np.ndarray) -> list[_Leaf]:
@@ -142,7 +143,8 @@ def _split(leaf: _Leaf, hull_eq: np.ndarray) -> list[_Leaf]:
 
 
 def fit_link(vertices: np.ndarray, k: int) -> np.ndarray:
-    """(<= k, 4) spheres (x, y, z, r) in the link frame covering the hull of ``vertices`` (V, 3).
+    """(<= k, 5) spheres (x, y, z, r, r_in) in the link frame: the balls of radius r cover the hull of
+    ``vertices`` (V, 3); the concentric balls of radius r_in lie inside it.
 
     Greedy binary space partition: the piece whose ball sticks out farthest beyond the hull is cut
     in two, until there are ``k`` pieces. The pieces always partition the hull.
@@ -154,11 +156,11 @@ def fit_link(vertices: np.ndarray, k: int) -> np.ndarray:
     while len(leaves) < k:
         worst = max(range(len(leaves)), key=lambda i: leaves[i].excess)
         leaves[worst : worst + 1] = _split(leaves[worst], eq)
-    return np.array([[*x.centre, x.radius + BULLET_MESH_MARGIN + COVER_SAFETY] for x in leaves])
+    return np.array([[*x.centre, x.radius + BULLET_MESH_MARGIN + COVER_SAFETY, x.depth] for x in leaves])
 
 
 def fit_all() -> tuple[list[Joint], np.ndarray]:
-    """The URDF joints and (S, 5) spheres (link, x, y, z, r) of links 0..7 (deterministic)."""
+    """The URDF joints and (S, 6) spheres (link, x, y, z, r, r_in) of links 0..7 (deterministic)."""
     d = kuka_dir()
     joints = read_joints(d / "model.urdf")
     rows = []
@@ -181,8 +183,17 @@ def render_module(joints: list[Joint], spheres: np.ndarray) -> str:
         "JOINTS = (",
     ]
     lines += [f"    ({j.xyz!r}, {j.rpy!r}, {j.axis!r})," for j in joints]
-    lines += [")", "# Collision spheres: (link 0..7, x, y, z, radius).", "SPHERES = ("]
-    lines += [f"    ({int(s[0])}, {s[1]:.6f}, {s[2]:.6f}, {s[3]:.6f}, {s[4]:.6f})," for s in spheres]
+    lines += [
+        ")",
+        "# Collision spheres: (link 0..7, x, y, z, radius holding the hull, radius inside the hull).",
+        "SPHERES = (",
+    ]
+    # Rounded outward (covering radius up, inner radius down) so that both stay true.
+    up, down = (lambda v: np.ceil(v * 1e6) / 1e6), (lambda v: np.floor(v * 1e6) / 1e6)
+    lines += [
+        f"    ({int(s[0])}, {s[1]:.6f}, {s[2]:.6f}, {s[3]:.6f}, {up(s[4]):.6f}, {down(s[5]):.6f}),"
+        for s in spheres
+    ]
     lines += [")", ""]
     return "\n".join(lines)
 

@@ -9,6 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 import pybullet as pb
 import pytest
+from scipy.spatial import ConvexHull
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
@@ -20,10 +21,10 @@ from neuroplan.sim.checker_validation import (
 )
 from neuroplan.sim.collision_check import (
     CHUNK,
+    TOOL_SPHERES,
     SphereChecker,
     quat_matrix,
     robot_spheres,
-    tiered_validity,
 )
 from neuroplan.sim.geometry import BULLET_MESH_MARGIN, FLANGE_FACE_Z
 from neuroplan.sim.queries import QueryWorld
@@ -67,9 +68,14 @@ def test_spheres_hold_every_mesh_vertex_with_bullet_margin() -> None:
     s = robot_spheres(CFG)
     for link in range(8):
         v = read_stl(kuka_dir() / "meshes" / f"link_{link}.stl")  # (V, 3) link frame
-        mine = s.link == link
+        mine = (s.link == link) & (
+            np.arange(len(s.link)) < len(s.link) - TOOL_SPHERES
+        )  # the arm, not the magnet
         slack = s.radius[mine][None] - np.linalg.norm(v[:, None] - s.centre[mine][None], axis=2)
         assert slack.max(axis=1).min() >= BULLET_MESH_MARGIN, f"link {link}"
+        eq = ConvexHull(v).equations  # (F, 4), n . x + d <= 0 inside
+        reach = eq[:, :3] @ s.centre[mine].T + eq[:, 3:4] + s.inner[mine][None]  # (F, S_l)
+        assert reach.max() <= 0.0, f"link {link}: an inner ball leaves the hull"
     # The magnet cylinder's rims (flange face and far face) lie inside the tool spheres too.
     phi = np.linspace(0.0, 2 * np.pi, 64)
     rim = np.column_stack([CFG.tool_radius * np.cos(phi), CFG.tool_radius * np.sin(phi), np.zeros(64)])
@@ -78,6 +84,8 @@ def test_spheres_hold_every_mesh_vertex_with_bullet_margin() -> None:
     tool = s.link == 7
     slack = s.radius[tool][None] - np.linalg.norm(pts[:, None] - s.centre[tool][None], axis=2)
     assert slack.max(axis=1).min() >= BULLET_MESH_MARGIN
+    tool_inner = s.inner[-TOOL_SPHERES:]  # inside the cylinder: off its side and its two faces
+    assert np.all(tool_inner <= CFG.tool_radius) and np.all(tool_inner > 0)
 
 
 def test_never_misses_a_pybullet_contact(query_world: QueryWorld, checker: SphereChecker) -> None:
@@ -90,9 +98,13 @@ def test_never_misses_a_pybullet_contact(query_world: QueryWorld, checker: Spher
         assert not np.any((truth <= margin) & ~hit), f"missed a contact at margin {margin}"
         assert (hit & (truth > margin)).mean() < 0.3  # conservative, not vacuous
         c.close()
-    lower = checker.distance(cases.thetas, cases.box_xyz, cases.box_quat)
+    lower, upper = checker.bounds(cases.thetas, cases.box_xyz, cases.box_quat)
+    np.testing.assert_array_equal(lower, checker.distance(cases.thetas, cases.box_xyz, cases.box_quat))
     free = np.isfinite(truth) & (truth > 0)
     assert np.all(lower[free] <= truth[free])  # a lower bound on PyBullet's distance
+    known = np.isfinite(truth)  # inf: beyond the query range
+    assert np.all(np.maximum(truth[known], 0.0) <= upper[known])  # and an upper bound
+    assert np.any(upper[known] > 0)
 
 
 def test_distance_is_exact_to_a_wide_face() -> None:
@@ -178,11 +190,11 @@ def test_tiered_validity_is_exactly_pybullet_and_asks_it_rarely(query_world: Que
         return query_world.clear_of_obstacle(theta)
 
     c = SphereChecker(CFG, CFG.clearance)
-    fast = c.validity(box_xyz, box_quat)
-    got = tiered_validity(fast, ask)(thetas)
+    got = c.tiered_validity(box_xyz, box_quat, ask)(thetas)
     np.testing.assert_array_equal(got, exact)
     assert 0.05 < (~exact).mean() < 0.95  # the box is in the way of many configurations
-    assert len(asked) == int((~fast(thetas)).sum()) < len(thetas) / 2
+    rejected = int((~c.validity(box_xyz, box_quat)(thetas)).sum())
+    assert 0 < len(asked) < rejected / 2  # the inner balls settle most of the spheres' rejections
 
 
 def test_funnel_keeps_clearance_away_from_ends_and_narrows_at_them() -> None:
