@@ -17,3 +17,19 @@ settings:
     variant: TM5
     params: {planner: {margin: 0.10}}
     group: margin
+  # Self-supervised (rectification only uses D3's queries, so the expert's margin does not matter).
+  tm1_rectify:
+    variant: TM1
+    group: self_supervised
+  tm1_no_stop_gradient:
+    variant: TM1
+    params: {tm: {stop_gradient: false}}
+    group: self_supervised
+  tm6_wcol1:
+    variant: TM6
+    params: {variants: {TM6: {w_col: 1.0}}}
+    group: self_supervised
+  tm6_wcol5:
+    variant: TM6
+    params: {variants: {TM6: {w_col: 5.0}}}
+    group: self_supervised

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from neuroplan.artifacts import write_json
-from neuroplan.config import TM_PHASES, Params, deep_merge, params_from_dict, params_hash, to_dict
+from neuroplan.config import TM_PHASES, Params, params_from_dict, params_hash, to_dict
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import ConfigError
@@ -75,9 +75,18 @@ def load_ablations(path: Path) -> AblationFile:
     return AblationFile(settings, episodes)
 
 
+def _merge(base: dict, override: dict) -> dict:
+    """``override`` onto ``base`` key by key at every depth (unlike a profile, a setting's
+    ``variants.TM6.w_col`` changes one key of one variant)."""
+    out = dict(base)
+    for k, v in override.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def setting_params(base: dict, setting: AblationSetting) -> Params:
     """The params of ``setting``: ``base`` (a params.yaml dict) with its overrides, validated."""
-    p = params_from_dict(deep_merge(base, setting.params), f"ablation {setting.name}")
+    p = params_from_dict(_merge(base, setting.params), f"ablation {setting.name}")
     if setting.variant not in p.variants:
         raise ConfigError(f"ablation {setting.name}: variant {setting.variant!r} is not in variants")
     return p
