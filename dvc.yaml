@@ -308,6 +308,7 @@ stages:
         - tm.grad_clip
         - tm.seed
         - tm.val_fraction
+        - tm.obstacle_input
         - tm.w_init
         - tm.w_goal
         - tm.w_ef
@@ -364,6 +365,7 @@ stages:
         - tm.grad_clip
         - tm.seed
         - tm.val_fraction
+        - tm.obstacle_input
         - tm.w_init
         - tm.w_goal
         - tm.w_ef

@@ -97,6 +97,7 @@ tm:
   eval_every: 10
   eval_queries: 200
   val_fraction: 0.1
+  obstacle_input: quat
   seed: 0
   priors:
     spacing: 1.0

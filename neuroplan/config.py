@@ -156,6 +156,10 @@ class TMConfig:
     eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
     eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
     val_fraction: float = _f(0.1, "share of D3 trajectories held out for the validation loss", gt=0, le=0.5)
+    obstacle_input: Literal["quat", "matrix"] = _f(
+        "quat",
+        "obstacle orientation as the TM sees it: the state's quaternion only, or + its rotation matrix",
+    )
     seed: int = _f(0, "training seed", ge=0)
     priors: PriorWeights = _f(PriorWeights(), "geometric prior weights")
 

@@ -42,7 +42,8 @@ from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 
 _BLEND_HEADS = ("theta", "ef_xyz", "ef_R")
 _COPY_HEADS = ("g_xyz", "g_R", "o_xyz", "o_R")
-CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps")
+CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps", "obstacle_matrix")
+_O_XYZ, _O_R = STATE["o_xyz"].slice, STATE["o_R"].slice
 _RESIDUAL_INIT_SCALE = 1e-3  # residual heads start at the blend / copy (a smooth, evenly spaced path)
 _MGT_INIT_BIAS = -3.0  # sigmoid(-3) ~ 0.05: magnet off along the path
 LIMIT_MARGIN = 0.05  # rad: theta is the prediction itself this far inside the joint limits
@@ -63,6 +64,28 @@ def soft_bound(x: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, margin: floa
     )
 
 
+def quat_matrix_t(q: torch.Tensor) -> torch.Tensor:
+    """Unit quaternions (..., 4) xyzw -> rotation matrices (..., 3, 3)."""
+    x, y, z, w = q.unbind(-1)
+    rows = (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
+    return torch.stack([torch.stack(r, dim=-1) for r in rows], dim=-2)
+
+
+def obstacle_matrix_features(s0: torch.Tensor) -> torch.Tensor:
+    """(B, 29) -> (B, 9): the box's rotation matrix (its axes in the robot frame), zero without a box.
+
+    The box size is constant, so its corners ``c + R (±h)`` are a fixed *linear* function of the
+    centre (already in the state) and these nine numbers: a linear input layer sees the box's
+    geometry directly, where a quaternion reaches it only through products of its components.
+    """
+    R = quat_matrix_t(_normalise_quat(s0[:, _O_R])).flatten(1)  # (B, 9)
+    return torch.where(has_obstacle(s0)[:, None], R, torch.zeros_like(R))
+
+
 def _normalise_quat(q: torch.Tensor) -> torch.Tensor:
     """(..., 4) -> unit quaternions; eps keeps a zero vector from producing NaN."""
     return q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
@@ -71,10 +94,13 @@ def _normalise_quat(q: torch.Tensor) -> torch.Tensor:
 class TrajectoryModel(nn.Module):
     """``TM(s_0, s_T) -> (ŝ_1 ... ŝ_{T-1})`` raw (mgt logit, unit quaternions)."""
 
-    def __init__(self, n_gru: int, d_gru: int, d_shared: int, n_timesteps: int) -> None:
+    def __init__(
+        self, n_gru: int, d_gru: int, d_shared: int, n_timesteps: int, obstacle_matrix: int = 0
+    ) -> None:
         super().__init__()
         self.n_gru, self.d_gru, self.d_shared, self.n_timesteps = n_gru, d_gru, d_shared, n_timesteps
-        in_dim = 2 * STATE_DIM  # 58
+        self.obstacle_matrix = int(obstacle_matrix)  # 1: the box's rotation matrix is an extra input
+        in_dim = 2 * STATE_DIM + 9 * self.obstacle_matrix  # 58 (+ 9)
         # Input normalisation from training statistics; buffers so they travel in the state dict.
         self.in_norm = Normalizer(in_dim)
         self.gru = nn.GRU(in_dim, d_gru, num_layers=n_gru, batch_first=True)
@@ -98,20 +124,25 @@ class TrajectoryModel(nn.Module):
     @classmethod
     def from_config(cls, cfg: dict) -> TrajectoryModel:
         """Rebuild from :meth:`config`'s dict (checkpoint builder); extra keys are ignored."""
-        return cls(**{k: int(cfg[k]) for k in CONFIG_KEYS})
+        return cls(**{k: int(cfg.get(k, 0)) for k in CONFIG_KEYS})  # older checkpoints: no matrix input
 
     @torch.no_grad()
     def set_normalisation(self, s0: np.ndarray | torch.Tensor, sT: np.ndarray | torch.Tensor) -> None:
         """Store input statistics from the training queries ``s0``, ``sT`` (N, 29) (floored std)."""
-        x = np.concatenate([np.asarray(s0, dtype=np.float64), np.asarray(sT, dtype=np.float64)], axis=-1)
-        self.in_norm.fit(x, INPUT_STD_FLOOR)  # (N, 58)
+        s0_t, sT_t = (torch.as_tensor(np.asarray(s, dtype=np.float64)) for s in (s0, sT))
+        self.in_norm.fit(self._inputs(s0_t, sT_t).numpy(), INPUT_STD_FLOOR)  # (N, 58 [+ 9])
+
+    def _inputs(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
+        """(B, 29) x 2 -> (B, 58 [+ 9]) un-normalised model input."""
+        parts = [s0, sT] + ([obstacle_matrix_features(s0)] if self.obstacle_matrix else [])
+        return torch.cat(parts, dim=-1)
 
     def forward(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
         """``s0``, ``sT`` (B, 29) -> raw trajectory (B, T-1, 29)."""
         s0 = s0.to(self.in_norm.mean)
         sT = sT.to(self.in_norm.mean)
-        x = self.in_norm(torch.cat([s0, sT], dim=-1))  # (B, 58)
-        x = x.unsqueeze(1).expand(-1, self.n_timesteps, -1)  # (B, T-1, 58), same input every step
+        x = self.in_norm(self._inputs(s0, sT))  # (B, 58 [+ 9])
+        x = x.unsqueeze(1).expand(-1, self.n_timesteps, -1)  # (B, T-1, in), same input every step
         h, _ = self.gru(x)  # (B, T-1, d_gru)
         z = torch.tanh(self.shared(h))  # (B, T-1, d_shared)
         a = self.alpha  # (1, T-1, 1)

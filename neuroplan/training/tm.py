@@ -26,7 +26,7 @@ from neuroplan.config import TM_PHASES, TMConfig, TrainConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import TrainingError
 from neuroplan.models.tm import TrajectoryModel
-from neuroplan.models.tm_inference import load_tm, save_tm
+from neuroplan.models.tm_inference import load_tm, save_tm, tm_model_config
 from neuroplan.seeding import derive_seed
 from neuroplan.training.fm_im import split_by_setup
 from neuroplan.training.loop import EvalFn, LossFn, MetricsFn, fit
@@ -39,7 +39,7 @@ def new_tm(tm_cfg: TMConfig, variant: VariantConfig, d3: Trajectories | None = N
     """A freshly initialised TM (seeded by ``tm_cfg.seed``), normalisation fitted on ``d3``'s queries."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(tm_cfg.seed)
-        model = TrajectoryModel(variant.n_gru, variant.d_gru, tm_cfg.d_shared, tm_cfg.n_timesteps)
+        model = TrajectoryModel.from_config(tm_model_config(tm_cfg, variant))
     if d3 is not None and len(d3) > 0:
         model.set_normalisation(*d3.endpoints())
     return model

@@ -91,3 +91,24 @@ def test_theta_stays_inside_the_joint_limits_and_is_the_prediction_well_inside()
     x.requires_grad_(True)
     soft_bound(x, lo, hi, LIMIT_MARGIN).sum().backward()
     assert bool((x.grad > 0).all())  # never a flat region: training can always pull it back
+
+
+def test_obstacle_matrix_input_is_the_box_rotation_and_round_trips(tmp_path) -> None:
+    from scipy.spatial.transform import Rotation
+
+    from neuroplan.models.tm import obstacle_matrix_features
+
+    s0, sT = _queries(6)
+    q = torch.nn.functional.normalize(torch.randn(6, 4, generator=torch.Generator().manual_seed(3)), dim=-1)
+    s0[3:, STATE["o_R"].slice] = q[3:]  # rows 3..5 have an obstacle, 0..2 the sentinel
+    feats = obstacle_matrix_features(s0.double())
+    want = Rotation.from_quat(q[3:].double().numpy()).as_matrix().reshape(3, 9)  # scipy: xyzw
+    np.testing.assert_allclose(feats[3:].numpy(), want, atol=1e-9)
+    assert torch.equal(feats[:3], torch.zeros(3, 9, dtype=feats.dtype))
+    model = TrajectoryModel(1, 8, 8, 5, obstacle_matrix=1)
+    model.set_normalisation(s0.numpy(), sT.numpy())
+    assert model.in_norm.mean.shape == (67,)
+    save_tm(tmp_path / "m.pt", model)
+    cfg = TMConfig(n_timesteps=5, d_shared=8, obstacle_input="matrix")
+    loaded = load_tm(tmp_path / "m.pt", cfg, VariantConfig(n_gru=1, d_gru=8))
+    torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
