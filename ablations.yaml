@@ -12,11 +12,24 @@ settings:
   tm5_margin0.06:
     variant: TM5
     params: {planner: {margin: 0.06}}
-    group: margin
+    d3_limit: 1200
+    group: d3_scale (margin 0.06, fixed steps)
   tm5_margin0.10:
     variant: TM5
     params: {planner: {margin: 0.10}}
     group: margin
+  # Data scale at a fixed number of gradient steps (80 epochs of 1,200 trajectories): supervised
+  # epochs are not cheap on 2 cores (~150 trajectories/s for 2x256), so the curve holds compute fixed.
+  tm5_m06_n2400:
+    variant: TM5
+    params: {planner: {margin: 0.06}, variants: {TM5: {supervised_epochs: 40}}}
+    d3_limit: 2400
+    group: d3_scale (margin 0.06, fixed steps)
+  tm5_m06_n4800:
+    variant: TM5
+    params: {planner: {margin: 0.06}, variants: {TM5: {supervised_epochs: 20}}}
+    d3_limit: 4800
+    group: d3_scale (margin 0.06, fixed steps)
   # Self-supervised (rectification only uses D3's queries, so the expert's margin does not matter).
   tm1_rectify:
     variant: TM1
