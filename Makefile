@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 PROFILE ?=
 STAMP := $(VENV)/.installed
 
-.PHONY: install repro test lint format bench clean-venv
+.PHONY: install repro test lint format bench ablations clean-venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -35,6 +35,11 @@ lint: $(STAMP)
 
 format: $(STAMP)
 	$(BIN)/ruff format . && $(BIN)/ruff check --fix .
+
+# The obstacle-avoidance diagnosis (docs/EXPERIMENTS.md); needs the pipeline's data and FM/IM (make repro).
+ablations: $(STAMP)
+	$(BIN)/neuroplan ablate --skip-done
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro report
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b; done
