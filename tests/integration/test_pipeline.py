@@ -233,3 +233,31 @@ def test_new_variant_trains_without_rerunning_data(project: Project) -> None:
     assert (d / "data/tm/TM7/final/model.pt").is_file()
     assert (d / "reports/metrics/eval/TM7.json").is_file()
     assert "TM7" in (d / "reports/README.md").read_text()
+
+
+# ---------------------------------------------------------------- ablations on the tiny project
+
+
+def test_ablations_train_evaluate_and_reach_the_report(project: Project) -> None:
+    settings = {
+        "episodes": 2,
+        "settings": {
+            "tm6_wcol2": {"variant": "TM6", "params": {"variants": {"TM6": {"w_col": 2.0}}}},
+            "tm5_small": {"variant": "TM5", "d3_limit": 8, "group": "scale"},
+        },
+    }
+    path = project.dir / "abl.yaml"
+    path.write_text(yaml.safe_dump(settings))
+    r = project.run(str(BIN / "neuroplan"), "ablate", "--settings", str(path))
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = project.dir / "reports/metrics/ablations"
+    for name in ("tm6_wcol2", "tm5_small"):
+        res = json.loads((out / f"{name}.json").read_text())
+        assert res["episodes"] == 2 and 0 <= res["c"] <= 100 and 0 <= res["m"] <= 100
+        assert res["limit_violation"] == 0.0  # the theta head is bounded
+    assert json.loads((out / "tm5_small.json").read_text())["d3_trajectories"] == 8
+    assert json.loads((out / "tm6_wcol2.json").read_text())["variant_config"]["w_col"] == 2.0
+    rep = project.dvc("repro", "report")
+    assert rep.returncode == 0, rep.output[-3000:]
+    readme = (project.dir / "reports/README.md").read_text()
+    assert "Ablations" in readme and "tm6_wcol2" in readme
