@@ -285,6 +285,7 @@ stages:
         - neuroplan/errors.py
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/polyline.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -342,6 +343,7 @@ stages:
         - neuroplan/errors.py
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/polyline.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -398,6 +400,7 @@ stages:
         - neuroplan/errors.py
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/polyline.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -445,6 +448,8 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/hybrid.py
+        - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
         - neuroplan/models
         - neuroplan/names.py
@@ -457,7 +462,9 @@ stages:
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
         - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
         - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
         - neuroplan/sim/queries.py
         - neuroplan/sim/render.py
         - neuroplan/sim/sampling.py
@@ -469,12 +476,14 @@ stages:
         - ${paths.tm_test}
       params:
         - scene
+        - planner
         - eval.episodes
         - eval.seed
         - eval.max_repeats
         - eval.tol_cfg
         - eval.tol_ee
         - eval.ik_tol
+        - eval.hybrid_budget
       outs:
         - ${paths.eval}/${key}
         - ${paths.figures}/trajectories_${key}.png:
@@ -500,6 +509,8 @@ stages:
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
+      - neuroplan/evaluation/hybrid.py
+      - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/models
       - neuroplan/names.py
@@ -512,7 +523,9 @@ stages:
       - neuroplan/reporting/trajectory_figures.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
       - neuroplan/sim/queries.py
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
@@ -549,6 +562,7 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/timing.py
       - neuroplan/models
       - neuroplan/pipeline/__init__.py
@@ -557,7 +571,9 @@ stages:
       - neuroplan/pipeline/timing_stage.py
       - neuroplan/planning
       - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
       - neuroplan/sim/queries.py
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
@@ -573,6 +589,7 @@ stages:
       - eval.timing_queries
       - eval.batch_size
       - eval.seed
+      - eval.hybrid_budget
     outs:
       - ${paths.metrics}/timing.csv:
           cache: false

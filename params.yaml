@@ -164,6 +164,8 @@ eval:
   timing_queries: 50
   batch_size: 200
   seed: 7
+  hybrid_budget: 1.0
+  unscreened: 100
 tracking:
   experiment: neuroplan
   enabled: true

@@ -205,6 +205,8 @@ class EvalConfig:
     timing_queries: int = _f(50, "queries timed per planner", ge=1)
     batch_size: int = _f(200, "batch size for batched TM planning time", ge=1)
     seed: int = _f(7, "episode selection seed", ge=0)
+    hybrid_budget: float = _f(1.0, "time budget per TM+hybrid query (s)", gt=0, le=600)
+    unscreened: int = _f(100, "obstacle setups of the unscreened evaluation set (no planner screening)", ge=1)
 
 
 @dataclass(frozen=True)

@@ -32,5 +32,6 @@ variants:
   TM6: {n_gru: 1, d_gru: 16, rectify_epochs: 2, w_col: 1.0}
 eval:
   episodes: 2
+  unscreened: 4
   timing_queries: 3
   batch_size: 8

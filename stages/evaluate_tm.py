@@ -14,9 +14,9 @@ if __name__ == "__main__":
     stage_main(
         __doc__,
         ["model", "tm_test", "out", "metrics", "figure"],
-        ["scene", "eval"],
+        ["scene", "planner", "eval"],
         lambda p, a, ctx: evaluate_tm_stage(
-            a.variant, a.model, a.tm_test, p.scene, p.eval, a.out, a.metrics, a.figure, ctx
+            a.variant, a.model, a.tm_test, p.scene, p.planner, p.eval, a.out, a.metrics, a.figure, ctx
         ),
         os.environ.get("MLFLOW_TRACKING_URI"),
         extra=_variant,

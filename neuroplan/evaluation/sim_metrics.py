@@ -3,7 +3,9 @@
 Conventions (pooled over all episodes of one model x mode x setup group):
 
 * ``c%`` episodes with any robot-obstacle collision; ``m_raw%`` episodes ending attached;
-  ``m%`` attached and collision-free -- all in percent of episodes.
+  ``m%`` attached and collision-free -- all in percent of episodes. An episode whose planner
+  returned no plan (``meta["planned"]`` False, e.g. a hybrid failure status) is not part of ``c%``
+  or the execution metrics, and counts as a failure in ``m_raw%`` / ``m%``.
 * ``w%`` reached waypoints / all waypoints (IK failures count as not reached), percent.
 * ``r`` mean env steps per *executed* waypoint (1 = reached at the first command).
 * ``d_goal`` mean final EE-to-goal-cube distance (m).
@@ -59,12 +61,26 @@ def _mean(x: np.ndarray) -> float:
     return float(np.mean(x)) if len(x) else float("nan")
 
 
+def planned(ep: Episode) -> bool:
+    """False for an episode whose planner gave no plan (``meta["planned"]``; default True)."""
+    value = ep.meta.get("planned", True)
+    return True if value is None or (isinstance(value, float) and np.isnan(value)) else bool(value)
+
+
 def sim_metrics(episodes: Sequence[Episode] | pd.DataFrame) -> dict[str, float]:
-    """All nine Table 2 metrics (keys :data:`METRIC_NAMES`) of one group of episodes."""
-    eps = _as_episodes(episodes)
+    """All nine Table 2 metrics (keys :data:`METRIC_NAMES`) of one group of episodes.
+
+    Episodes without a plan (:func:`planned` False: a planner's failure status) count as failures
+    in ``m_raw%`` and ``m%`` (percent of *all* episodes); every other metric is over the planned,
+    executed episodes only.
+    """
+    every = _as_episodes(episodes)
+    eps = [e for e in every if planned(e)]
     n_exec = sum(int(e.executed.sum()) for e in eps)
     if not eps or n_exec == 0:
-        return {k: float("nan") for k in METRIC_NAMES}
+        none_planned = bool(every) and not eps  # every episode a planner failure: m% is 0, not "--"
+        return {k: float("nan") for k in METRIC_NAMES} | ({"m_raw%": 0.0, "m%": 0.0} if none_planned else {})
+    share = len(eps) / len(every)
     collided = np.array([e.collided for e in eps])
     attached = np.array([e.attached for e in eps])
     reached = np.concatenate([e.reached for e in eps])
@@ -77,8 +93,8 @@ def sim_metrics(episodes: Sequence[Episode] | pd.DataFrame) -> dict[str, float]:
     )
     return {
         "c%": 100.0 * float(collided.mean()),
-        "m_raw%": 100.0 * float(attached.mean()),
-        "m%": 100.0 * float((attached & ~collided).mean()),
+        "m_raw%": 100.0 * share * float(attached.mean()),
+        "m%": 100.0 * share * float((attached & ~collided).mean()),
         "w%": 100.0 * float(reached.mean()),
         "r": _mean(repeats),
         "d_goal": float(np.mean([e.d_goal for e in eps])),

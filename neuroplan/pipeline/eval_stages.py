@@ -41,8 +41,11 @@ def run_episodes(
     scene_cfg: SceneConfig,
     eval_cfg: EvalConfig,
     show_progress: bool = True,
+    meta_for: Callable[[int], dict] | None = None,
+    modes: tuple[str, ...] = MODES,
 ) -> pd.DataFrame:
-    """Execute ``waypoints_for(i) -> (theta (T,7), ef_xyz (T,3))`` of every chosen episode in both modes."""
+    """Execute ``waypoints_for(i) -> (theta (T,7), ef_xyz (T,3))`` of every chosen episode in both
+    modes; ``meta_for(i)`` (called after ``waypoints_for(i)``) adds per-episode columns."""
     from rich.progress import Progress
 
     from neuroplan.evaluation.execution import execute
@@ -50,19 +53,61 @@ def run_episodes(
     from neuroplan.sim import Scene, Setup
 
     episodes = []
-    total = sum(len(v) for v in chosen.values()) * len(MODES)
+    total = sum(len(v) for v in chosen.values()) * len(modes)
     with Scene(scene_cfg) as scene, Progress(disable=not show_progress) as bar:
         task = bar.add_task(f"simulate {name}", total=total)
         for setup_name, idx in chosen.items():
             for i in idx:
                 setup = Setup.from_state(test.states[i][0], theta_goal[i])
                 theta, xyz = waypoints_for(int(i))
-                for mode in MODES:
+                extra = meta_for(int(i)) if meta_for is not None else {}
+                for mode in modes:
                     w = theta if mode == "cfg" else xyz
-                    meta = {"model": name, "setup": setup_name, "traj_id": int(test.traj_id[i])}
+                    meta = {"model": name, "setup": setup_name, "traj_id": int(test.traj_id[i]), **extra}
                     episodes.append(execute(scene, setup, w, mode, eval_cfg, predicted_xyz=xyz, meta=meta))
                     bar.advance(task)
     return episodes_frame(episodes)
+
+
+def hybrid_episodes(
+    name: str,
+    proposals: np.ndarray,
+    test: Trajectories,
+    theta_goal: np.ndarray,
+    chosen: dict[str, np.ndarray],
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    show_progress: bool = True,
+    modes: tuple[str, ...] = MODES,
+) -> pd.DataFrame:
+    """``<name>+hybrid`` episodes: ``proposals[i]`` (T-1, 7) through the verified hybrid planner
+    (:mod:`neuroplan.evaluation.hybrid`), the plan time-parameterised and executed like the TM's.
+
+    A query with a failure status is not executed (``planned`` False: the robot holds its start)
+    and counts as a failure; its columns ``hybrid_status`` / ``hybrid_solved_by`` / ``hybrid_time_s``
+    say why.
+    """
+    from neuroplan.evaluation.hybrid import HybridPlanner
+    from neuroplan.sim import Scene, Setup
+
+    planner = HybridPlanner(scene_cfg, planner_cfg, eval_cfg.hybrid_budget)
+    records: dict[int, dict] = {}
+    with Scene(scene_cfg) as scene:
+
+        def waypoints(i: int) -> tuple[np.ndarray, np.ndarray]:
+            setup = Setup.from_state(test.states[i][0], theta_goal[i])
+            hp = planner.plan(scene, setup, proposals[i], eval_cfg.seed + i)
+            records[i] = {**hp.record(), "planned": hp.waypoints is not None}
+            theta = hp.waypoints if hp.waypoints is not None else setup.theta0[None]
+            return theta, np.array([scene.fk(q)[0] for q in theta])
+
+        frame = run_episodes(
+            f"{name}+hybrid", waypoints, test, theta_goal, chosen, scene_cfg, eval_cfg, show_progress,
+            records.__getitem__, modes,
+        )  # fmt: skip
+    planner.close()
+    return frame
 
 
 def summarise_episodes(frame: pd.DataFrame) -> dict:
@@ -131,13 +176,15 @@ def evaluate_tm_stage(
     model_dir: Path,
     tm_test_path: Path,
     scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
     out_dir: Path,
     metrics_path: Path,
     figure_path: Path,
     ctx: StageContext,
 ) -> dict:
-    """Geometric metrics on the whole TM test set, simulator metrics on the fixed episodes, figure."""
+    """Geometric metrics on the whole TM test set, simulator metrics on the fixed episodes (the TM
+    and ``<name>+hybrid``, the TM's θ waypoints through the verified hybrid planner), figure."""
     from neuroplan.evaluation.geometric import geometric_metrics
     from neuroplan.models.tm_inference import load_tm, plan
 
@@ -159,14 +206,20 @@ def evaluate_tm_stage(
         eval_cfg,
         ctx.show_progress,
     )
-    _write_episodes(frame, out_dir)
+    hybrid = hybrid_episodes(
+        name, pred[..., th], test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, ctx.show_progress
+    )
+    _write_episodes(pd.concat([frame, hybrid], ignore_index=True), out_dir)
     sim = summarise_episodes(frame)
-    metrics = {"geometric": geometric, "sim": sim}
+    metrics = {"geometric": geometric, "sim": sim, "hybrid": {"sim": summarise_episodes(hybrid)}}
     fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
     _plot_plans(pred, s0, sT, fig_idx, scene_cfg, figure_path, name)
     flat = {f"geo/{k}": v for k, v in geometric.items()} | flat_sim_metrics(sim)
+    flat |= flat_sim_metrics(metrics["hybrid"]["sim"], prefix="hybrid")
     # Outputs first: a tracking failure must not cost the stage what it computed.
-    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame)}, variant=name)
+    write_meta(
+        out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame) + len(hybrid)}, variant=name
+    )
     write_json(metrics_path, metrics)
     with ctx.variant_run("evaluate_tm", name) as run:
         run.log_metrics(flat)
@@ -191,7 +244,7 @@ def evaluate_baselines_stage(
     test = read_trajectories(tm_test_path)
     theta_goal = read_theta_goal(tm_test_path)
     chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
-    metrics, frames = {}, []
+    metrics, frames, rrt_planned = {}, [], {}
     with Scene(scene_cfg) as planning_scene:
 
         def with_fk(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +254,8 @@ def evaluate_baselines_stage(
             setup = Setup.from_state(test.states[i][0], theta_goal[i])
             planning_scene.load_setup(setup)
             path, _, _ = expert_waypoints(planning_scene, setup, planner_cfg, eval_cfg.seed + i)
-            # A failed plan is executed as "stay at the start" so that it counts as a failed episode.
+            # A failed plan is executed as "stay at the start", marked unplanned: a failed episode.
+            rrt_planned[i] = {"planned": path is not None}
             return with_fk(path if path is not None else setup.theta0[None])
 
         def line(i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -209,8 +263,10 @@ def evaluate_baselines_stage(
             planning_scene.load_setup(setup)
             return with_fk(interpolate(setup.theta0, setup.theta_goal, dq_max=scene_cfg.dq_max))
 
-        for name, fn in (("rrt_connect", rrt), ("interpolation", line)):
-            frame = run_episodes(name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress)
+        for name, fn, meta in (("rrt_connect", rrt, rrt_planned.__getitem__), ("interpolation", line, None)):
+            frame = run_episodes(
+                name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress, meta
+            )
             frames.append(frame)
             metrics[name] = {"sim": summarise_episodes(frame)}
     _write_episodes(pd.concat(frames, ignore_index=True), out_dir)

@@ -26,6 +26,8 @@ def table2_frame(eval_dir: Path) -> pd.DataFrame:
     for path in sorted(Path(eval_dir).glob("*.json")):
         data = _load_json(path)
         models = {path.stem: data} if "sim" in data else data  # baselines.json holds several planners
+        for key in [k for k in models if "hybrid" in models[k]]:  # a TM's "<name>+hybrid" row
+            models[f"{key}+hybrid"] = models[key]["hybrid"]
         for model, m in models.items():
             for mode, per_setup in m["sim"].items():
                 for setup, vals in per_setup.items():

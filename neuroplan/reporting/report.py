@@ -115,6 +115,22 @@ def _figures_section(figures: list[Path], out_dir: Path) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+_HYBRID_CAVEATS = [
+    "- **The TM test set is screened by the expert**: it keeps only setups that the RRT-Connect expert "
+    "solved and executed cleanly (`neuroplan/data/trajectories.py`), so RRT-Connect's success there is "
+    "partly by construction. The *Obstacle (unscreened)* block uses setups drawn from the same "
+    "distribution with no planner in the loop (start collision-free, goal reachable by IK), Cfg mode only.",
+    "- `<TM>+hybrid` rows: the TM's θ waypoints as the proposal of the verified hybrid planner "
+    "(`neuroplan/planning/hybrid.py`, tiered checker: sphere bounds, PyBullet for close calls, the "
+    "scene clearance kept), its plan time-parameterised to dq_max and executed like the other planners "
+    "on the same episodes. A query with a failure status (timeout, failed, invalid start/goal) is not "
+    "executed and counts as a failure: c%, w%, r, d_goal, s̄, ᾱ, d_exec are over the executed plans, "
+    "m_raw% and m% over all episodes (the same holds for RRT-Connect's timeouts). In EE+IK mode the "
+    "hybrid's plan is followed through IK of its FK points, which the checker never saw, so only the Cfg "
+    "rows carry its collision-free guarantee.",
+]
+
+
 def _caveats(notes: Mapping[str, Any]) -> str:
     episodes = notes.get("episodes")
     lines = [
@@ -147,6 +163,7 @@ def _caveats(notes: Mapping[str, Any]) -> str:
         f"{', '.join(f'`{m}`' for m in EXPLOITATION_METRICS)} and the 3D figures before trusting "
         "low `d_goal` or `d_init`.",
     ]
+    lines += _HYBRID_CAVEATS
     lines += [f"- {c}" for c in notes.get("caveats") or []]
     return "\n".join(lines) + "\n"
 
