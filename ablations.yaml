@@ -46,3 +46,13 @@ settings:
     variant: TM6
     params: {variants: {TM6: {w_col: 5.0}}}
     group: self_supervised
+  # Model input: the box's rotation matrix beside its quaternion (its corners become linear in the input).
+  tm5_m06_matrix:
+    variant: TM5
+    params: {planner: {margin: 0.06}, tm: {obstacle_input: matrix}}
+    d3_limit: 1200
+    group: inputs
+  tm1_matrix:
+    variant: TM1
+    params: {tm: {obstacle_input: matrix}}
+    group: inputs
