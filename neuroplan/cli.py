@@ -215,17 +215,23 @@ def plan(
     queries: Path = typer.Option(..., "--queries", help="query Parquet (see docs/PLANNING.md)"),
     out: Path = typer.Option(..., "--out", help="output Parquet of planned trajectories"),
     batch_size: int = typer.Option(256, "--batch-size"),
+    verify: bool = typer.Option(
+        False, "--verify", help="check and repair each plan (verified hybrid planner): never a colliding path"
+    ),
     params: Path = PARAMS,
 ) -> None:
     """Plan trajectories for a batch of queries (start theta, goal pose, obstacle pose or none)."""
-    from neuroplan.config import load_params
+    from neuroplan.config import PlannerConfig, load_params
     from neuroplan.inference.batch import plan_queries
 
     def run() -> None:
         _check_output_path(out, queries, model)
-        scene = load_params(params).scene if params.is_file() else None
-        n = plan_queries(model, queries, out, batch_size, scene_cfg=scene)
-        typer.echo(f"planned {n} queries -> {out}")
+        p = load_params(params) if params.is_file() else None
+        scene = p.scene if p is not None else None
+        planner = (p.planner if p is not None else PlannerConfig()) if verify else None
+        budget = p.eval.hybrid_budget if p is not None else 1.0
+        n = plan_queries(model, queries, out, batch_size, scene_cfg=scene, verify=planner, budget=budget)
+        typer.echo(f"planned {n} queries{' (verified)' if verify else ''} -> {out}")
 
     _guard(run)
 
