@@ -9,6 +9,7 @@ vars:
       fmim_test: data/transitions/test
       d3: data/trajectories/d3
       tm_test: data/trajectories/tm_test
+      unscreened: data/trajectories/unscreened  # evaluation set, no planner screening
       fm: data/models/fm
       im: data/models/im
       tm: data/tm
@@ -547,6 +548,100 @@ stages:
       - ${paths.eval}/baselines
     metrics:
       - ${paths.metrics}/eval/baselines.json:
+          cache: false
+          persist: true
+
+  unscreened:
+    cmd: python stages/unscreened.py --out ${paths.unscreened}
+    deps:
+      - neuroplan/artifacts.py
+      - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/shards.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/unscreened.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/unscreened_data.py
+      - neuroplan/seeding.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/unscreened.py
+    params:
+      - scene
+      - data.seed
+      - eval.unscreened
+    outs:
+      - ${paths.unscreened}:
+          persist: true
+
+  evaluate_unscreened:
+    cmd: python stages/evaluate_unscreened.py --tm ${paths.tm} --unscreened ${paths.unscreened}
+      --out ${paths.eval}/unscreened --metrics ${paths.metrics}/eval/unscreened.json
+    deps:
+      - neuroplan/artifacts.py
+      - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/data/trajectories.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/execution.py
+      - neuroplan/evaluation/geometric.py
+      - neuroplan/evaluation/hybrid.py
+      - neuroplan/evaluation/polyline.py
+      - neuroplan/evaluation/sim_metrics.py
+      - neuroplan/evaluation/timing.py
+      - neuroplan/models
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/eval_stages.py
+      - neuroplan/pipeline/unscreened_stage.py
+      - neuroplan/planning
+      - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/trajectory_figures.py
+      - neuroplan/seeding.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - stages/evaluate_unscreened.py
+      - ${paths.tm}
+      - ${paths.unscreened}
+    params:
+      - scene
+      - planner
+      - eval.seed
+      - eval.max_repeats
+      - eval.tol_cfg
+      - eval.tol_ee
+      - eval.ik_tol
+      - eval.hybrid_budget
+    outs:
+      - ${paths.eval}/unscreened
+    metrics:
+      - ${paths.metrics}/eval/unscreened.json:
           cache: false
           persist: true
 

@@ -1,6 +1,7 @@
 """Names shared by several layers, defined once (data, evaluation, reporting and the pipeline use them).
 
-- ``SETUPS``: the two kinds of scene (no obstacle / one box); the geometric metrics add ``ALL_SETUPS``.
+- ``SETUPS``: the two kinds of scene (no obstacle / one box); the geometric metrics add ``ALL_SETUPS``;
+  ``UNSCREENED`` names the obstacle setups of the unscreened evaluation set (Table 2's extra block).
 - ``CATEGORIES``: FM/IM test transitions (paper Table 1 rows, in its order).
 - ``MODES``: how a planned trajectory is executed (joint configurations / EE points through IK).
 - ``TABLE1_COLUMNS`` / ``TABLE2_METRICS``: the paper's table columns; ``SIM_METRIC_KEYS`` maps the
@@ -11,6 +12,7 @@
 from __future__ import annotations
 
 SETUPS: tuple[str, ...] = ("no_obstacle", "obstacle")
+UNSCREENED = "obstacle_unscreened"  # the unscreened evaluation set's setup name (no paper value)
 ALL_SETUPS = "all"
 CATEGORIES: tuple[str, ...] = ("no_obstacle", "colliding", "non_colliding")
 MODES: tuple[str, ...] = ("cfg", "ee_ik")

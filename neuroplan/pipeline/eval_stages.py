@@ -154,7 +154,7 @@ def _plot_plans(
     )
 
 
-def _write_episodes(frame: pd.DataFrame, out_dir: Path) -> None:
+def write_episodes(frame: pd.DataFrame, out_dir: Path) -> None:
     atomic_write(Path(out_dir) / "episodes.parquet", lambda tmp: frame.to_parquet(tmp, index=False))
 
 
@@ -209,7 +209,7 @@ def evaluate_tm_stage(
     hybrid = hybrid_episodes(
         name, pred[..., th], test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, ctx.show_progress
     )
-    _write_episodes(pd.concat([frame, hybrid], ignore_index=True), out_dir)
+    write_episodes(pd.concat([frame, hybrid], ignore_index=True), out_dir)
     sim = summarise_episodes(frame)
     metrics = {"geometric": geometric, "sim": sim, "hybrid": {"sim": summarise_episodes(hybrid)}}
     fig_idx = np.concatenate([v[:12] for v in select_episodes(test, 12, 0).values()])
@@ -227,24 +227,25 @@ def evaluate_tm_stage(
     return metrics
 
 
-def evaluate_baselines_stage(
-    tm_test_path: Path,
+def baseline_frames(
+    test: Trajectories,
+    theta_goal: np.ndarray,
+    chosen: dict[str, np.ndarray],
     scene_cfg: SceneConfig,
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
-    out_dir: Path,
-    metrics_path: Path,
-    ctx: StageContext,
-) -> dict:
-    """RRT-Connect (the expert planner, reused) and straight joint-line interpolation on the same episodes."""
+    show_progress: bool = True,
+    modes: tuple[str, ...] = MODES,
+) -> dict[str, pd.DataFrame]:
+    """Episodes of RRT-Connect (the expert planner, reused) and straight joint-line interpolation.
+
+    A failed RRT-Connect plan is executed as "stay at the start" and marked unplanned (a failure).
+    """
     from neuroplan.data.trajectories import expert_waypoints
     from neuroplan.planning import interpolate
     from neuroplan.sim import Scene, Setup
 
-    test = read_trajectories(tm_test_path)
-    theta_goal = read_theta_goal(tm_test_path)
-    chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
-    metrics, frames, rrt_planned = {}, [], {}
+    frames, rrt_planned = {}, {}
     with Scene(scene_cfg) as planning_scene:
 
         def with_fk(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -254,7 +255,6 @@ def evaluate_baselines_stage(
             setup = Setup.from_state(test.states[i][0], theta_goal[i])
             planning_scene.load_setup(setup)
             path, _, _ = expert_waypoints(planning_scene, setup, planner_cfg, eval_cfg.seed + i)
-            # A failed plan is executed as "stay at the start", marked unplanned: a failed episode.
             rrt_planned[i] = {"planned": path is not None}
             return with_fk(path if path is not None else setup.theta0[None])
 
@@ -264,14 +264,31 @@ def evaluate_baselines_stage(
             return with_fk(interpolate(setup.theta0, setup.theta_goal, dq_max=scene_cfg.dq_max))
 
         for name, fn, meta in (("rrt_connect", rrt, rrt_planned.__getitem__), ("interpolation", line, None)):
-            frame = run_episodes(
-                name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, ctx.show_progress, meta
+            frames[name] = run_episodes(
+                name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, show_progress, meta, modes
             )
-            frames.append(frame)
-            metrics[name] = {"sim": summarise_episodes(frame)}
-    _write_episodes(pd.concat(frames, ignore_index=True), out_dir)
+    return frames
+
+
+def evaluate_baselines_stage(
+    tm_test_path: Path,
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    out_dir: Path,
+    metrics_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """RRT-Connect and straight joint-line interpolation on the TM episodes (:func:`baseline_frames`)."""
+    test = read_trajectories(tm_test_path)
+    theta_goal = read_theta_goal(tm_test_path)
+    chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
+    frames = baseline_frames(test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, ctx.show_progress)
+    metrics = {name: {"sim": summarise_episodes(frame)} for name, frame in frames.items()}
+    write_episodes(pd.concat(frames.values(), ignore_index=True), out_dir)
     # Outputs first: a tracking failure must not cost the stage what it computed.
-    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": int(sum(len(f) for f in frames))})
+    n = int(sum(len(f) for f in frames.values()))
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": n})
     write_json(metrics_path, metrics)
     with ctx.run("evaluate_baselines") as run:
         for name, m in metrics.items():
@@ -280,8 +297,13 @@ def evaluate_baselines_stage(
 
 
 __all__ = [
+    "baseline_frames",
     "evaluate_baselines_stage",
     "evaluate_tm_stage",
     "figure_for_model",
+    "hybrid_episodes",
+    "run_episodes",
     "select_episodes",
+    "summarise_episodes",
+    "write_episodes",
 ]

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from neuroplan.errors import ArtifactError
-from neuroplan.names import CATEGORIES, MODES, SETUPS, TABLE1_COLUMNS, TABLE2_METRICS
+from neuroplan.names import CATEGORIES, MODES, SETUPS, TABLE1_COLUMNS, TABLE2_METRICS, UNSCREENED
 
 # Re-exported: the reporting code and its tests name them through this module.
 __all__ = ["CATEGORIES", "MODES", "SETUPS", "TABLE1_COLUMNS", "TABLE2_METRICS"]
@@ -66,7 +66,7 @@ TABLE2_META: dict[str, Column] = {
 
 CATEGORY_LABELS = {"no_obstacle": "No obstacle", "colliding": "Colliding", "non_colliding": "Non-colliding"}
 MODE_LABELS = {"cfg": "Cfg.", "ee_ik": "EE+IK"}
-SETUP_LABELS = {"no_obstacle": "No obstacle", "obstacle": "Obstacle"}
+SETUP_LABELS = {"no_obstacle": "No obstacle", "obstacle": "Obstacle", UNSCREENED: "Obstacle (unscreened)"}
 
 
 def _read_csv(path: Path) -> pd.DataFrame:

@@ -27,6 +27,7 @@ import pandas as pd
 
 from neuroplan.artifacts import write_text
 from neuroplan.errors import ArtifactError
+from neuroplan.names import UNSCREENED
 from neuroplan.reporting.reference import (
     CATEGORIES,
     CATEGORY_LABELS,
@@ -243,7 +244,7 @@ def _table2_rows(ours: pd.DataFrame | None) -> list[tuple[str, str]]:
 def _check_table2(ours: pd.DataFrame) -> None:
     """One-line ArtifactError for missing columns, unknown keys or duplicate rows."""
     _require(ours, [*TABLE2_KEYS, "value"], "table 2 (ours)")
-    for key, allowed in (("mode", MODES), ("setup", SETUPS), ("metric", TABLE2_METRICS)):
+    for key, allowed in (("mode", MODES), ("setup", (*SETUPS, UNSCREENED)), ("metric", TABLE2_METRICS)):
         unknown = sorted(set(map(str, ours[key])) - set(allowed))
         if unknown:
             raise ArtifactError(f"table 2 (ours): unknown {key} {unknown[0]!r}; use {', '.join(allowed)}")
@@ -267,7 +268,11 @@ def _table2_header() -> tuple[list[str], str]:
 
 
 def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: dict) -> tuple[str, str, list]:
-    """One setup's sub-table: (markdown, latex, long rows of ours/paper values)."""
+    """One setup's sub-table: (markdown, latex, long rows of ours/paper values); the unscreened set
+    has no paper value and only the (model, mode) rows that ran on it."""
+    if setup == UNSCREENED:
+        ran = {(k[0], k[1]) for k in ours if k[2] == UNSCREENED}
+        rows = [r for r in rows if r in ran]
     header, tex_head = _table2_header()
     md_rows, tex_rows, long_rows = [], [], []
     prev_model = None
@@ -280,7 +285,7 @@ def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: di
         for metric in TABLE2_METRICS:
             key = (model, mode, setup, metric)
             o = ours.get(key, float("nan"))
-            p = paper.get(key, float("nan")) if model in MODELS else None
+            p = paper.get(key, float("nan")) if model in MODELS and setup != UNSCREENED else None
             md.append(_md_cell(o, p, TABLE2_META[metric].fmt))
             tex.append(_tex_cell(o, p, TABLE2_META[metric].fmt))
             long_rows.append(
@@ -303,7 +308,8 @@ def render_table2(ours: pd.DataFrame | None, paper: pd.DataFrame) -> Rendered:
     if ours is not None:
         _check_table2(ours)
     rows, ours_map, paper_map = _table2_rows(ours), _value_map(ours), _value_map(paper)
-    parts = [_table2_setup(setup, rows, ours_map, paper_map) for setup in SETUPS]
+    setups = (*SETUPS, UNSCREENED) if any(k[2] == UNSCREENED for k in ours_map) else SETUPS
+    parts = [_table2_setup(setup, rows, ours_map, paper_map) for setup in setups]
     return Rendered(
         name="table2_sim",
         title="Table 2 — simulator evaluation",

@@ -1,0 +1,98 @@
+"""Every planner on the unscreened evaluation set (SPEC §11; :mod:`neuroplan.pipeline.unscreened_data`
+writes it), Cfg mode.
+
+``evaluate_unscreened``: every TM (``<tm_root>/<V>/final/model.pt``), every ``<V>+hybrid``,
+RRT-Connect and interpolation on all of its setups, executed in Cfg mode; metrics as
+``{planner: {"sim": {"cfg": {"obstacle_unscreened": {...}}}}}`` (the report's Table 2 block
+"Obstacle (unscreened)").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from neuroplan.artifacts import write_json, write_meta
+from neuroplan.codec import STATE
+from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
+from neuroplan.data.schema import read_theta_goal, read_trajectories
+from neuroplan.errors import ArtifactError
+from neuroplan.names import UNSCREENED
+from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.eval_stages import (
+    EVAL_SCHEMA,
+    baseline_frames,
+    flat_sim_metrics,
+    hybrid_episodes,
+    run_episodes,
+    summarise_episodes,
+    write_episodes,
+)
+
+CFG_ONLY = ("cfg",)
+
+
+def _tm_frames(
+    tm_root: Path,
+    test,
+    theta_goal: np.ndarray,
+    chosen: dict[str, np.ndarray],
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    show: bool,
+) -> dict[str, pd.DataFrame]:
+    """Cfg episodes of every TM under ``tm_root`` and of its ``+hybrid`` planner."""
+    from neuroplan.evaluation.timing import model_dirs
+    from neuroplan.models.tm_inference import load_tm, plan
+
+    models = model_dirs(tm_root)
+    if not models:
+        raise ArtifactError(f"{tm_root}: no */final/model.pt checkpoints; train the trajectory models first")
+    s0, sT = test.endpoints()
+    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
+    frames = {}
+    for name, path in models.items():
+        pred = plan(load_tm(path), s0, sT)  # (N, T-1, 29)
+        frames[name] = run_episodes(
+            name, lambda i, p=pred: (p[i][:, th], p[i][:, ef]), test, theta_goal, chosen, scene_cfg,
+            eval_cfg, show, None, CFG_ONLY,
+        )  # fmt: skip
+        frames[f"{name}+hybrid"] = hybrid_episodes(
+            name, pred[..., th], test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show, CFG_ONLY
+        )
+    return frames
+
+
+def evaluate_unscreened_stage(
+    tm_root: Path,
+    data_path: Path,
+    scene_cfg: SceneConfig,
+    planner_cfg: PlannerConfig,
+    eval_cfg: EvalConfig,
+    out_dir: Path,
+    metrics_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """Every planner on every unscreened setup, Cfg mode; episodes Parquet and metrics JSON."""
+    test = read_trajectories(data_path)
+    theta_goal = read_theta_goal(data_path)
+    chosen = {UNSCREENED: np.arange(len(test))}
+    show = ctx.show_progress
+    frames = _tm_frames(tm_root, test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show)
+    frames |= baseline_frames(test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show, CFG_ONLY)
+    metrics = {name: {"sim": summarise_episodes(frame)} for name, frame in frames.items()}
+    write_episodes(pd.concat(frames.values(), ignore_index=True), out_dir)
+    # Outputs first: a tracking failure must not cost the stage what it computed.
+    n = int(sum(len(f) for f in frames.values()))
+    write_meta(out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": n})
+    write_json(metrics_path, metrics)
+    with ctx.run("evaluate_unscreened") as run:
+        for name, m in metrics.items():
+            run.log_metrics(flat_sim_metrics(m["sim"], prefix=f"unscreened/{name}"))
+    return metrics
+
+
+__all__ = ["evaluate_unscreened_stage"]
