@@ -70,12 +70,38 @@ def _claims(t2: pd.DataFrame) -> list[tuple[str, bool | None]]:
     ]
 
 
+def _beyond_claims(t2: pd.DataFrame) -> list[tuple[str, bool | None]]:
+    """Our own targets (obstacle, Cfg), beyond the paper; None where a row is missing."""
+    models = [m for m in dict.fromkeys(t2["model"]) if m.startswith("TM") and "+" not in m]
+    m = {k: _value(t2, k, "cfg", "obstacle", "m") for k in (*models, "interpolation")}
+    c = {k: _value(t2, k, "cfg", "obstacle", "c") for k in models}
+
+    def holds(values: list[float], ok: bool) -> bool | None:
+        return None if not values or any(math.isnan(v) for v in values) else ok
+
+    tms = [m[k] for k in models]
+    return [
+        (
+            "Every TM reaches at least twice the m% of straight-line interpolation",
+            holds([*tms, m["interpolation"]], bool(tms) and min(tms) >= 2 * m["interpolation"]),
+        ),
+        (
+            "TM6 (collision-aware rectification) collides less than TM1",
+            holds([c.get("TM6", math.nan), c.get("TM1", math.nan)], c.get("TM6", 0) < c.get("TM1", 0)),
+        ),
+        ("TM5 reaches c% ≤ 15 and m% ≥ 80", holds([c.get("TM5", math.nan), m.get("TM5", math.nan)],
+                                                 c.get("TM5", 99) <= 15 and m.get("TM5", 0) >= 80)),
+    ]  # fmt: skip
+
+
 def _claims_md(ours: pd.DataFrame | None, paper: pd.DataFrame) -> str:
     mark = {True: "yes", False: "**no**", None: "--"}
     ours_claims = _claims(ours) if ours is not None else [(k, None) for k, _ in _claims(paper)]
     lines = ["| Finding (paper, Discussion) | Paper | Ours |", "| :--- | :---: | :---: |"]
     for (text, p), (_, o) in zip(_claims(paper), ours_claims, strict=True):
         lines.append(f"| {text} | {mark[p]} | {mark[o]} |")
+    if ours is not None:
+        lines += [f"| {text} (beyond the paper) | -- | {mark[o]} |" for text, o in _beyond_claims(ours)]
     return "\n".join(lines) + "\n"
 
 
@@ -122,7 +148,8 @@ _HYBRID_CAVEATS = [
     "distribution with no planner in the loop (start collision-free, goal reachable by IK), Cfg mode only.",
     "- `<TM>+hybrid` rows: the TM's θ waypoints as the proposal of the verified hybrid planner "
     "(`neuroplan/planning/hybrid.py`, tiered checker: sphere bounds, PyBullet for close calls, the "
-    "scene clearance kept), its plan time-parameterised to dq_max and executed like the other planners "
+    "scene clearance kept; spheres keep the arm off the table), its plan time-parameterised to dq_max "
+    "and executed like the other planners "
     "on the same episodes. A query with a failure status (timeout, failed, invalid start/goal) is not "
     "executed and counts as a failure: c%, w%, r, d_goal, s̄, ᾱ, d_exec are over the executed plans, "
     "m_raw% and m% over all episodes (the same holds for RRT-Connect's timeouts). In EE+IK mode the "

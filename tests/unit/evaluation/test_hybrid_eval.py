@@ -89,3 +89,14 @@ def test_unplanned_episodes_are_failures_outside_c() -> None:
     assert again == pytest.approx(m, nan_ok=True)
     only = sim_metrics([unplanned])
     assert only["m%"] == 0.0 and np.isnan(only["c%"])
+
+
+def test_table_check_keeps_goals_and_rejects_an_arm_in_the_table(scene: Scene) -> None:
+    from neuroplan.evaluation.hybrid import table_clear
+
+    clear = table_clear(SphereChecker(CFG, CFG.clearance))
+    rng = np.random.default_rng(5)
+    setups = [sample_setup(scene, rng, with_obstacle=False) for _ in range(5)]
+    assert clear(np.stack([s.theta_goal for s in setups] + [s.theta0 for s in setups])).all()
+    down = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # shoulder bent 115 deg: the arm dips below z = 0
+    assert not clear(down[None])[0]
