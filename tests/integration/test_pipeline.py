@@ -69,6 +69,8 @@ def test_first_repro_runs_every_stage(project: Project) -> None:
         *DATA_STAGES,
         "timing",
         "report",
+        "unscreened",
+        "evaluate_unscreened",
         *(f"{s}@{v}" for s in ("tm_supervised", "tm_priors", "tm_rectify", "evaluate_tm") for v in VARIANTS),
     }
     assert expected <= ran, sorted(expected - ran)
@@ -86,6 +88,9 @@ def test_every_stage_output_exists(project: Project) -> None:
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
         *(f"reports/figures/trajectories_{v}.png" for v in VARIANTS),
         "reports/metrics/eval/baselines.json",
+        "reports/metrics/eval/unscreened.json",
+        "data/trajectories/unscreened/meta.json",
+        "data/eval/unscreened/episodes.parquet",
         "reports/metrics/transitions.json",
         "reports/metrics/trajectories.json",
         "reports/metrics/fm.json",
@@ -118,8 +123,15 @@ def test_metrics_files_hold_numbers(project: Project) -> None:
         for vals in per_setup.values():
             assert 0 <= vals["c"] <= 100 and 0 <= vals["m"] <= 100
     assert tm1["geometric"]
+    assert set(tm1["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
     baselines = json.loads((d / "eval/baselines.json").read_text())
     assert set(baselines) == {"rrt_connect", "interpolation"}
+    unscreened = json.loads((d / "eval/unscreened.json").read_text())
+    planners = {*VARIANTS, *(f"{v}+hybrid" for v in VARIANTS), "rrt_connect", "interpolation"}
+    assert set(unscreened) == planners
+    assert all(set(m["sim"]) == {"cfg"} for m in unscreened.values())
+    timing = (project.dir / "reports/metrics/timing.csv").read_text()
+    assert "rrt_connect (spheres)" in timing and all(f"{v}+hybrid" in timing for v in VARIANTS)
 
 
 def _table_rows(md: str) -> list[list[str]]:
@@ -140,9 +152,12 @@ def _sections(md: str) -> dict[str, list[list[str]]]:
 
 def test_table2_has_every_paper_row(project: Project) -> None:
     sections = _sections((project.dir / "reports/tables/table2_sim.md").read_text())
-    assert set(sections) == {"no obstacle", "obstacle"}, list(sections)
+    assert set(sections) == {"no obstacle", "obstacle", "obstacle (unscreened)"}, list(sections)
+    unscreened = {(r[0], r[1].lower().rstrip(".")) for r in sections.pop("obstacle (unscreened)")[1:]}
+    assert {(f"{v}+hybrid", "cfg") for v in VARIANTS} | {("rrt_connect", "cfg"), ("TM1", "cfg")} <= unscreened
     for setup, rows in sections.items():
         cells = {(r[0], r[1].lower().rstrip(".")): r[2:] for r in rows[1:]}  # rows[0] is the header
+        assert all((f"{v}+hybrid", mode) in cells for v in VARIANTS for mode in ("cfg", "ee+ik"))
         for model in (*VARIANTS, "rrt_connect", "interpolation"):
             for mode in ("cfg", "ee+ik"):
                 assert (model, mode) in cells, (setup, model, mode, sorted(cells))
