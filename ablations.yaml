@@ -25,10 +25,10 @@ settings:
     params: {planner: {margin: 0.06}, variants: {TM5: {supervised_epochs: 40}}}
     d3_limit: 2400
     group: d3_scale (margin 0.06, fixed steps)
-  tm5_m06_n4800:
+  tm5_m06_n3600:
     variant: TM5
-    params: {planner: {margin: 0.06}, variants: {TM5: {supervised_epochs: 20}}}
-    d3_limit: 4800
+    params: {planner: {margin: 0.06}, variants: {TM5: {supervised_epochs: 27}}}
+    d3_limit: 3600
     group: d3_scale (margin 0.06, fixed steps)
   # Self-supervised (rectification only uses D3's queries, so the expert's margin does not matter).
   tm1_rectify:
