@@ -128,7 +128,7 @@ def test_metrics_files_hold_numbers(project: Project) -> None:
     assert set(baselines) == {"rrt_connect", "interpolation"}
     unscreened = json.loads((d / "eval/unscreened.json").read_text())
     planners = {*VARIANTS, *(f"{v}+hybrid" for v in VARIANTS), "rrt_connect", "interpolation"}
-    assert set(unscreened) == planners
+    assert planners <= set(unscreened)  # every trained variant; a TM7 trained by another test may join
     assert all(set(m["sim"]) == {"cfg"} for m in unscreened.values())
     timing = (project.dir / "reports/metrics/timing.csv").read_text()
     assert "rrt_connect (spheres)" in timing and all(f"{v}+hybrid" in timing for v in VARIANTS)
