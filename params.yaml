@@ -48,7 +48,7 @@ planner:
   edge_resolution: 0.01
   timeout: 2.0
   shortcut_iterations: 60
-  margin: 0.02
+  margin: 0.1
 fm:
   trunk:
   - 512
@@ -156,7 +156,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 1.0
 eval:
-  episodes: 100
+  episodes: 200
   max_repeats: 20
   tol_cfg: 0.02
   tol_ee: 0.03

@@ -89,9 +89,11 @@ class PlannerConfig:
     )
     timeout: float = _f(2.0, "planning time limit per query (s)", gt=0, le=600)
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
+    # 0.10 m, not the planning clearance: imitating a path that grazes the box at 2 cm fails with any
+    # error above 2 cm; supervised TM5 went from c 68 % to 12 % (ablations.yaml, docs/DECISIONS.md).
     margin: float = _f(
-        0.02,
-        "obstacle distance the planner keeps where start and goal allow (m; >= scene.clearance)",
+        0.10,
+        "obstacle distance the expert keeps where start and goal allow (m; >= scene.clearance)",
         ge=0,
         le=0.3,
     )
@@ -197,7 +199,7 @@ _DEFAULT_VARIANTS = {
 
 @dataclass(frozen=True)
 class EvalConfig:
-    episodes: int = _f(100, "simulator episodes per model x mode x setup", ge=1)
+    episodes: int = _f(200, "simulator episodes per model x mode x setup (SE of a rate <= 3.5 points)", ge=1)
     max_repeats: int = _f(20, "max env steps a waypoint command is repeated", ge=1)
     tol_cfg: float = _f(0.02, "waypoint reached, Cfg mode: max |theta error| (rad)", gt=0)
     tol_ee: float = _f(0.03, "waypoint reached, EE+IK mode: EE distance (m)", gt=0)

@@ -272,7 +272,7 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Project) -> None
         assert res["limit_violation"] == 0.0  # the theta head is bounded
     assert json.loads((out / "tm5_small.json").read_text())["d3_trajectories"] == 8
     assert json.loads((out / "tm6_wcol2.json").read_text())["variant_config"]["w_col"] == 2.0
-    rep = project.dvc("repro", "report")
-    assert rep.returncode == 0, rep.output[-3000:]
+    rep = project.run(str(BIN / "dvc"), "repro", "report")
+    assert rep.returncode == 0, (rep.stdout + rep.stderr)[-3000:]
     readme = (project.dir / "reports/README.md").read_text()
     assert "Ablations" in readme and "tm6_wcol2" in readme

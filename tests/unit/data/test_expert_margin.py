@@ -1,0 +1,41 @@
+"""The expert keeps its margin from the box away from the endpoints (funnel near them)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from neuroplan.config import PlannerConfig
+from neuroplan.data.trajectories import MARGIN_SLOPE, expert_clearance, expert_waypoints
+from neuroplan.sim import sample_setup
+
+
+def test_expert_paths_keep_the_funnel_clearance(scene) -> None:
+    rng = np.random.default_rng(11)
+    cfg = PlannerConfig(margin=0.10, timeout=2.0)
+    checked = 0
+    for k in range(6):
+        setup = sample_setup(scene, rng, with_obstacle=True)
+        path, _, _ = expert_waypoints(scene, setup, cfg, seed=k)
+        if path is None:
+            continue
+        scene.load_setup(setup)
+        clearance = expert_clearance(scene, setup, cfg.margin)
+        assert clearance(setup.theta0) < scene.obstacle_distance(setup.theta0)  # the start stays valid
+        dist = np.array([scene.obstacle_distance(th) for th in path])
+        need = np.array([clearance(th) for th in path])
+        # Waypoints are the densified path: each lies on a checked edge, so it keeps the clearance
+        # up to the 0.01 rad edge resolution (a few mm at most).
+        assert np.all(dist > need - 0.005), float((dist - need).min())
+        far = np.array(
+            [min(np.abs(th - setup.theta0).max(), np.abs(th - setup.theta_goal).max()) for th in path]
+        )
+        assert np.all(dist[far * MARGIN_SLOPE > cfg.margin] > cfg.margin - 0.005)
+        checked += 1
+    assert checked >= 3
+
+
+def test_margin_at_the_planning_clearance_is_the_old_expert(scene) -> None:
+    setup = sample_setup(scene, np.random.default_rng(3), with_obstacle=True)
+    scene.load_setup(setup)
+    clearance = expert_clearance(scene, setup, scene.cfg.clearance)
+    assert clearance(setup.theta0) == clearance(setup.theta_goal) == scene.cfg.clearance
