@@ -31,7 +31,9 @@ def test_contact_start_is_clear_and_one_step_from_penetration(scene: Scene) -> N
         assert not scene.penetrates(theta)
         assert np.abs(direction).max() == pytest.approx(1.0)
         # Somewhere within one full step back along the direction, the arm penetrates the box.
-        ahead = [np.clip(theta + t * direction, scene.lower, scene.upper) for t in np.linspace(0, CFG.dq_max, 41)]
+        ahead = [
+            np.clip(theta + t * direction, scene.lower, scene.upper) for t in np.linspace(0, CFG.dq_max, 41)
+        ]
         assert any(scene.penetrates(a) for a in ahead)
     assert found >= 8
 
