@@ -154,7 +154,7 @@ variants:
     prior_epochs: 0
     rectify_epochs: 80
     rectify_prior_scale: 0.0
-    w_col: 1.0
+    w_col: 5.0
 eval:
   episodes: 200
   max_repeats: 20
