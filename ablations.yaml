@@ -56,3 +56,8 @@ settings:
     variant: TM1
     params: {tm: {obstacle_input: matrix}}
     group: inputs
+  # Run-to-run spread of the best setting: the same params, another training seed.
+  tm5_margin0.10_seed1:
+    variant: TM5
+    params: {planner: {margin: 0.10}, tm: {seed: 1}}
+    group: margin

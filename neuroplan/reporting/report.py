@@ -259,7 +259,9 @@ def write_report(
             "Ablations — what limits obstacle avoidance",
             "One TM trained from scratch per setting (`ablations.yaml`, `neuroplan ablate`), executed in "
             "Cfg mode on the same fixed obstacle episodes of the TM test set; ± is the standard error "
-            "√(p(1−p)/n). The learning curves are under Figures.",
+            "√(p(1−p)/n). The learning curves are under Figures. Rows compare with each other, not "
+            "necessarily with Table 2: a setting runs on the TM test set present when it ran, and one "
+            "training run per setting does not show the spread between runs (docs/EXPERIMENTS.md).",
             ra,
             "No ablation results in reports/metrics/ablations (run `make ablations`).",
         ),
