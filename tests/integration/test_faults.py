@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 from dvc_project import BIN, TinyProject
+from procs import alive, children
 
 pytestmark = pytest.mark.slow
 
@@ -146,25 +147,6 @@ KILL_POINTS = {
 }
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def _stage_cmd(params: Path, root: Path) -> list[str]:
     return [
         sys.executable, "stages/transitions.py", "--params", str(params),
@@ -192,9 +174,9 @@ def test_killed_generation_resumes_byte_identical(
         while not (root / KILL_POINTS[point]).exists():
             assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
             assert time.monotonic() < deadline, f"{KILL_POINTS[point]} not written within 300 s"
-            workers = [c for c in _children(proc.pid) if _alive(c)] or workers
+            workers = [c for c in children(proc.pid) if alive(c)] or workers
             time.sleep(0.005)
-        workers = [c for c in _children(proc.pid) if _alive(c)] or workers
+        workers = [c for c in children(proc.pid) if alive(c)] or workers
         assert proc.poll() is None, "generation finished before the kill point was seen"
         os.kill(proc.pid, signal.SIGKILL)
     finally:
@@ -202,8 +184,8 @@ def test_killed_generation_resumes_byte_identical(
         proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
     deadline = time.monotonic() + 5
-    while alive := [w for w in workers if _alive(w)]:
-        assert time.monotonic() < deadline, f"workers {alive} outlived their killed parent"
+    while running := [w for w in workers if alive(w)]:
+        assert time.monotonic() < deadline, f"workers {running} outlived their killed parent"
         time.sleep(0.05)
     kept = {f: f.stat().st_mtime_ns for f in root.glob("*/part-*.parquet")}
 

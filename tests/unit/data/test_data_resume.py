@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import alive, children
 
 from neuroplan.config import SceneConfig
 from neuroplan.data.shards import ShardPlan, part_path, run_shards
@@ -126,27 +127,6 @@ gen_trajectories(tiny_params(), Path({root!r}))
 """
 
 
-def _children(pid: int) -> list[int]:
-    """PIDs whose parent is ``pid`` (Linux /proc)."""
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    """Running (not gone, not a zombie waiting to be reaped)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_path):
     """SIGKILL a real generation process after its first shard, then rerun: nothing finished is
     redone, nothing partial survives, and the datasets equal the uninterrupted fixture run."""
@@ -204,7 +184,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: signal.Sign
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=PROJECT, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
-        while len(workers := [p for p in _children(proc.pid) if _alive(p)]) < 2:
+        while len(workers := [p for p in children(proc.pid) if alive(p)]) < 2:
             assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
             assert time.monotonic() < deadline, "no worker pool within 60 s"
             time.sleep(0.05)
@@ -215,7 +195,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: signal.Sign
         proc.stderr.close()
     assert proc.returncode == -sig
     deadline = time.monotonic() + 5
-    while alive := [p for p in workers if _alive(p)]:
-        assert time.monotonic() < deadline, f"workers {alive} outlived their killed parent"
+    while running := [p for p in workers if alive(p)]:
+        assert time.monotonic() < deadline, f"workers {running} outlived their killed parent"
         time.sleep(0.05)
     assert not list(tmp_path.glob("part-*.parquet")), "the kill should land before any shard finished"
