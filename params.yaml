@@ -46,7 +46,8 @@ planner:
   range: 0.5
   goal_bias: 0.1
   edge_resolution: 0.01
-  timeout: 2.0
+  max_iterations: 3000
+  timeout: 10.0
   shortcut_iterations: 60
   margin: 0.1
 fm:

@@ -87,7 +87,10 @@ class PlannerConfig:
     edge_resolution: float = _f(
         0.01, "joint-space distance between edge collision checks (rad)", gt=0, le=0.5
     )
-    timeout: float = _f(2.0, "planning time limit per query (s)", gt=0, le=600)
+    # 3000: the expert's solved queries took <= 1.7k iterations (60 default obstacle setups), and a
+    # hopeless query fails in ~0.2 s instead of running out the clock (docs/DECISIONS.md).
+    max_iterations: int = _f(3000, "RRT-Connect iterations per query before giving up (reproducible)", ge=1)
+    timeout: float = _f(10.0, "wall-clock safety net per query (s); max_iterations limits", gt=0, le=600)
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
     # 0.10 m, not the planning clearance: imitating a path that grazes the box at 2 cm fails with any
     # error above 2 cm; supervised TM5 went from c 68 % to 12 % (ablations.yaml, docs/DECISIONS.md).

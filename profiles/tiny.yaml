@@ -9,7 +9,6 @@ data:
   d3_trajectories: 12
   tm_test_trajectories: 8
 planner:
-  timeout: 1.0
   shortcut_iterations: 20
 fm:
   trunk: [64]

@@ -22,7 +22,17 @@ from neuroplan.codec import STATE, encode_action
 from neuroplan.config import PlannerConfig, SceneConfig
 from neuroplan.errors import NeuroplanError
 
-REJECT_REASONS = ("no_ik", "planner_timeout", "too_long", "collision", "cube_disturbed", "not_attached")
+REJECT_REASONS = (
+    "no_ik",
+    "planner_exhausted",
+    "planner_timeout",
+    "too_long",
+    "collision",
+    "contact",
+    "cube_disturbed",
+    "not_attached",
+)
+_PLANNER_REJECTION = {"exhausted": "planner_exhausted", "timeout": "planner_timeout"}
 _G_XYZ = STATE["g_xyz"].slice
 MARGIN_SLACK = 1e-3  # m: the start and goal stay strictly valid under the expert's clearance
 MARGIN_SLOPE = 0.15  # m per rad: how fast the expert's clearance grows away from start and goal
@@ -124,25 +134,28 @@ def execute_expert(
     dq = scene.cfg.dq_max
     goal = waypoints[-1]
 
-    def advance(target: np.ndarray, dmgt: int) -> bool:
+    def advance(target: np.ndarray, dmgt: int) -> str | None:
         dtheta = np.clip(target - states[-1][:7], -dq, dq)
         res = scene.step(dtheta, dmgt)
         states.append(res.state)
         actions.append(encode_action(dtheta, dmgt))
-        return not res.collided
+        if res.collided:
+            return "collision"
+        # The planner checks the box only; the executed arm may still touch the table or itself.
+        return "contact" if res.table_contact or res.self_collision else None
 
     for target in waypoints[1:]:
-        if not advance(target, 0):
-            return ExpertResult("collision")
+        if fault := advance(target, 0):
+            return ExpertResult(fault)
     # Position control lags; spend the spare states (if any) settling on the goal before the magnet step.
     while len(states) < max_states - 1 and np.abs(states[-1][:7] - goal).max() > settle_tol:
-        if not advance(goal, 0):
-            return ExpertResult("collision")
+        if fault := advance(goal, 0):
+            return ExpertResult(fault)
     cube = np.array([st[_G_XYZ] for st in states])  # (L, 3)
     if np.linalg.norm(cube - setup.goal_xyz, axis=1).max() > CUBE_DISTURB_TOL:
         return ExpertResult("cube_disturbed")
-    if not advance(goal, 1):
-        return ExpertResult("collision")
+    if fault := advance(goal, 1):
+        return ExpertResult(fault)
     if not scene.attached:
         return ExpertResult("not_attached")
     return ExpertResult(None, np.array(states), np.array(actions))
@@ -176,7 +189,7 @@ def generate_trajectory_shard(
             # Plan time is wall-clock: it stays out of the shard (whose bytes must be reproducible).
             waypoints, status, _ = expert_waypoints(scene, setup, job.planner, int(rng.integers(2**31)))
             if waypoints is None:
-                rejected["planner_timeout" if status == "timeout" else "no_ik"] += 1
+                rejected[_PLANNER_REJECTION.get(status, "no_ik")] += 1
                 continue
             result = execute_expert(scene, setup, waypoints, job.max_states)
             if result.reason is not None:

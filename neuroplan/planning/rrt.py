@@ -23,7 +23,9 @@ import numpy as np
 
 from neuroplan.config import PlannerConfig
 
-PlanStatus = Literal["ok", "timeout", "invalid_start", "invalid_goal"]
+# "exhausted": cfg.max_iterations spent (reproducible); "timeout": the cfg.timeout clock ran out first
+# (depends on the machine's speed -- a safety net, not the intended limit).
+PlanStatus = Literal["ok", "exhausted", "timeout", "invalid_start", "invalid_goal"]
 N_JOINTS = 7
 BatchValidity = Callable[[np.ndarray], np.ndarray]  # thetas (N, 7) -> (N,) bool
 
@@ -35,6 +37,7 @@ class PlanResult:
     path: np.ndarray | None  # (K, 7) waypoints incl. start and goal; None unless status == "ok"
     status: PlanStatus
     time_s: float  # wall time of the whole query (setup + solve), seconds
+    iterations: int = 0  # RRT-Connect iterations the search ran
 
     @property
     def ok(self) -> bool:
@@ -101,6 +104,28 @@ def _batch_motion_validator(
     return BatchMotionValidator(si)
 
 
+class _IterationBudget:
+    """OMPL termination callable: true once it has been asked ``limit`` times.
+
+    RRT-Connect asks its termination condition once per iteration of its main loop, so the count
+    is the iteration count -- a limit that, unlike a clock, gives the same answer on every machine.
+    """
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.count = 0
+
+    @property
+    def spent(self) -> bool:
+        return self.count >= self.limit
+
+    def __call__(self) -> bool:
+        if self.count >= self.limit:
+            return True
+        self.count += 1
+        return False
+
+
 def plan_rrt_connect(
     start: np.ndarray,
     goal: np.ndarray,
@@ -117,10 +142,11 @@ def plan_rrt_connect(
     Edges are validated by OMPL's discrete motion validator every ``cfg.edge_resolution`` rad of
     joint-space (Euclidean) distance -- or, given ``is_valid_batch``, by one batched call per edge
     on the same samples (:func:`_batch_motion_validator`); single states still go through
-    ``is_valid``. The tree extension step is ``cfg.range`` rad. The search stops
-    at the first connection or after ``cfg.timeout`` s. An approximate OMPL solution counts as
-    "timeout". The returned path is OMPL's raw RRT-Connect path (smooth it with
-    :func:`neuroplan.planning.smoothing.shortcut`).
+    ``is_valid``. The tree extension step is ``cfg.range`` rad. The search stops at the first
+    connection, after ``cfg.max_iterations`` iterations ("exhausted") or after ``cfg.timeout`` s
+    ("timeout"), whichever comes first. The iteration bound makes the outcome a pure function of
+    the inputs and the seed on any machine; the clock is only a safety net. The returned path is
+    OMPL's raw RRT-Connect path (smooth it with :func:`neuroplan.planning.smoothing.shortcut`).
     """
     from ompl import base as ob
     from ompl import geometric as og
@@ -181,12 +207,17 @@ def plan_rrt_connect(
         planner.setRange(cfg.range)
         planner.setProblemDefinition(pdef)
         planner.setup()
-        status = planner.solve(cfg.timeout)
+        iterations = _IterationBudget(cfg.max_iterations)
+        ptc = ob.plannerOrTerminationCondition(
+            ob.PlannerTerminationCondition(iterations), ob.timedPlannerTerminationCondition(cfg.timeout)
+        )
+        status = planner.solve(ptc)
         if errors:
             raise errors[0]
         exact = status == ob.PlannerStatus.EXACT_SOLUTION and pdef.hasExactSolution()
         if not exact:
-            return PlanResult(None, "timeout", time.perf_counter() - t0)
+            why = "exhausted" if iterations.spent else "timeout"
+            return PlanResult(None, why, time.perf_counter() - t0, iterations.count)
         sol = pdef.getSolutionPath()
         path = np.array(
             [[sol.getState(k)[j] for j in range(N_JOINTS)] for k in range(sol.getStateCount())],
@@ -196,4 +227,4 @@ def plan_rrt_connect(
         ou.setLogLevel(previous_level)
     # OMPL copies the endpoints; pin them bit-exactly so callers can test path[0] == start.
     path[0], path[-1] = start, goal
-    return PlanResult(path, "ok", time.perf_counter() - t0)
+    return PlanResult(path, "ok", time.perf_counter() - t0, iterations.count)

@@ -11,7 +11,7 @@ from neuroplan.sim import sample_setup
 
 def test_expert_paths_keep_the_funnel_clearance(scene) -> None:
     rng = np.random.default_rng(11)
-    cfg = PlannerConfig(margin=0.10, timeout=2.0)
+    cfg = PlannerConfig(margin=0.10)
     checked = 0
     for k in range(6):
         setup = sample_setup(scene, rng, with_obstacle=True)

@@ -15,7 +15,7 @@ from neuroplan.sim import Scene, Setup
 
 @pytest.fixture(scope="module")
 def expert_dir(tmp_path_factory: pytest.TempPathFactory):
-    job = TrajectoryJob(SceneConfig(), PlannerConfig(timeout=1.0), 6, 6, 0.5, 52)
+    job = TrajectoryJob(SceneConfig(), PlannerConfig(), 6, 6, 0.5, 52)
     table, _ = generate_trajectory_shard(job, 0, np.random.SeedSequence(11))
     out = tmp_path_factory.mktemp("d3")
     write_part(out / "part-00000.parquet", table, {"job_hash": "test", "index": 0})

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import time
+
 import numpy as np
 import pytest
 
@@ -81,9 +84,26 @@ def test_invalid_start_goal_and_timeout() -> None:
     def separated(q: np.ndarray) -> bool:  # a full wall: no path exists
         return not (-0.2 < q[0] < 0.2)
 
-    res = plan_rrt_connect(START, GOAL, separated, cfg, 0, LOWER, UPPER)
+    spent = plan_rrt_connect(START, GOAL, separated, PlannerConfig(max_iterations=400), 0, LOWER, UPPER)
+    assert (spent.status, spent.path, spent.iterations) == ("exhausted", None, 400)
+    clock = dataclasses.replace(cfg, max_iterations=10**9)
+    res = plan_rrt_connect(START, GOAL, separated, clock, 0, LOWER, UPPER)
     assert res.status == "timeout" and res.path is None
     assert 0.15 < res.time_s < 1.5
+
+
+def test_iteration_limit_makes_the_outcome_independent_of_the_clock() -> None:
+    def slow_wall(q: np.ndarray) -> bool:  # a narrow gap, slowed down like a loaded machine
+        time.sleep(2e-5)
+        return not (-0.2 < q[0] < 0.2 and abs(q[1]) > 0.05)
+
+    runs = [
+        plan_rrt_connect(START, GOAL, slow_wall, PlannerConfig(max_iterations=60, timeout=t), 3, LOWER, UPPER)
+        for t in (5.0, 50.0)
+    ]
+    assert runs[0].status == runs[1].status and runs[0].iterations == runs[1].iterations <= 60
+    if runs[0].ok:
+        np.testing.assert_array_equal(runs[0].path, runs[1].path)
 
 
 def test_validity_exceptions_propagate() -> None:
