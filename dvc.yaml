@@ -36,6 +36,7 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/data/transitions.py
       - neuroplan/errors.py
+      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/data_stages.py
@@ -90,6 +91,7 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/data/transitions.py
       - neuroplan/errors.py
+      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/data_stages.py
@@ -138,6 +140,7 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
+      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -186,6 +189,7 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
+      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -235,6 +239,7 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/fm_im.py
+      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -287,6 +292,7 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
+        - neuroplan/executor.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -345,6 +351,7 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
+        - neuroplan/executor.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -402,6 +409,7 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
+        - neuroplan/executor.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -447,11 +455,13 @@ stages:
         - neuroplan/data/trajectories.py
         - neuroplan/errors.py
         - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
+        - neuroplan/executor.py
         - neuroplan/models
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
@@ -508,11 +518,13 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/episodes.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
       - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
+      - neuroplan/executor.py
       - neuroplan/models
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
@@ -564,6 +576,7 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/unscreened.py
+      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
@@ -599,12 +612,14 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/episodes.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
       - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/evaluation/timing.py
+      - neuroplan/executor.py
       - neuroplan/models
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
@@ -659,6 +674,7 @@ stages:
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/timing.py
+      - neuroplan/executor.py
       - neuroplan/models
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
@@ -698,6 +714,7 @@ stages:
       - neuroplan/codec.py
       - neuroplan/config.py
       - neuroplan/errors.py
+      - neuroplan/executor.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py

@@ -13,5 +13,5 @@ if __name__ == "__main__":
         lambda p, a, ctx: evaluate_baselines_stage(
             a.tm_test, p.scene, p.planner, p.eval, a.out, a.metrics, ctx
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
     )

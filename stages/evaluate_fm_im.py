@@ -11,5 +11,5 @@ if __name__ == "__main__":
         ["fm", "im", "test", "out", "reference", "metrics"],
         ["fm", "im"],
         lambda p, a, ctx: evaluate_fm_im_stage(a.fm, a.im, a.test, a.out, a.reference, a.metrics, ctx),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
     )

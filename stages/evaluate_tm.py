@@ -18,6 +18,6 @@ if __name__ == "__main__":
         lambda p, a, ctx: evaluate_tm_stage(
             a.variant, a.model, a.tm_test, p.scene, p.planner, p.eval, a.out, a.metrics, a.figure, ctx
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
         extra=_variant,
     )

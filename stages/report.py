@@ -22,5 +22,5 @@ if __name__ == "__main__":
         ["metrics", "reference", "figures", "out"],
         ["eval"],
         lambda p, a, ctx: report_stage(a.metrics, a.reference, a.figures, a.out, _notes(p, ctx)),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
     )

@@ -11,5 +11,5 @@ if __name__ == "__main__":
         ["tm", "tm_test", "out"],
         ["scene", "planner", "eval"],
         lambda p, a, ctx: timing_stage(a.tm, a.tm_test, p.scene, p.planner, p.eval, a.out),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
     )

@@ -19,6 +19,6 @@ if __name__ == "__main__":
         lambda p, a, ctx: train_model(
             a.kind, getattr(p, a.kind), a.data, a.out, a.metrics, a.history, ctx, a.runtime
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
         extra=_kind,
     )

@@ -35,6 +35,6 @@ if __name__ == "__main__":
             a.history,
             ctx,
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
         extra=_extra,
     )

@@ -13,6 +13,6 @@ if __name__ == "__main__":
         lambda p, a, ctx: generate_trajectories(
             p.scene, p.data, p.planner, {"d3": a.d3, "tm_test": a.tm_test}, a.metrics, ctx, a.runtime
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
         extra=runtime_option,
     )

@@ -13,6 +13,6 @@ if __name__ == "__main__":
         lambda p, a, ctx: generate_transitions(
             p.scene, p.data, {"d1": a.d1, "d2": a.d2, "test": a.test}, a.metrics, ctx, a.runtime
         ),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
         extra=runtime_option,
     )

@@ -11,5 +11,5 @@ if __name__ == "__main__":
         ["out"],
         ["scene", "data", "eval"],
         lambda p, a, ctx: unscreened_stage(p.scene, p.eval.unscreened, p.data.seed, a.out, ctx),
-        os.environ.get("MLFLOW_TRACKING_URI"),
+        os.environ,
     )

@@ -1,9 +1,9 @@
 """Parallel, deterministic, resumable generation of a dataset as independent shards.
 
 A shard is a pure function of (job, shard index): its seed derives from the job's base seed with
-``numpy.random.SeedSequence``, so any executor (this process pool, or a cluster later) can run it.
-Each shard is written atomically as ``part-NNNNN.parquet`` carrying its own metadata (job hash,
-index, stats); a rerun skips shards whose file is complete and matches the job, so an interrupted
+``numpy.random.SeedSequence``, so any executor (:mod:`neuroplan.executor`: local processes or Ray)
+can compute it; the driver writes each shard it receives atomically as ``part-NNNNN.parquet``,
+carrying its own metadata (job hash, index, stats); a rerun skips shards whose file is complete and matches the job, so an interrupted
 run resumes without redoing finished work. ``meta.json`` is written only after every shard exists;
 it records each shard's SHA-256 and row count (:func:`shard_records`), and a rerun regenerates a
 shard whose bytes no longer match that record (damage inside the file that the footer cannot show).
@@ -13,13 +13,9 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +31,10 @@ from rich.progress import (
 
 from neuroplan.artifacts import META_NAME, file_sha256
 from neuroplan.data.schema import part_metadata, write_part
+from neuroplan.executor import Executor, LocalExecutor
 
 log = logging.getLogger(__name__)
 
-PARENT_POLL_S = 0.2  # how often a worker checks that its parent is still alive
 ShardFn = Callable[[Any, int, np.random.SeedSequence], tuple[Any, dict]]
 
 
@@ -64,14 +60,6 @@ def shard_seed(base_seed: int, name: str, index: int) -> np.random.SeedSequence:
 
 def part_path(out_dir: Path, index: int) -> Path:
     return Path(out_dir) / f"part-{index:05d}.parquet"
-
-
-def run_shard(plan: ShardPlan, out_dir: Path, index: int) -> dict:
-    """Generate and atomically write one shard; returns its stats."""
-    table, stats = plan.fn(plan.job, index, shard_seed(plan.base_seed, plan.name, index))
-    meta = {"job_hash": plan.job_hash, "index": index, "rows": table.num_rows, "stats": stats}
-    write_part(part_path(out_dir, index), table, meta)
-    return stats
 
 
 @dataclass(frozen=True)
@@ -134,30 +122,29 @@ def _clean(plan: ShardPlan, out_dir: Path) -> None:
         f.unlink()
 
 
-def _exit_with_parent(parent_pid: int) -> None:
-    """Worker initializer: end this worker as soon as the parent is gone (SIGTERM, SIGKILL, crash).
-
-    Without it a killed parent's workers would finish their current shard first. Their unfinished
-    shard is only a temp file, which the next run deletes.
-    """
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+def compute_shard(item: tuple[ShardPlan, int]) -> tuple[Any, dict]:
+    """Executor task: shard ``index`` of ``plan`` as (pyarrow.Table, stats); writes nothing."""
+    plan, index = item
+    return plan.fn(plan.job, index, shard_seed(plan.base_seed, plan.name, index))
 
 
-def run_shards(plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True) -> list[dict]:
-    """Generate every missing shard in parallel; returns per-shard stats in index order."""
-    return generate_shards(plan, out_dir, workers, show_progress).stats
+def run_shards(
+    plan: ShardPlan,
+    out_dir: Path,
+    workers: int = 0,
+    show_progress: bool = True,
+    executor: Executor | None = None,
+) -> list[dict]:
+    """Generate every missing shard (on ``executor``, default ``workers`` local processes);
+    returns per-shard stats in index order."""
+    return generate_shards(plan, out_dir, executor or LocalExecutor(workers), show_progress).stats
 
 
 def generate_shards(
-    plan: ShardPlan, out_dir: Path, workers: int = 0, show_progress: bool = True
+    plan: ShardPlan, out_dir: Path, executor: Executor | None = None, show_progress: bool = True
 ) -> ShardReport:
-    """Generate every missing or damaged shard in parallel; report what was made and the records."""
+    """Generate every missing or damaged shard on ``executor`` (default: local processes, all
+    cores); report what was made and the records."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -171,7 +158,7 @@ def generate_shards(
             todo.append(i)
         else:
             stats[i] = done
-    _run_todo(plan, out_dir, todo, stats, workers, show_progress)
+    _run_todo(plan, out_dir, todo, stats, executor or LocalExecutor(), show_progress)
     return ShardReport(
         [stats[i] for i in range(plan.n_shards)],
         todo,
@@ -181,10 +168,14 @@ def generate_shards(
 
 
 def _run_todo(
-    plan: ShardPlan, out_dir: Path, todo: list[int], stats: dict[int, dict], workers: int, show_progress: bool
+    plan: ShardPlan,
+    out_dir: Path,
+    todo: list[int],
+    stats: dict[int, dict],
+    executor: Executor,
+    show_progress: bool,
 ) -> None:
-    """Run the shards ``todo`` (in a process pool when more than one worker), filling ``stats``."""
-    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    """Compute the shards ``todo`` on ``executor``; write each here, atomically, as it arrives."""
     columns = (
         TextColumn(f"[bold]{plan.name}"),
         BarColumn(),
@@ -194,26 +185,13 @@ def _run_todo(
     )
     with Progress(*columns, disable=not show_progress) as progress:
         task = progress.add_task(plan.name, total=plan.n_shards, completed=len(stats))
-        if workers <= 1:
-            for i in todo:
-                stats[i] = run_shard(plan, out_dir, i)
-                progress.advance(task)
-        else:
-            # spawn: PyBullet clients and OMPL do not survive a fork of a parent that holds them.
-            with ProcessPoolExecutor(
-                workers,
-                mp_context=get_context("spawn"),
-                initializer=_exit_with_parent,
-                initargs=(os.getpid(),),
-            ) as pool:
-                pending = {pool.submit(run_shard, plan, out_dir, i): i for i in todo}
-                try:
-                    while pending:
-                        done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                        for fut in done:
-                            stats[pending.pop(fut)] = fut.result()
-                            progress.advance(task)
-                except BaseException:
-                    for fut in pending:
-                        fut.cancel()
-                    raise
+
+        def write(k: int, result: tuple[Any, dict]) -> None:
+            table, shard_stats = result
+            index = todo[k]
+            meta = {"job_hash": plan.job_hash, "index": index, "rows": table.num_rows, "stats": shard_stats}
+            write_part(part_path(out_dir, index), table, meta)
+            stats[index] = shard_stats
+            progress.advance(task)
+
+        executor.map(compute_shard, [(plan, i) for i in todo], write)

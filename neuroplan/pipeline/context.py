@@ -5,10 +5,12 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from neuroplan.config import TrackingConfig
 from neuroplan.errors import NeuroplanError
+from neuroplan.executor import Executor
 
 # Every TM phase logs under this stage tag (with a "phase" tag); evaluation attaches to the newest.
 TM_TRAIN_STAGE = "train_tm"
@@ -25,6 +27,15 @@ class StageContext:
     workers: int = 0
     show_progress: bool = True
     device: str | None = None  # torch device for training ("cpu", "cuda", ...); None: CUDA if available
+    executor: str = "local"  # where shards and episode batches run (neuroplan.executor.EXECUTORS)
+    ray_address: str | None = None  # RAY_ADDRESS, read by the caller; None: a local Ray instance
+
+    @cached_property
+    def pool(self) -> Executor:
+        """The executor, made on first use (starting Ray takes seconds; most stages never need it)."""
+        from neuroplan.executor import make_executor
+
+        return make_executor(self.executor, self.workers, self.ray_address)
 
     def run(self, stage: str, variant: str | None = None):
         """An MLflow run for this stage execution (no-op when tracking is disabled)."""

@@ -71,7 +71,7 @@ def generate_transitions(
                 name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
                 shard_rows=job.shard_rows,
             )  # fmt: skip
-            report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            report = generate_shards(plan, outs[name], ctx.pool, ctx.show_progress)
             stats = report.stats
             counts = {c: sum(s["counts"][c] for s in stats) for c in ("0", "1", "2")}
             n = sum(counts.values())
@@ -155,7 +155,7 @@ def generate_trajectories(
                 name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
                 shard_rows=job.shard_rows,
             )  # fmt: skip
-            report = generate_shards(plan, outs[name], data.workers or ctx.workers, ctx.show_progress)
+            report = generate_shards(plan, outs[name], ctx.pool, ctx.show_progress)
             stats = report.stats
             m, lengths = _trajectory_counts(stats)
             hist = np.bincount(lengths, minlength=data.max_states + 1).tolist()

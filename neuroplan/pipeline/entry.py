@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from neuroplan.config import Params, load_params, params_hash
+from neuroplan.executor import EXECUTORS
 from neuroplan.pipeline.context import StageContext, exit_on_user_error
+
+EXECUTOR_ENV = "NEUROPLAN_EXECUTOR"
 
 
 def stage_main(
@@ -16,16 +19,27 @@ def stage_main(
     paths: list[str],
     sections: list[str],
     call: Callable[[Params, argparse.Namespace, StageContext], Any],
-    env_tracking_uri: str | None,
+    environ: Mapping[str, str],
     extra: Callable[[argparse.ArgumentParser], None] | None = None,
 ) -> None:
-    """Parse ``--params`` and ``--<path>`` options, load params, build the context, run ``call``."""
+    """Parse ``--params`` and ``--<path>`` options, load params, build the context, run ``call``.
+
+    ``environ`` (the stage script's ``os.environ``) supplies ``MLFLOW_TRACKING_URI``,
+    ``NEUROPLAN_EXECUTOR`` (``--executor``'s default; how ``neuroplan repro --executor`` reaches
+    the stages through DVC) and ``RAY_ADDRESS``.
+    """
     parser = argparse.ArgumentParser(description=doc)
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
     for name in paths:
         parser.add_argument(f"--{name.replace('_', '-')}", dest=name, type=Path, required=True)
     parser.add_argument(
         "--device", default=None, help="torch device for training (default: CUDA if available, else CPU)"
+    )
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default=environ.get(EXECUTOR_ENV) or "local",
+        help=f"where shards and simulator episodes run (default: ${EXECUTOR_ENV} or local)",
     )
     if extra:
         extra(parser)
@@ -46,11 +60,13 @@ def stage_main(
             picked.append(params.variants[variant])
         ctx = StageContext(
             tracking=params.tracking,
-            tracking_uri=env_tracking_uri,
+            tracking_uri=environ.get("MLFLOW_TRACKING_URI"),
             project_dir=Path.cwd(),
             params_hash=params_hash(*picked),
             workers=params.data.workers,
             device=args.device,
+            executor=args.executor,
+            ray_address=environ.get("RAY_ADDRESS"),
         )
         ctx.preflight()  # an unusable tracking store fails here, in seconds, before any work
         call(params, args, ctx)

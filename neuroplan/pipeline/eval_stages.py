@@ -3,6 +3,7 @@ episodes (SPEC §7.4), and per-variant trajectory figures."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from neuroplan.codec import OBSTACLE_SLICE, STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.data.tables import Trajectories
+from neuroplan.evaluation.episodes import EpisodeJob, EpisodeSpec, simulate
 from neuroplan.names import CHECKPOINT, MODES, SIM_METRIC_KEYS
 from neuroplan.pipeline.context import StageContext
 from neuroplan.seeding import seed_sequence
@@ -32,82 +34,49 @@ def select_episodes(test: Trajectories, n: int, seed: int) -> dict[str, np.ndarr
     return out
 
 
-def run_episodes(
-    name: str,
-    waypoints_for: Callable[[int], tuple[np.ndarray, np.ndarray]],
+def episode_specs(
     test: Trajectories,
     theta_goal: np.ndarray,
     chosen: dict[str, np.ndarray],
-    scene_cfg: SceneConfig,
-    eval_cfg: EvalConfig,
-    show_progress: bool = True,
-    meta_for: Callable[[int], dict] | None = None,
-    modes: tuple[str, ...] = MODES,
-) -> pd.DataFrame:
-    """Execute ``waypoints_for(i) -> (theta (T,7), ef_xyz (T,3))`` of every chosen episode in both
-    modes; ``meta_for(i)`` (called after ``waypoints_for(i)``) adds per-episode columns."""
-    from rich.progress import Progress
-
-    from neuroplan.evaluation.execution import execute
-    from neuroplan.evaluation.sim_metrics import episodes_frame
-    from neuroplan.sim import Scene, Setup
-
-    episodes = []
-    total = sum(len(v) for v in chosen.values()) * len(modes)
-    with Scene(scene_cfg) as scene, Progress(disable=not show_progress) as bar:
-        task = bar.add_task(f"simulate {name}", total=total)
-        for setup_name, idx in chosen.items():
-            for i in idx:
-                setup = Setup.from_state(test.states[i][0], theta_goal[i])
-                theta, xyz = waypoints_for(int(i))
-                extra = meta_for(int(i)) if meta_for is not None else {}
-                for mode in modes:
-                    w = theta if mode == "cfg" else xyz
-                    meta = {"model": name, "setup": setup_name, "traj_id": int(test.traj_id[i]), **extra}
-                    episodes.append(execute(scene, setup, w, mode, eval_cfg, predicted_xyz=xyz, meta=meta))
-                    bar.advance(task)
-    return episodes_frame(episodes)
+    theta: np.ndarray | None = None,
+    xyz: np.ndarray | None = None,
+) -> list[EpisodeSpec]:
+    """The chosen episodes in order; ``theta`` (N, T, 7) / ``xyz`` (N, T, 3): per-row waypoints."""
+    return [
+        EpisodeSpec(
+            int(i),
+            setup_name,
+            int(test.traj_id[i]),
+            test.states[i][0],
+            theta_goal[i],
+            None if theta is None else theta[i],
+            None if xyz is None else xyz[i],
+        )
+        for setup_name, idx in chosen.items()
+        for i in idx
+    ]
 
 
-def hybrid_episodes(
+def tm_frames(
     name: str,
-    proposals: np.ndarray,
-    test: Trajectories,
-    theta_goal: np.ndarray,
-    chosen: dict[str, np.ndarray],
+    pred: np.ndarray,
+    specs_for: Callable[..., list[EpisodeSpec]],
     scene_cfg: SceneConfig,
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
-    show_progress: bool = True,
+    ctx: StageContext,
     modes: tuple[str, ...] = MODES,
-) -> pd.DataFrame:
-    """``<name>+hybrid`` episodes: ``proposals[i]`` (T-1, 7) through the verified hybrid planner
-    (:mod:`neuroplan.evaluation.hybrid`), the plan time-parameterised and executed like the TM's.
-
-    A query with a failure status is not executed (``planned`` False: the robot holds its start)
-    and counts as a failure; its columns ``hybrid_status`` / ``hybrid_solved_by`` / ``hybrid_time_s``
-    say why.
-    """
-    from neuroplan.evaluation.hybrid import HybridPlanner
-    from neuroplan.sim import Scene, Setup
-
-    planner = HybridPlanner(scene_cfg, planner_cfg, eval_cfg.hybrid_budget)
-    records: dict[int, dict] = {}
-    with Scene(scene_cfg) as scene:
-
-        def waypoints(i: int) -> tuple[np.ndarray, np.ndarray]:
-            setup = Setup.from_state(test.states[i][0], theta_goal[i])
-            hp = planner.plan(scene, setup, proposals[i], eval_cfg.seed + i)
-            records[i] = {**hp.record(), "planned": hp.waypoints is not None}
-            theta = hp.waypoints if hp.waypoints is not None else setup.theta0[None]
-            return theta, np.array([scene.fk(q)[0] for q in theta])
-
-        frame = run_episodes(
-            f"{name}+hybrid", waypoints, test, theta_goal, chosen, scene_cfg, eval_cfg, show_progress,
-            records.__getitem__, modes,
-        )  # fmt: skip
-    planner.close()
-    return frame
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Episodes of a TM's plans ``pred`` (N, T-1, 29) and of ``<name>+hybrid`` (the plans' θ as
+    the verified hybrid planner's proposals); ``specs_for(theta=, xyz=)``: :func:`episode_specs`."""
+    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
+    given = EpisodeJob(name, "given", scene_cfg, eval_cfg, modes=modes)
+    hybrid = EpisodeJob(f"{name}+hybrid", "hybrid", scene_cfg, eval_cfg, planner_cfg, modes)
+    run = ctx.pool, ctx.show_progress
+    return (
+        simulate(given, specs_for(theta=pred[..., th], xyz=pred[..., ef]), *run),
+        simulate(hybrid, specs_for(theta=pred[..., th]), *run),
+    )
 
 
 def summarise_episodes(frame: pd.DataFrame) -> dict:
@@ -194,21 +163,9 @@ def evaluate_tm_stage(
     s0, sT = test.endpoints()
     pred = plan(model, s0, sT)  # (N, T-1, 29)
     geometric = geometric_metrics(pred, s0, sT)
-    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
     chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
-    frame = run_episodes(
-        name,
-        lambda i: (pred[i][:, th], pred[i][:, ef]),
-        test,
-        theta_goal,
-        chosen,
-        scene_cfg,
-        eval_cfg,
-        ctx.show_progress,
-    )
-    hybrid = hybrid_episodes(
-        name, pred[..., th], test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, ctx.show_progress
-    )
+    specs_for = functools.partial(episode_specs, test, theta_goal, chosen)
+    frame, hybrid = tm_frames(name, pred, specs_for, scene_cfg, planner_cfg, eval_cfg, ctx)
     write_episodes(pd.concat([frame, hybrid], ignore_index=True), out_dir)
     sim = summarise_episodes(frame)
     metrics = {"geometric": geometric, "sim": sim, "hybrid": {"sim": summarise_episodes(hybrid)}}
@@ -228,46 +185,22 @@ def evaluate_tm_stage(
 
 
 def baseline_frames(
-    test: Trajectories,
-    theta_goal: np.ndarray,
-    chosen: dict[str, np.ndarray],
+    specs: list[EpisodeSpec],
     scene_cfg: SceneConfig,
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
-    show_progress: bool = True,
+    ctx: StageContext,
     modes: tuple[str, ...] = MODES,
 ) -> dict[str, pd.DataFrame]:
     """Episodes of RRT-Connect (the expert planner, reused) and straight joint-line interpolation.
 
     A failed RRT-Connect plan is executed as "stay at the start" and marked unplanned (a failure).
     """
-    from neuroplan.data.trajectories import expert_waypoints
-    from neuroplan.planning import interpolate
-    from neuroplan.sim import Scene, Setup
-
-    frames, rrt_planned = {}, {}
-    with Scene(scene_cfg) as planning_scene:
-
-        def with_fk(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return theta, np.array([planning_scene.fk(q)[0] for q in theta])
-
-        def rrt(i: int) -> tuple[np.ndarray, np.ndarray]:
-            setup = Setup.from_state(test.states[i][0], theta_goal[i])
-            planning_scene.load_setup(setup)
-            path, _, _ = expert_waypoints(planning_scene, setup, planner_cfg, eval_cfg.seed + i)
-            rrt_planned[i] = {"planned": path is not None}
-            return with_fk(path if path is not None else setup.theta0[None])
-
-        def line(i: int) -> tuple[np.ndarray, np.ndarray]:
-            setup = Setup.from_state(test.states[i][0], theta_goal[i])
-            planning_scene.load_setup(setup)
-            return with_fk(interpolate(setup.theta0, setup.theta_goal, dq_max=scene_cfg.dq_max))
-
-        for name, fn, meta in (("rrt_connect", rrt, rrt_planned.__getitem__), ("interpolation", line, None)):
-            frames[name] = run_episodes(
-                name, fn, test, theta_goal, chosen, scene_cfg, eval_cfg, show_progress, meta, modes
-            )
-    return frames
+    jobs = (
+        EpisodeJob("rrt_connect", "rrt", scene_cfg, eval_cfg, planner_cfg, modes),
+        EpisodeJob("interpolation", "line", scene_cfg, eval_cfg, modes=modes),
+    )
+    return {job.name: simulate(job, specs, ctx.pool, ctx.show_progress) for job in jobs}
 
 
 def evaluate_baselines_stage(
@@ -283,7 +216,8 @@ def evaluate_baselines_stage(
     test = read_trajectories(tm_test_path)
     theta_goal = read_theta_goal(tm_test_path)
     chosen = select_episodes(test, eval_cfg.episodes, eval_cfg.seed)
-    frames = baseline_frames(test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, ctx.show_progress)
+    specs = episode_specs(test, theta_goal, chosen)
+    frames = baseline_frames(specs, scene_cfg, planner_cfg, eval_cfg, ctx)
     metrics = {name: {"sim": summarise_episodes(frame)} for name, frame in frames.items()}
     write_episodes(pd.concat(frames.values(), ignore_index=True), out_dir)
     # Outputs first: a tracking failure must not cost the stage what it computed.
@@ -298,12 +232,12 @@ def evaluate_baselines_stage(
 
 __all__ = [
     "baseline_frames",
+    "episode_specs",
     "evaluate_baselines_stage",
     "evaluate_tm_stage",
     "figure_for_model",
-    "hybrid_episodes",
-    "run_episodes",
     "select_episodes",
     "summarise_episodes",
+    "tm_frames",
     "write_episodes",
 ]

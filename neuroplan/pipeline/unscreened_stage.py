@@ -9,13 +9,14 @@ RRT-Connect and interpolation on all of its setups, executed in Cfg mode; metric
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from neuroplan.artifacts import write_json, write_meta
-from neuroplan.codec import STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.errors import ArtifactError
@@ -24,10 +25,10 @@ from neuroplan.pipeline.context import StageContext
 from neuroplan.pipeline.eval_stages import (
     EVAL_SCHEMA,
     baseline_frames,
+    episode_specs,
     flat_sim_metrics,
-    hybrid_episodes,
-    run_episodes,
     summarise_episodes,
+    tm_frames,
     write_episodes,
 )
 
@@ -36,13 +37,13 @@ CFG_ONLY = ("cfg",)
 
 def _tm_frames(
     tm_root: Path,
-    test,
-    theta_goal: np.ndarray,
-    chosen: dict[str, np.ndarray],
+    specs_for: Callable[..., list],
     scene_cfg: SceneConfig,
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
-    show: bool,
+    ctx: StageContext,
+    s0: np.ndarray,
+    sT: np.ndarray,
 ) -> dict[str, pd.DataFrame]:
     """Cfg episodes of every TM under ``tm_root`` and of its ``+hybrid`` planner."""
     from neuroplan.evaluation.timing import model_dirs
@@ -51,18 +52,11 @@ def _tm_frames(
     models = model_dirs(tm_root)
     if not models:
         raise ArtifactError(f"{tm_root}: no */final/model.pt checkpoints; train the trajectory models first")
-    s0, sT = test.endpoints()
-    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
     frames = {}
     for name, path in models.items():
         pred = plan(load_tm(path), s0, sT)  # (N, T-1, 29)
-        frames[name] = run_episodes(
-            name, lambda i, p=pred: (p[i][:, th], p[i][:, ef]), test, theta_goal, chosen, scene_cfg,
-            eval_cfg, show, None, CFG_ONLY,
-        )  # fmt: skip
-        frames[f"{name}+hybrid"] = hybrid_episodes(
-            name, pred[..., th], test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show, CFG_ONLY
-        )
+        frame, hybrid = tm_frames(name, pred, specs_for, scene_cfg, planner_cfg, eval_cfg, ctx, CFG_ONLY)
+        frames[name], frames[f"{name}+hybrid"] = frame, hybrid
     return frames
 
 
@@ -80,9 +74,9 @@ def evaluate_unscreened_stage(
     test = read_trajectories(data_path)
     theta_goal = read_theta_goal(data_path)
     chosen = {UNSCREENED: np.arange(len(test))}
-    show = ctx.show_progress
-    frames = _tm_frames(tm_root, test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show)
-    frames |= baseline_frames(test, theta_goal, chosen, scene_cfg, planner_cfg, eval_cfg, show, CFG_ONLY)
+    specs_for = functools.partial(episode_specs, test, theta_goal, chosen)
+    frames = _tm_frames(tm_root, specs_for, scene_cfg, planner_cfg, eval_cfg, ctx, *test.endpoints())
+    frames |= baseline_frames(specs_for(), scene_cfg, planner_cfg, eval_cfg, ctx, CFG_ONLY)
     metrics = {name: {"sim": summarise_episodes(frame)} for name, frame in frames.items()}
     write_episodes(pd.concat(frames.values(), ignore_index=True), out_dir)
     # Outputs first: a tracking failure must not cost the stage what it computed.

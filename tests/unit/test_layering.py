@@ -19,6 +19,7 @@ BASE = (
     "artifacts",
     "seeding",
     "names",
+    "executor",
 )  # importable from anywhere; import no layer
 TOP = {"tracking": "pipeline", "cli": "cli"}  # top-level modules that sit at a layer
 
