@@ -4,6 +4,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 PROFILE ?=
+EXECUTOR ?= local
 STAMP := $(VENV)/.installed
 
 .PHONY: install repro test lint format bench ablations clean-venv
@@ -13,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	# CPU build of torch first (local wheel on these machines); GPU users: see README.
 	$(BIN)/pip install --quiet "torch==2.13.0"
-	$(BIN)/pip install --quiet -e ".[dev]"
+	$(BIN)/pip install --quiet -e ".[dev,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -23,7 +24,7 @@ repro: $(STAMP)
 	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
 	# `neuroplan repro` checks the tracking store first (seconds), then runs `dvc repro` with the venv
 	# first on PATH (stage commands call `python`).
-	$(BIN)/neuroplan repro
+	$(BIN)/neuroplan repro --executor $(EXECUTOR)
 
 test: $(STAMP)
 	$(BIN)/ruff check .

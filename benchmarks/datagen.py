@@ -6,12 +6,14 @@ TM-test-style (1:1) expert trajectories, with the default SceneConfig / PlannerC
 dir (the real shard functions and worker pool, written as Parquet), and extrapolates the wall time
 of the paper-scale datasets on ``--workers`` cores.
 
-``--processes P`` runs P shards (each ``--transitions`` / ``--trajectories`` long) at once on P
-worker processes, so the per-core rate includes the slowdown of sharing the machine; P = 1 measures
-one process alone (the extrapolation then assumes linear scaling).
+``--processes P [P ...]`` runs P shards (each ``--transitions`` / ``--trajectories`` long) at once
+on P workers, so the per-core rate includes the slowdown of sharing the machine; P = 1 measures
+one worker alone (the extrapolation then assumes linear scaling). ``--executor local ray`` measures
+each executor (:mod:`neuroplan.executor`; Ray: a local instance of P CPUs, or ``RAY_ADDRESS``'s
+cluster) on the same shards, one row each.
 
 Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectories 40]
-[--workers 2] [--processes 2] [--only d1 d2]``.
+[--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2]``.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from neuroplan.config import DataConfig, PlannerConfig, SceneConfig
 from neuroplan.data.shards import ShardPlan, run_shards
 from neuroplan.data.trajectories import TrajectoryJob, generate_trajectory_shard
 from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+from neuroplan.executor import EXECUTORS, make_executor
 
 PAPER = {"d1": 500_000, "d2": 500_000, "test": 30_000, "d3": 12_000, "tm_test": 4_000}
 # The issue's targets: D1+D2 (1M transitions) in 15 min, D3 + TM test set in 30 min.
@@ -36,10 +39,33 @@ GROUPS = {"transitions": ("d1", "d2"), "trajectories": ("d3", "tm_test")}
 TARGET_S = {"transitions": 15 * 60, "trajectories": 30 * 60}
 
 
-def _timed(plan: ShardPlan, out: Path, processes: int) -> float:
+def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> float:
+    """Seconds to make every shard of ``plan`` on ``processes`` workers of ``executor`` (its start
+    -- a process pool, a Ray instance -- included, as a stage pays it too)."""
+    if executor == "ray":
+        import ray
+
+        ray.shutdown()  # a fresh local instance of exactly `processes` CPUs (RAY_ADDRESS: the cluster)
     start = time.perf_counter()
-    run_shards(plan, out, workers=processes, show_progress=False)
+    pool = make_executor(executor, processes, os.environ.get("RAY_ADDRESS"))
+    run_shards(plan, out, show_progress=False, executor=pool)
     return time.perf_counter() - start
+
+
+def _jobs(args: argparse.Namespace, procs: int) -> dict[str, TransitionJob | TrajectoryJob]:
+    """The measured datasets: ``procs`` shards each, the default configs."""
+    scene, planner, data = SceneConfig(), PlannerConfig(), DataConfig()
+    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
+    even = (1 / 3, 1 / 3, 1 / 3)
+    nt, nj = args.transitions, args.trajectories
+    jobs = {
+        "d1": TransitionJob(scene, nt * procs, nt, args.steps_per_setup, mixed, data.magnet_fraction),
+        "d2": TransitionJob(scene, nt * procs, nt, 1, mixed, data.magnet_fraction),
+        "test": TransitionJob(scene, nt * procs, nt, 1, even, data.magnet_fraction),
+        "d3": TrajectoryJob(scene, planner, nj * procs, nj, data.obstacle_fraction, data.max_states),
+        "tm_test": TrajectoryJob(scene, planner, nj * procs, nj, 0.5, data.max_states),
+    }
+    return {name: job for name, job in jobs.items() if name in args.only}
 
 
 def main() -> None:
@@ -52,36 +78,29 @@ def main() -> None:
     parser.add_argument(
         "--steps-per-setup", type=int, default=10, help="D1 consecutive transitions per setup"
     )
-    parser.add_argument("--processes", type=int, default=1, help="worker processes running at once")
+    parser.add_argument("--processes", type=int, nargs="+", default=[1], help="workers running at once")
+    parser.add_argument("--executor", nargs="+", choices=EXECUTORS, default=["local"], help="executors")
     parser.add_argument("--seed", type=int, default=DataConfig().seed)
     parser.add_argument(
         "--only", nargs="+", choices=sorted(PAPER), default=sorted(PAPER), help="datasets to measure"
     )
     args = parser.parse_args()
-    scene, planner, data = SceneConfig(), PlannerConfig(), DataConfig()
-    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
-    even = (1 / 3, 1 / 3, 1 / 3)
-    nt, nj, procs = args.transitions, args.trajectories, args.processes
-    jobs = {
-        "d1": TransitionJob(scene, nt * procs, nt, args.steps_per_setup, mixed, data.magnet_fraction),
-        "d2": TransitionJob(scene, nt * procs, nt, 1, mixed, data.magnet_fraction),
-        "test": TransitionJob(scene, nt * procs, nt, 1, even, data.magnet_fraction),
-        "d3": TrajectoryJob(scene, planner, nj * procs, nj, data.obstacle_fraction, data.max_states),
-        "tm_test": TrajectoryJob(scene, planner, nj * procs, nj, 0.5, data.max_states),
-    }
-    rates: dict[str, float] = {}
+    rates: dict[tuple[str, str, int], float] = {}  # (dataset, executor, P) -> per-worker rate
     with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
-        for name, job in jobs.items():
-            if name not in args.only:
-                continue
-            fn = generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
-            plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
-            seconds = _timed(plan, Path(tmp) / name, procs)
-            rates[name] = job.n_total / (seconds * procs)
-    console = Console()
-    table = Table(title=f"dataset generation, {procs} process(es) at once (os.cpu_count()={os.cpu_count()})")
-    for col in ("dataset", "style", "per core", "paper size", f"wall on {args.workers} cores"):
-        table.add_column(col, justify="right" if col != "style" else "left")
+        for procs in args.processes:
+            for name, job in _jobs(args, procs).items():
+                fn = (
+                    generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
+                )
+                plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
+                for executor in args.executor:
+                    seconds = _timed(plan, Path(tmp) / f"{name}-{executor}-{procs}", procs, executor)
+                    rates[(name, executor, procs)] = job.n_total / (seconds * procs)
+    console = Console(width=150)
+    table = Table(title=f"dataset generation (os.cpu_count()={os.cpu_count()})")
+    for col in ("dataset", "style", "executor", "workers", "per worker", "all workers", "paper size"):
+        table.add_column(col, justify="left" if col in ("style", "executor") else "right")
+    table.add_column(f"wall on {args.workers} cores", justify="right")
     styles = {
         "d1": f"{args.steps_per_setup} per setup",
         "d2": "1 per setup",
@@ -89,21 +108,24 @@ def main() -> None:
         "d3": "expert, 9:1",
         "tm_test": "expert, 1:1",
     }
-    wall = {name: PAPER[name] / (rates[name] * args.workers) for name in rates}
-    for name in rates:
+    wall = {key: PAPER[key[0]] / (rate * args.workers) for key, rate in rates.items()}
+    for (name, executor, procs), rate in rates.items():
         unit = "traj/s" if name in ("d3", "tm_test") else "trans/s"
         table.add_row(
-            name, styles[name], f"{rates[name]:.1f} {unit}", f"{PAPER[name]:,}", f"{wall[name] / 60:.1f} min"
-        )
+            name, styles[name], executor, str(procs), f"{rate:.1f} {unit}", f"{rate * procs:.1f} {unit}",
+            f"{PAPER[name]:,}", f"{wall[(name, executor, procs)] / 60:.1f} min",
+        )  # fmt: skip
     console.print(table)
-    for group, names in GROUPS.items():
-        if not set(names) <= set(rates):
+    for (executor, procs), group, names in (
+        ((e, p), g, n) for e in args.executor for p in args.processes for g, n in GROUPS.items()
+    ):
+        if not all((n, executor, procs) in wall for n in names):
             continue
-        total = sum(wall[n] for n in names)
+        total = sum(wall[(n, executor, procs)] for n in names)
         verdict = "within" if total <= TARGET_S[group] else "OVER"
         console.print(
-            f"{' + '.join(names)}: {total / 60:.1f} min on {args.workers} cores "
-            f"-> {verdict} the {TARGET_S[group] / 60:.0f} min target"
+            f"{executor}, {procs} worker(s): {' + '.join(names)}: {total / 60:.1f} min on {args.workers} "
+            f"cores -> {verdict} the {TARGET_S[group] / 60:.0f} min target"
         )
 
 

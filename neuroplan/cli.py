@@ -113,13 +113,21 @@ def repro(
         None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate_tm@TM1); all if omitted"
     ),
     params: Path = PARAMS,
+    executor: str = typer.Option(
+        "local",
+        "--executor",
+        help="local | ray: where shards and simulator episodes run (RAY_ADDRESS: a cluster)",
+    ),
 ) -> None:
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent.
 
     The tracking store is checked first (seconds): an unreachable MLflow server fails here, before
-    DVC removes any stage's outputs.
+    DVC removes any stage's outputs. The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it
+    is not a param, as it changes where the work runs and never what it gives.
     """
     from neuroplan.config import load_params
+    from neuroplan.executor import EXECUTORS
+    from neuroplan.pipeline.entry import EXECUTOR_ENV
     from neuroplan.tracking import check_store
 
     def preflight() -> None:
@@ -128,9 +136,12 @@ def repro(
             check_store(p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd())
 
     _guard(preflight)
+    if executor not in EXECUTORS:
+        _fail(ValueError(f"--executor {executor!r}: not one of {', '.join(EXECUTORS)}"))
     cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
     # dvc.yaml's stage commands call `python`: make it this interpreter.
-    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    env = {**os.environ, "PATH": path, EXECUTOR_ENV: executor}
     raise typer.Exit(subprocess.call(cmd, env=env))
 
 

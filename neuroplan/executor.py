@@ -18,6 +18,7 @@ shared file system.
 
 from __future__ import annotations
 
+import logging
 import os
 import threading
 import time
@@ -99,15 +100,13 @@ class RayExecutor:
             raise ConfigError("executor 'ray' needs Ray: pip install -e '.[ray]'") from None
         self._ray = ray
         if not ray.is_initialized():
+            # WARNING: Ray's INFO lines on stderr would bury a stage's one-line error.
+            quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
             if address:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, **quiet)
             else:
-                ray.init(
-                    address="local",
-                    num_cpus=workers or os.cpu_count() or 1,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                )
+                cpus = workers or os.cpu_count() or 1
+                ray.init(address="local", num_cpus=cpus, include_dashboard=False, **quiet)
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any], on_result: OnResult) -> None:
         ray = self._ray

@@ -69,3 +69,30 @@ def test_stage_with_bad_params(tmp_path: Path, garbage_dataset: Path) -> None:
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert "fm.train.lrr" in _one_error_line(out)
+
+
+@pytest.mark.parametrize("executor", ["local", "ray"])
+def test_an_error_inside_a_shard_task_is_one_line_on_every_executor(tmp_path: Path, executor: str) -> None:
+    # max_states 3: every expert run is too long, so shard 0 gives up after 100 attempts, inside
+    # a worker (a Ray task, or this process for local with one worker).
+    import yaml
+
+    from neuroplan.config import profile_params
+
+    data = profile_params(ROOT / "profiles", "tiny")
+    data["data"] |= {"max_states": 3, "shard_trajectories": 1, "d3_trajectories": 2, "workers": 1}
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(data))
+    env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
+    env["NEUROPLAN_EXECUTOR"] = executor
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "stages" / "trajectories.py"), "--params", str(params),
+         "--d3", str(tmp_path / "d3"), "--tm-test", str(tmp_path / "tm_test"),
+         "--metrics", str(tmp_path / "m.json")],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    # PyBullet's C code prints its build banner on import; that line is not ours.
+    out.stderr = "\n".join(x for x in out.stderr.splitlines() if not x.startswith("pybullet build time"))
+    line = _one_error_line(out)
+    assert line == "error: trajectory shard 0: too many rejections {'too_long': 100}", line
+    assert not (tmp_path / "d3" / "meta.json").exists()

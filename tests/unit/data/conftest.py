@@ -45,25 +45,31 @@ def tiny_params() -> Params:
     return replace(p, data=replace(p.data, workers=1))
 
 
-def make_ctx(project_dir: Path, workers: int = 1) -> StageContext:
+def make_ctx(project_dir: Path, workers: int = 1, executor: str = "local") -> StageContext:
     """A stage context that logs nowhere (no MLflow) and draws no progress bars."""
     return StageContext(
-        TrackingConfig(enabled=False), None, project_dir, "test", workers=workers, show_progress=False
+        TrackingConfig(enabled=False),
+        None,
+        project_dir,
+        "test",
+        workers=workers,
+        show_progress=False,
+        executor=executor,
     )
 
 
-def gen_transitions(p: Params, root: Path, workers: int = 1) -> dict:
+def gen_transitions(p: Params, root: Path, workers: int = 1, executor: str = "local") -> dict:
     data = replace(p.data, workers=workers)
     outs = {n: root / n for n in TRANSITION_SETS}
-    return generate_transitions(p.scene, data, outs, root / "transitions.json", make_ctx(root, workers))
+    ctx = make_ctx(root, workers, executor)
+    return generate_transitions(p.scene, data, outs, root / "transitions.json", ctx)
 
 
-def gen_trajectories(p: Params, root: Path, workers: int = 1) -> dict:
+def gen_trajectories(p: Params, root: Path, workers: int = 1, executor: str = "local") -> dict:
     data = replace(p.data, workers=workers)
     outs = {n: root / n for n in TRAJECTORY_SETS}
-    return generate_trajectories(
-        p.scene, data, p.planner, outs, root / "trajectories.json", make_ctx(root, workers)
-    )
+    ctx = make_ctx(root, workers, executor)
+    return generate_trajectories(p.scene, data, p.planner, outs, root / "trajectories.json", ctx)
 
 
 class Gen:

@@ -71,3 +71,15 @@ def test_shard_content_depends_only_on_its_own_seed(tiny_data, tiny):
     stored = pq.read_table(tiny_data.root / "tm_test" / "part-00001.parquet").replace_schema_metadata(None)
     assert table.equals(stored)
     assert stats["kept"] == stored.num_rows
+
+
+def test_ray_executor_gives_the_local_shards_byte_for_byte(tiny_data, tiny, gen, tmp_path, ray_instance):
+    # One Ray task per shard on a real local Ray instance vs the fixture's in-process run.
+    gen.transitions(tiny, tmp_path, workers=2, executor="ray")
+    gen.trajectories(tiny, tmp_path, workers=2, executor="ray")
+    for name in gen.transition_sets + gen.trajectory_sets:
+        again, first = _part_bytes(tmp_path / name), _part_bytes(tiny_data.root / name)
+        assert again.keys() == first.keys() and again, name
+        for part in first:
+            assert again[part] == first[part], f"{name}/{part} differs between the local and the Ray executor"
+        assert (tmp_path / name / "meta.json").read_bytes() == (tiny_data.root / name / "meta.json").read_bytes()

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import alive, children
+from procs import alive, children, ray_session_processes
 
 from neuroplan.config import SceneConfig
 from neuroplan.data.shards import ShardPlan, part_path, run_shards
@@ -123,14 +123,18 @@ from dataclasses import replace
 from pathlib import Path
 sys.path.insert(0, {conftest_dir!r})
 from conftest import gen_trajectories, tiny_params
-gen_trajectories(tiny_params(), Path({root!r}))
+gen_trajectories(tiny_params(), Path({root!r}), workers={workers}, executor={executor!r})
 """
 
 
-def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_path):
-    """SIGKILL a real generation process after its first shard, then rerun: nothing finished is
-    redone, nothing partial survives, and the datasets equal the uninterrupted fixture run."""
-    code = textwrap.dedent(_KILLED_RUN).format(conftest_dir=str(Path(__file__).parent), root=str(tmp_path))
+@pytest.mark.parametrize(("executor", "workers"), [("local", 1), ("ray", 2)])
+def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_path, executor, workers):
+    """SIGKILL a real generation process after its first shard, then rerun (locally): nothing
+    finished is redone, nothing partial survives, and the datasets equal the uninterrupted fixture
+    run. With Ray the killed process is the driver of a local Ray instance."""
+    code = textwrap.dedent(_KILLED_RUN).format(
+        conftest_dir=str(Path(__file__).parent), root=str(tmp_path), workers=workers, executor=executor
+    )
     d3 = tmp_path / "d3"
     proc = subprocess.Popen(
         [sys.executable, "-c", code], cwd=PROJECT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
@@ -155,6 +159,10 @@ def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_p
     assert not (tmp_path / "tm_test").exists()
     (d3 / ".part-00001.parquet.xyz.tmp").write_bytes(b"partial write")  # as left by a kill mid-write
     kept = {p.name: _ident(p) for p in finished}
+    deadline = time.monotonic() + 30  # the killed driver's local Ray instance shuts itself down
+    while left := ray_session_processes(proc.pid):
+        assert time.monotonic() < deadline, f"Ray processes {left} outlived their killed driver"
+        time.sleep(0.2)
 
     gen.trajectories(tiny, tmp_path)
 
