@@ -8,9 +8,10 @@ of the paper-scale datasets on ``--workers`` cores.
 
 ``--processes P [P ...]`` runs P shards (each ``--transitions`` / ``--trajectories`` long) at once
 on P workers, so the per-core rate includes the slowdown of sharing the machine; P = 1 measures
-one worker alone (the extrapolation then assumes linear scaling). ``--executor local ray`` measures
-each executor (:mod:`neuroplan.executor`; Ray: a local instance of P CPUs, or ``RAY_ADDRESS``'s
-cluster) on the same shards, one row each.
+one worker alone (the extrapolation then assumes linear scaling). Rates leave out the executor's
+start-up (a local Ray instance: seconds, once per stage), which is shown apart.
+``--executor local ray`` measures each executor (:mod:`neuroplan.executor`; Ray: a local instance
+of P CPUs, or ``RAY_ADDRESS``'s cluster) on the same shards, one row each.
 
 Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectories 40]
 [--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2]``.
@@ -39,17 +40,18 @@ GROUPS = {"transitions": ("d1", "d2"), "trajectories": ("d3", "tm_test")}
 TARGET_S = {"transitions": 15 * 60, "trajectories": 30 * 60}
 
 
-def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> float:
-    """Seconds to make every shard of ``plan`` on ``processes`` workers of ``executor`` (its start
-    -- a process pool, a Ray instance -- included, as a stage pays it too)."""
+def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> tuple[float, float]:
+    """(start, run) seconds: starting ``executor`` with ``processes`` workers (a local Ray
+    instance; the process pool starts inside the run), then making every shard of ``plan``."""
     if executor == "ray":
         import ray
 
         ray.shutdown()  # a fresh local instance of exactly `processes` CPUs (RAY_ADDRESS: the cluster)
     start = time.perf_counter()
     pool = make_executor(executor, processes, os.environ.get("RAY_ADDRESS"))
+    started = time.perf_counter()
     run_shards(plan, out, show_progress=False, executor=pool)
-    return time.perf_counter() - start
+    return started - start, time.perf_counter() - started
 
 
 def _jobs(args: argparse.Namespace, procs: int) -> dict[str, TransitionJob | TrajectoryJob]:
@@ -86,6 +88,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     rates: dict[tuple[str, str, int], float] = {}  # (dataset, executor, P) -> per-worker rate
+    starts: dict[tuple[str, str, int], float] = {}  # executor start-up, s (paid once per stage)
     with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
         for procs in args.processes:
             for name, job in _jobs(args, procs).items():
@@ -94,11 +97,23 @@ def main() -> None:
                 )
                 plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
                 for executor in args.executor:
-                    seconds = _timed(plan, Path(tmp) / f"{name}-{executor}-{procs}", procs, executor)
-                    rates[(name, executor, procs)] = job.n_total / (seconds * procs)
+                    key = (name, executor, procs)
+                    starts[key], seconds = _timed(
+                        plan, Path(tmp) / f"{name}-{executor}-{procs}", procs, executor
+                    )
+                    rates[key] = job.n_total / (seconds * procs)
     console = Console(width=150)
     table = Table(title=f"dataset generation (os.cpu_count()={os.cpu_count()})")
-    for col in ("dataset", "style", "executor", "workers", "per worker", "all workers", "paper size"):
+    for col in (
+        "dataset",
+        "style",
+        "executor",
+        "workers",
+        "start",
+        "per worker",
+        "all workers",
+        "paper size",
+    ):
         table.add_column(col, justify="left" if col in ("style", "executor") else "right")
     table.add_column(f"wall on {args.workers} cores", justify="right")
     styles = {
@@ -112,7 +127,8 @@ def main() -> None:
     for (name, executor, procs), rate in rates.items():
         unit = "traj/s" if name in ("d3", "tm_test") else "trans/s"
         table.add_row(
-            name, styles[name], executor, str(procs), f"{rate:.1f} {unit}", f"{rate * procs:.1f} {unit}",
+            name, styles[name], executor, str(procs), f"{starts[(name, executor, procs)]:.1f} s",
+            f"{rate:.1f} {unit}", f"{rate * procs:.1f} {unit}",
             f"{PAPER[name]:,}", f"{wall[(name, executor, procs)] / 60:.1f} min",
         )  # fmt: skip
     console.print(table)
