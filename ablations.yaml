@@ -61,3 +61,21 @@ settings:
     variant: TM5
     params: {planner: {margin: 0.10}, tm: {seed: 1}}
     group: margin
+  # Expert consistency: RRT-Connect passes the box on a random side and 60 shortcut attempts leave
+  # detours, so the same setup's expert paths differ by a median 8 cm between seeds (EE, worst point);
+  # a regression model learns their average. Best of 4 plans (the shortest) and/or 200 shortcuts.
+  tm5_expert_c1:
+    variant: TM5
+    group: expert consistency
+  tm5_expert_c4:
+    variant: TM5
+    params: {planner: {candidates: 4}}
+    group: expert consistency
+  tm5_expert_s200:
+    variant: TM5
+    params: {planner: {shortcut_iterations: 200}}
+    group: expert consistency
+  tm5_expert_c4_s200:
+    variant: TM5
+    params: {planner: {candidates: 4, shortcut_iterations: 200}}
+    group: expert consistency

@@ -49,6 +49,7 @@ planner:
   max_iterations: 3000
   timeout: 10.0
   shortcut_iterations: 60
+  candidates: 1
   margin: 0.1
 fm:
   trunk:

@@ -105,22 +105,50 @@ def expert_clearance(scene, setup, margin: float) -> Callable[[np.ndarray], floa
     return clearance
 
 
+def candidate_seed(seed: int, k: int) -> int:
+    """Seed of the expert's ``k``-th candidate plan: ``seed`` itself for k = 0 (one candidate is
+    the plain expert), SeedSequence-derived from (seed, k) otherwise."""
+    if k == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, k]).generate_state(1, dtype=np.uint32)[0] >> 1)
+
+
 def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.ndarray | None, str, float]:
-    """RRT-Connect + shortcut + time parameterisation: (L, 7) waypoints or None, status, plan time."""
+    """RRT-Connect + shortcut + time parameterisation: (L, 7) waypoints or None, status, plan time.
+
+    With ``cfg.candidates`` = k > 1 the query is planned k times (seeds :func:`candidate_seed`) and
+    the shortest shortcut path in joint space is kept: RRT-Connect picks a side of the box at
+    random, and a model regressing on such data learns the average of the sides (docs/DECISIONS.md).
+    """
     from neuroplan.planning import plan_rrt_connect, shortcut, time_parameterise
 
-    rng = np.random.default_rng(seed)
     scene.load_setup(setup)  # the collision checker must see this setup's obstacle
     clearance = expert_clearance(scene, setup, cfg.margin)
 
     def valid(theta: np.ndarray) -> bool:
         return scene.collision_free(theta, clearance(theta))
 
-    res = plan_rrt_connect(setup.theta0, setup.theta_goal, valid, cfg, seed, scene.lower, scene.upper)
-    if res.path is None:
-        return None, res.status, res.time_s
-    path = shortcut(res.path, valid, cfg.edge_resolution, cfg.shortcut_iterations, rng)
-    return time_parameterise(path, scene.cfg.dq_max), "ok", res.time_s
+    best, status, plan_time = None, "exhausted", 0.0
+    for k in range(cfg.candidates):
+        s = candidate_seed(seed, k)
+        res = plan_rrt_connect(setup.theta0, setup.theta_goal, valid, cfg, s, scene.lower, scene.upper)
+        plan_time += res.time_s
+        if res.path is None:
+            status = res.status if best is None else "ok"
+            continue
+        path = shortcut(
+            res.path, valid, cfg.edge_resolution, cfg.shortcut_iterations, np.random.default_rng(s)
+        )
+        if best is None or path_length(path) < path_length(best):
+            best, status = path, "ok"
+    if best is None:
+        return None, status, plan_time
+    return time_parameterise(best, scene.cfg.dq_max), "ok", plan_time
+
+
+def path_length(path: np.ndarray) -> float:
+    """Joint-space (Euclidean) length of a (K, 7) polyline."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 def execute_expert(
