@@ -39,3 +39,27 @@ def test_margin_at_the_planning_clearance_is_the_old_expert(scene) -> None:
     scene.load_setup(setup)
     clearance = expert_clearance(scene, setup, scene.cfg.clearance)
     assert clearance(setup.theta0) == clearance(setup.theta_goal) == scene.cfg.clearance
+
+
+def test_best_of_k_candidates_is_the_shortest_and_k1_is_the_plain_expert(scene) -> None:
+    from neuroplan.data.trajectories import candidate_seed, path_length
+
+    rng = np.random.default_rng(5)
+    one, four = PlannerConfig(), PlannerConfig(candidates=4)
+    compared = 0
+    for k in range(4):
+        setup = sample_setup(scene, rng, with_obstacle=True)
+        plain, status, _ = expert_waypoints(scene, setup, one, seed=k)
+        again, _, _ = expert_waypoints(scene, setup, one, seed=candidate_seed(k, 0))
+        if plain is None:
+            assert again is None and status in ("exhausted", "timeout")
+            continue
+        np.testing.assert_array_equal(plain, again)
+        best, status, _ = expert_waypoints(scene, setup, four, seed=k)
+        assert status == "ok"
+        # Candidate 0 is the plain expert's plan, so the kept one is never longer.
+        assert path_length(best) <= path_length(plain) + 1e-12
+        np.testing.assert_array_equal(best[[0, -1]], plain[[0, -1]])
+        compared += 1
+    assert compared >= 2
+    assert len({candidate_seed(7, k) for k in range(8)}) == 8
