@@ -121,6 +121,7 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     random, and a model regressing on such data learns the average of the sides (docs/DECISIONS.md).
     """
     from neuroplan.planning import plan_rrt_connect, shortcut, time_parameterise
+    from neuroplan.planning.smoothing import path_length
 
     scene.load_setup(setup)  # the collision checker must see this setup's obstacle
     clearance = expert_clearance(scene, setup, cfg.margin)
@@ -144,11 +145,6 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     if best is None:
         return None, status, plan_time
     return time_parameterise(best, scene.cfg.dq_max), "ok", plan_time
-
-
-def path_length(path: np.ndarray) -> float:
-    """Joint-space (Euclidean) length of a (K, 7) polyline."""
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 def execute_expert(

@@ -42,7 +42,8 @@ def test_margin_at_the_planning_clearance_is_the_old_expert(scene) -> None:
 
 
 def test_best_of_k_candidates_is_the_shortest_and_k1_is_the_plain_expert(scene) -> None:
-    from neuroplan.data.trajectories import candidate_seed, path_length
+    from neuroplan.data.trajectories import candidate_seed
+    from neuroplan.planning.smoothing import path_length
 
     rng = np.random.default_rng(5)
     one, four = PlannerConfig(), PlannerConfig(candidates=4)
