@@ -8,7 +8,8 @@ A proposal (e.g. a trajectory model's theta waypoints) becomes a plan in these s
    around it (they exist: start and goal are valid) and re-planned there with RRT-Connect; a stretch
    may use ``REPAIR_SHARE`` of the remaining time budget.
 3. **rrt** -- if a repair fails, RRT-Connect from start to goal with the rest of the budget.
-4. **smooth** -- random shortcutting (edges checked in one batched call each).
+4. **smooth** -- a farthest-first shortcut pass (:func:`~neuroplan.planning.smoothing.farthest_shortcut`),
+   then up to ``RANDOM_SHORTCUTS`` random shortcuts (edges checked in one batched call each).
 5. **verify** -- the final polyline is densified to ``CHECK_STEP`` again and checked; a plan that
    fails goes back to step 2 (up to ``MAX_ROUNDS``). A shortcut that fails is dropped for the
    polyline it came from, which had passed.
@@ -31,7 +32,13 @@ import numpy as np
 
 from neuroplan.config import PlannerConfig
 from neuroplan.planning.rrt import BatchValidity, plan_rrt_connect
-from neuroplan.planning.smoothing import densify, remove_collinear, segment_steps, shortcut
+from neuroplan.planning.smoothing import (
+    densify,
+    farthest_shortcut,
+    remove_collinear,
+    segment_steps,
+    shortcut,
+)
 
 HybridStatus = Literal[
     "ok_proposal", "ok_repaired", "ok_rrt", "invalid_start", "invalid_goal", "timeout", "failed"
@@ -41,6 +48,10 @@ CHECK_STEP = 0.01  # rad per joint between consecutive checked states (SPEC §11
 REPAIR_SHARE = 0.5  # at most this share of the remaining budget per repaired stretch
 MAX_ROUNDS = 3  # check -> repair rounds before the query counts as failed
 STEPS = ("check", "repair", "rrt", "smooth", "verify")
+# Smoothing: the farthest-first pass, then at most this many random shortcuts. On 25 obstacle
+# setups with 51-waypoint proposals, farthest-first + 20 left paths as short as 60 random shortcuts
+# alone (median 1.026 vs 1.024 x the straight line) at 0.27x the smoothing time (docs/DECISIONS.md).
+RANDOM_SHORTCUTS = 20
 
 
 @dataclass(frozen=True)
@@ -253,9 +264,9 @@ def _finish(
     t = time.perf_counter()
     rng = np.random.default_rng(seeds.spawn(1)[0])
     single = _single(is_valid_batch)
-    short = shortcut(
-        remove_collinear(nodes), single, cfg.edge_resolution, cfg.shortcut_iterations, rng, is_valid_batch
-    )
+    short = farthest_shortcut(remove_collinear(nodes), is_valid_batch, cfg.edge_resolution)
+    iterations = min(cfg.shortcut_iterations, RANDOM_SHORTCUTS)
+    short = shortcut(short, single, cfg.edge_resolution, iterations, rng, is_valid_batch)
     clock.add("smooth", t)
     t = time.perf_counter()
     dense = densify(short, CHECK_STEP)

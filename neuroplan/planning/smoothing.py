@@ -169,6 +169,26 @@ def shortcut(
     return remove_collinear(path)
 
 
+def farthest_shortcut(path: np.ndarray, is_valid_batch: BatchValidity, edge_resolution: float) -> np.ndarray:
+    """Deterministic shortcut pass over a valid path ``(K, D)`` -> ``(K', D)``, same endpoints.
+
+    From each kept node ``i`` it jumps to a far node ``j`` joined by a valid straight edge: ``j``
+    tries the last node, then halves the remaining span towards ``i`` until an edge passes (one
+    batched check per try; ``i + 1``, the path's own edge, needs none). So a proposal that hugs a
+    good path costs a few calls, not one per random attempt -- with a batched checker the per-call
+    overhead, not the state count, dominates. Length never grows (triangle inequality).
+    """
+    path = np.asarray(path, dtype=np.float64)
+    keep, i, last = [0], 0, len(path) - 1
+    while i < last:
+        j = last
+        while j > i + 1 and not np.all(is_valid_batch(edge_samples(path[i], path[j], edge_resolution))):
+            j = i + 1 + (j - i - 1) // 2
+        keep.append(j)
+        i = j
+    return path[keep]
+
+
 def segment_steps(path: np.ndarray, max_step: float) -> np.ndarray:
     """(K-1,) int: how many rows :func:`densify` gives each segment of ``path`` (K, D) (0 = duplicate).
 

@@ -104,3 +104,28 @@ def test_densify_exact_multiple_and_degenerate() -> None:
     assert single.shape == (1, 7)
     with pytest.raises(ValueError):
         densify(np.zeros((2, 7)), 0.0)
+
+
+def test_farthest_shortcut_is_valid_never_longer_and_cheap() -> None:
+    from neuroplan.planning.smoothing import densify, farthest_shortcut
+
+    calls = []
+
+    def batch(thetas: np.ndarray) -> np.ndarray:
+        calls.append(len(thetas))
+        return np.array([slab_valid(q) for q in thetas])
+
+    for seed in range(4):
+        res = plan_rrt_connect(START, GOAL, slab_valid, PlannerConfig(), seed, -LIMITS, LIMITS)
+        dense = densify(res.path, 0.05)  # many waypoints on a valid path, as a proposal has
+        calls.clear()
+        short = farthest_shortcut(dense, batch, 0.01)
+        assert path_valid(short, slab_valid, 0.005)
+        assert path_length(short) <= path_length(dense) + 1e-12
+        np.testing.assert_array_equal(short[[0, -1]], dense[[0, -1]])
+        # One try per halving per kept edge: logarithmic in the waypoints, not linear.
+        assert len(calls) <= (len(short) - 1) * int(np.ceil(np.log2(len(dense))) + 1)
+    # Nothing in the way: one call joins start and goal.
+    calls.clear()
+    line = densify(np.stack([START + 2.0 * np.eye(7)[1], GOAL + 2.0 * np.eye(7)[1]]), 0.05)
+    assert len(farthest_shortcut(line, batch, 0.01)) == 2 and len(calls) == 1
