@@ -79,3 +79,9 @@ settings:
     variant: TM5
     params: {planner: {candidates: 4, shortcut_iterations: 200}}
     group: expert consistency
+  # The supervised val loss oscillates late in training (0.003-0.0045); the last epoch's weights
+  # are one draw from that. Keep the best-validation epoch instead.
+  tm5_keep_best:
+    variant: TM5
+    params: {tm: {keep_best: true}}
+    group: expert consistency

@@ -316,6 +316,7 @@ stages:
         - tm.grad_clip
         - tm.seed
         - tm.val_fraction
+        - tm.keep_best
         - tm.obstacle_input
         - tm.w_init
         - tm.w_goal
@@ -375,6 +376,7 @@ stages:
         - tm.grad_clip
         - tm.seed
         - tm.val_fraction
+        - tm.keep_best
         - tm.obstacle_input
         - tm.w_init
         - tm.w_goal

@@ -155,6 +155,7 @@ class TMConfig:
     w_goal: float = _f(3.0, "weight of L_goal", ge=0)
     w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
     stop_gradient: bool = _f(True, "detach the rectified target")
+    keep_best: bool = _f(False, "end a phase with its best-validation weights (else the last epoch's)")
     lr: float = _f(1e-4 * 10, "AdamW learning rate", gt=0, le=1)
     weight_decay: float = _f(1e-4, "AdamW weight decay", ge=0)
     batch_size: int = _f(64, "trajectories per batch", ge=1)

@@ -170,7 +170,7 @@ def fit_tm_phase(
         progress=progress,
         name=f"tm {phase}",
         eval_fn=eval_fn,
-        keep_best=False,
+        keep_best=tm_cfg.keep_best,
     )
     last = res.history[-1]
     evals = next((h for h in reversed(res.history) if any(k.startswith("tm_eval/") for k in h)), {})

@@ -218,3 +218,30 @@ def test_a_phase_without_epochs_needs_no_fm_and_passes_the_model_through() -> No
     before = {k: v.clone() for k, v in model.state_dict().items()}
     s = fit_tm_phase("rectify", model, d3, None, None, TM_CFG, VARIANT, 0, progress=False)
     assert s["epochs"] == 0 and all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+
+
+def test_keep_best_ends_the_phase_on_its_best_validation_epoch() -> None:
+    import dataclasses
+
+    from neuroplan.training.fm_im import split_by_setup
+    from neuroplan.training.tm import phase_train_config
+
+    d3 = toy_d3(24)
+    cfg = dataclasses.replace(TM_CFG, keep_best=True, lr=3e-2)  # a high rate: val loss jumps around
+    runs = {}
+    for keep in (True, False):
+        model = new_tm(cfg, VARIANT, d3)
+        out = fit_tm_phase(
+            "supervised", model, d3, None, None, dataclasses.replace(cfg, keep_best=keep), VARIANT, 8,
+            progress=False,
+        )  # fmt: skip
+        runs[keep] = (model, out["val_history"])
+    assert runs[True][1] == runs[False][1]  # the same run; only the weights it ends on differ
+    history = runs[True][1]
+    assert min(history[1:]) < history[-1], "the toy run should not end on its best epoch"
+    _, va = split_by_setup(
+        np.asarray(d3.traj_id), cfg.val_fraction, phase_train_config(cfg, "supervised", 8).seed
+    )
+    val = d3.subset(va)
+    assert _full_loss("supervised", runs[True][0], val) == pytest.approx(min(history), rel=1e-4)
+    assert _full_loss("supervised", runs[False][0], val) == pytest.approx(history[-1], rel=1e-4)
