@@ -50,6 +50,7 @@ planner:
   timeout: 10.0
   shortcut_iterations: 60
   candidates: 1
+  checker: pybullet
   margin: 0.1
 fm:
   trunk:

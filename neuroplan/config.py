@@ -93,6 +93,9 @@ class PlannerConfig:
     timeout: float = _f(10.0, "wall-clock safety net per query (s); max_iterations limits", gt=0, le=600)
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
     candidates: int = _f(1, "expert plans per query; the shortest after shortcutting is kept", ge=1, le=32)
+    checker: Literal["pybullet", "spheres"] = _f(
+        "pybullet", "expert's collision check: PyBullet distances, or the batched sphere checker"
+    )
     # 0.10 m, not the planning clearance: imitating a path that grazes the box at 2 cm fails with any
     # error above 2 cm; supervised TM5 went from c 68 % to 12 % (ablations.yaml, docs/DECISIONS.md).
     margin: float = _f(

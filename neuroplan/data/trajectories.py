@@ -32,6 +32,7 @@ REJECT_REASONS = (
     "cube_disturbed",
     "not_attached",
 )
+_CHECKERS: dict[str, object] = {}  # per process: see _sphere_checker
 _PLANNER_REJECTION = {"exhausted": "planner_exhausted", "timeout": "planner_timeout"}
 _G_XYZ = STATE["g_xyz"].slice
 MARGIN_SLACK = 1e-3  # m: the start and goal stay strictly valid under the expert's clearance
@@ -105,6 +106,46 @@ def expert_clearance(scene, setup, margin: float) -> Callable[[np.ndarray], floa
     return clearance
 
 
+def expert_validity(scene, setup, cfg: PlannerConfig) -> tuple[Callable, Callable | None]:
+    """The expert's ``(valid(theta (7,)) -> bool, batch(thetas (N, 7)) -> (N,) bool or None)``.
+
+    ``cfg.checker`` "pybullet": :func:`expert_clearance`'s funnel on PyBullet distances plus table
+    and self contact, one state per call. "spheres": the same funnel on the sphere checker's
+    distances (conservative: spheres contain the arm) plus its table check, batched; self contact
+    is left to the execution, which rejects a run that touches itself.
+    """
+    if cfg.checker == "pybullet":
+        clearance = expert_clearance(scene, setup, cfg.margin)
+        return (lambda theta: scene.collision_free(theta, clearance(theta))), None
+    checker = _sphere_checker(scene.cfg)
+    table = checker.table_validity()
+    if setup.has_obstacle:
+        margin = max(cfg.margin, scene.cfg.clearance)
+        box = checker.funnel_validity(
+            setup.obstacle_xyz, setup.obstacle_quat, setup.theta0, setup.theta_goal, margin, MARGIN_SLOPE
+        )
+    else:
+        box = checker.validity(None, None)
+
+    def batch(thetas: np.ndarray) -> np.ndarray:
+        ok = box(thetas)
+        if ok.any():
+            ok[ok] = table(np.atleast_2d(thetas)[ok])
+        return ok
+
+    return (lambda theta: bool(batch(np.asarray(theta, dtype=np.float64)[None])[0])), batch
+
+
+def _sphere_checker(scene_cfg: SceneConfig):
+    """One sphere checker per scene config and process (margin: the scene's clearance)."""
+    from neuroplan.sim.collision_check import SphereChecker
+
+    key = repr(scene_cfg)  # the config holds lists: not hashable itself
+    if key not in _CHECKERS:
+        _CHECKERS[key] = SphereChecker(scene_cfg, scene_cfg.clearance)
+    return _CHECKERS[key]
+
+
 def candidate_seed(seed: int, k: int) -> int:
     """Seed of the expert's ``k``-th candidate plan: ``seed`` itself for k = 0 (one candidate is
     the plain expert), SeedSequence-derived from (seed, k) otherwise."""
@@ -124,22 +165,19 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
     from neuroplan.planning.smoothing import path_length
 
     scene.load_setup(setup)  # the collision checker must see this setup's obstacle
-    clearance = expert_clearance(scene, setup, cfg.margin)
-
-    def valid(theta: np.ndarray) -> bool:
-        return scene.collision_free(theta, clearance(theta))
-
+    valid, batch = expert_validity(scene, setup, cfg)
     best, status, plan_time = None, "exhausted", 0.0
     for k in range(cfg.candidates):
         s = candidate_seed(seed, k)
-        res = plan_rrt_connect(setup.theta0, setup.theta_goal, valid, cfg, s, scene.lower, scene.upper)
+        res = plan_rrt_connect(
+            setup.theta0, setup.theta_goal, valid, cfg, s, scene.lower, scene.upper, is_valid_batch=batch
+        )
         plan_time += res.time_s
         if res.path is None:
             status = res.status if best is None else "ok"
             continue
-        path = shortcut(
-            res.path, valid, cfg.edge_resolution, cfg.shortcut_iterations, np.random.default_rng(s)
-        )
+        rng = np.random.default_rng(s)
+        path = shortcut(res.path, valid, cfg.edge_resolution, cfg.shortcut_iterations, rng, batch)
         if best is None or path_length(path) < path_length(best):
             best, status = path, "ok"
     if best is None:

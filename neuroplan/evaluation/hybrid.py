@@ -12,8 +12,8 @@ the same clearance the expert's planner keeps away from start and goal, which le
 position controller's lag when the plan is executed. Plain spheres at margin 0 can pass within
 1-2 mm of the box, and the executed path then grazes it; the funnel (larger clearance, sphere
 distances only) timed out more often. Table contact is ruled out by the spheres too
-(:func:`table_clear`: every moving sphere above the table plane); self contact and the cube are not
-checked. Table 2 counts robot-obstacle contact in ``c%``.
+(``SphereChecker.table_validity``: every moving sphere above the table plane); self contact and
+the cube are not checked. Table 2 counts robot-obstacle contact in ``c%``.
 
 Setups without an obstacle use the joint limits only (``SphereChecker.validity(None, None)``).
 """
@@ -36,8 +36,6 @@ if TYPE_CHECKING:  # no pybullet import at module level
     from neuroplan.sim import Scene, Setup
 
 CHECKER_MODE = "tiered"  # documented above; shown in the report
-FIRST_MOVING_LINK = 3  # links 0-2 stay on the base, which stands on the table
-TABLE_MARGIN = 0.0  # m above the table plane that every moving sphere keeps
 
 
 @dataclass(frozen=True)
@@ -91,29 +89,13 @@ class HybridPlanner:
         self.checker.close()
 
 
-def table_clear(checker: SphereChecker) -> ValidityBatch:
-    """``(N, 7) -> (N,) bool``: every sphere of links 3..7 (the magnet's included) lies above the
-    table plane z = 0 (+ ``TABLE_MARGIN``). The spheres hold the robot, so this rules out table
-    contact; links 0-2 sit on the base, which stands on the table. Sampled start and goal
-    configurations keep >= 3.7 cm (goals) and >= 17 cm (starts) on the default profile."""
-    moving = checker.spheres.link >= FIRST_MOVING_LINK
-    radius = checker.spheres.radius[moving, None].astype(np.float32)  # (S', 1)
-    world = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None]  # robot base at the origin
-
-    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
-        thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
-        bottom = checker.centres(thetas, world)[moving, 2, :] - radius  # (S', N)
-        return bottom.min(axis=0) > TABLE_MARGIN
-
-    return is_valid_batch
-
-
 def setup_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> ValidityBatch:
     """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for ``setup``, which is loaded into ``scene``:
     the tiered box check (PyBullet decides the close calls; joint limits only without a box) and
-    :func:`table_clear`, which keeps the plan off the table (the expert's ``collision_free`` does)."""
+    ``SphereChecker.table_validity``, which keeps the plan off the table (as the expert's
+    ``collision_free`` does)."""
     scene.load_setup(setup)
-    table = table_clear(checker)
+    table = checker.table_validity()
     if setup.obstacle_xyz is None:
         box = checker.validity(None, None)
     else:
@@ -155,5 +137,4 @@ __all__ = [
     "HybridPlanner",
     "setup_validity",
     "sphere_rrt_waypoints",
-    "table_clear",
 ]

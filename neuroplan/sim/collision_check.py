@@ -37,6 +37,8 @@ FLOAT_SAFETY = 1e-5  # m
 CHUNK = 4096  # configurations per block: the block's temporaries stay in cache
 # m: the ends stay strictly valid under funnel_validity's margin (float32 distances are ~1e-6 off).
 FUNNEL_SLACK = 1e-4
+FIRST_MOVING_LINK = 3  # links 0-2 stay on the base, which stands on the table
+TABLE_MARGIN = 0.0  # m above the table plane that every moving sphere keeps
 SMALL_BATCH = 512  # up to this many configurations a call skips the BLAS thread limit (costs ~7 us)
 _BLAS = ThreadpoolController()
 ValidityBatch = Callable[[np.ndarray], np.ndarray]  # (N, 7) -> (N,) bool
@@ -365,6 +367,22 @@ class SphereChecker:
             far = np.abs(thetas[None] - ends[:, None]).max(axis=2)  # (2, N) rad
             margins = np.clip((d_end[:, None] + slope * far).min(axis=0), self.margin, clearance)
             return ok & ~self._collides(thetas, base, margins.astype(np.float32))
+
+        return is_valid_batch
+
+    def table_validity(self) -> ValidityBatch:
+        """``(N, 7) -> (N,) bool``: every sphere of links 3..7 (the magnet's included) lies above
+        the table plane z = 0 (+ ``TABLE_MARGIN``). The spheres hold the robot, so this rules out
+        table contact; links 0-2 sit on the base, which stands on the table. Sampled start and goal
+        configurations keep >= 3.7 cm (goals) and >= 17 cm (starts) on the default profile."""
+        moving = self.spheres.link >= FIRST_MOVING_LINK
+        radius = self.spheres.radius[moving, None].astype(np.float32)  # (S', 1)
+        world = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None]  # robot base at the origin
+
+        def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+            thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+            bottom = self.centres(thetas, world)[moving, 2, :] - radius  # (S', N)
+            return bottom.min(axis=0) > TABLE_MARGIN
 
         return is_valid_batch
 

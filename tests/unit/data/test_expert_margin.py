@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from neuroplan.config import PlannerConfig
 from neuroplan.data.trajectories import MARGIN_SLOPE, expert_clearance, expert_waypoints
 from neuroplan.sim import sample_setup
 
 
-def test_expert_paths_keep_the_funnel_clearance(scene) -> None:
+@pytest.mark.parametrize("checker", ["pybullet", "spheres"])
+def test_expert_paths_keep_the_funnel_clearance(scene, checker: str) -> None:
     rng = np.random.default_rng(11)
-    cfg = PlannerConfig(margin=0.10)
+    cfg = PlannerConfig(margin=0.10, checker=checker)
     checked = 0
     for k in range(6):
         setup = sample_setup(scene, rng, with_obstacle=True)
@@ -24,8 +26,10 @@ def test_expert_paths_keep_the_funnel_clearance(scene) -> None:
         dist = np.array([scene.obstacle_distance(th) for th in path])
         need = np.array([clearance(th) for th in path])
         # Waypoints are the densified path: each lies on a checked edge, so it keeps the clearance
-        # up to the 0.01 rad edge resolution (a few mm at most).
-        assert np.all(dist > need - 0.005), float((dist - need).min())
+        # up to the 0.01 rad edge resolution (a few mm at most). The spheres' funnel starts from
+        # their own (smaller) end distances, so only the margin away from the ends applies to it.
+        if checker == "pybullet":
+            assert np.all(dist > need - 0.005), float((dist - need).min())
         far = np.array(
             [min(np.abs(th - setup.theta0).max(), np.abs(th - setup.theta_goal).max()) for th in path]
         )

@@ -92,9 +92,7 @@ def test_unplanned_episodes_are_failures_outside_c() -> None:
 
 
 def test_table_check_keeps_goals_and_rejects_an_arm_in_the_table(scene: Scene) -> None:
-    from neuroplan.evaluation.hybrid import table_clear
-
-    clear = table_clear(SphereChecker(CFG, CFG.clearance))
+    clear = SphereChecker(CFG, CFG.clearance).table_validity()
     rng = np.random.default_rng(5)
     setups = [sample_setup(scene, rng, with_obstacle=False) for _ in range(5)]
     assert clear(np.stack([s.theta_goal for s in setups] + [s.theta0 for s in setups])).all()
