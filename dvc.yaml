@@ -43,7 +43,9 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/planning
       - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
       - neuroplan/sim/queries.py
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
@@ -98,7 +100,9 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/planning
       - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
       - neuroplan/sim/queries.py
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
