@@ -14,7 +14,8 @@ start-up (a local Ray instance: seconds, once per stage), which is shown apart.
 of P CPUs, or ``RAY_ADDRESS``'s cluster) on the same shards, one row each.
 
 Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectories 40]
-[--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2]``.
+[--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2] [--checker spheres]
+[--candidates 4]``; the last two set the expert's ``planner.checker`` / ``planner.candidates``.
 """
 
 from __future__ import annotations
@@ -54,9 +55,21 @@ def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> tuple[f
     return started - start, time.perf_counter() - started
 
 
+def _rejections(out: Path) -> str:
+    """The expert's rejections by reason, summed over the shards in ``out``."""
+    from neuroplan.data.schema import part_metadata
+
+    total: dict[str, int] = {}
+    for part in sorted(out.glob("part-*.parquet")):
+        for why, k in part_metadata(part)["stats"]["rejected"].items():
+            total[why] = total.get(why, 0) + k
+    return ", ".join(f"{k} {why}" for why, k in total.items() if k) or "none"
+
+
 def _jobs(args: argparse.Namespace, procs: int) -> dict[str, TransitionJob | TrajectoryJob]:
     """The measured datasets: ``procs`` shards each, the default configs."""
-    scene, planner, data = SceneConfig(), PlannerConfig(), DataConfig()
+    scene, data = SceneConfig(), DataConfig()
+    planner = PlannerConfig(checker=args.checker, candidates=args.candidates)
     mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
     even = (1 / 3, 1 / 3, 1 / 3)
     nt, nj = args.transitions, args.trajectories
@@ -84,11 +97,16 @@ def main() -> None:
     parser.add_argument("--executor", nargs="+", choices=EXECUTORS, default=["local"], help="executors")
     parser.add_argument("--seed", type=int, default=DataConfig().seed)
     parser.add_argument(
+        "--checker", choices=("pybullet", "spheres"), default="pybullet", help="expert checker"
+    )
+    parser.add_argument("--candidates", type=int, default=1, help="expert plans per query (best kept)")
+    parser.add_argument(
         "--only", nargs="+", choices=sorted(PAPER), default=sorted(PAPER), help="datasets to measure"
     )
     args = parser.parse_args()
     rates: dict[tuple[str, str, int], float] = {}  # (dataset, executor, P) -> per-worker rate
     starts: dict[tuple[str, str, int], float] = {}  # executor start-up, s (paid once per stage)
+    rejected: dict[tuple[str, str, int], str] = {}  # trajectory sets: the expert's rejections
     with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
         for procs in args.processes:
             for name, job in _jobs(args, procs).items():
@@ -102,6 +120,8 @@ def main() -> None:
                         plan, Path(tmp) / f"{name}-{executor}-{procs}", procs, executor
                     )
                     rates[key] = job.n_total / (seconds * procs)
+                    if isinstance(job, TrajectoryJob):
+                        rejected[key] = _rejections(Path(tmp) / f"{name}-{executor}-{procs}")
     console = Console(width=150)
     table = Table(title=f"dataset generation (os.cpu_count()={os.cpu_count()})")
     for col in (
@@ -132,6 +152,8 @@ def main() -> None:
             f"{PAPER[name]:,}", f"{wall[(name, executor, procs)] / 60:.1f} min",
         )  # fmt: skip
     console.print(table)
+    for (name, executor, procs), why in rejected.items():
+        console.print(f"{name} ({executor}, {procs}): expert attempts rejected: {why}")
     for (executor, procs), group, names in (
         ((e, p), g, n) for e in args.executor for p in args.processes for g, n in GROUPS.items()
     ):
