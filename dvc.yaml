@@ -50,6 +50,7 @@ stages:
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/transitions.py
@@ -107,6 +108,7 @@ stages:
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/trajectories.py
@@ -486,6 +488,7 @@ stages:
         - neuroplan/sim/render.py
         - neuroplan/sim/sampling.py
         - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
         - neuroplan/sim/world.py
         - neuroplan/tracking.py
         - stages/evaluate_tm.py
@@ -549,6 +552,7 @@ stages:
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/evaluate_baselines.py
@@ -589,11 +593,14 @@ stages:
       - neuroplan/pipeline/unscreened_data.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
       - neuroplan/sim/queries.py
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/unscreened.py
@@ -645,6 +652,7 @@ stages:
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
@@ -695,6 +703,7 @@ stages:
       - neuroplan/sim/render.py
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/timing.py

@@ -3,10 +3,11 @@
 A shard is a pure function of (job, shard index): its seed derives from the job's base seed with
 ``numpy.random.SeedSequence``, so any executor (:mod:`neuroplan.executor`: local processes or Ray)
 can compute it; the driver writes each shard it receives atomically as ``part-NNNNN.parquet``,
-carrying its own metadata (job hash, index, stats); a rerun skips shards whose file is complete and matches the job, so an interrupted
-run resumes without redoing finished work. ``meta.json`` is written only after every shard exists;
-it records each shard's SHA-256 and row count (:func:`shard_records`), and a rerun regenerates a
-shard whose bytes no longer match that record (damage inside the file that the footer cannot show).
+carrying its own metadata (job hash, index, stats); a rerun skips shards whose file is complete
+and matches the job, so an interrupted run resumes without redoing finished work. ``meta.json``
+is written only after every shard exists; it records each shard's SHA-256 and row count
+(:func:`shard_records`), and a rerun regenerates a shard whose bytes no longer match that record
+(damage inside the file that the footer cannot show).
 """
 
 from __future__ import annotations

@@ -10,6 +10,8 @@ and sometimes release it, so the FM sees attachment dynamics.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,31 +103,69 @@ def _contact_start(
             continue
         direction = rng.normal(0, 1, 7) + (setup.theta_goal - setup.theta0) / 2
         direction /= np.abs(direction).max()
-        found = _back_off(scene, inside, direction, 0.25 * dq_max)
+        found = _back_off(scene, inside, direction, 0.25 * dq_max, scene.obstacle_verdicts)
         if found is not None:
             return found, direction
     return None
 
 
-def _back_off(scene, inside: np.ndarray, direction: np.ndarray, resolution: float) -> np.ndarray | None:
+def _back_off(
+    scene,
+    inside: np.ndarray,
+    direction: np.ndarray,
+    resolution: float,
+    spheres: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> np.ndarray | None:
     """(7,) first clear configuration (to ``resolution`` rad) on the ray ``inside - t * direction``.
 
     The arm must just clear the box (not the planning clearance): the step back in must reach it.
     Doubling then bisection needs ~2 log2(depth / resolution) queries instead of depth / resolution.
+    ``spheres`` (``Scene.obstacle_verdicts``): one batch for the points each phase can probe;
+    PyBullet then decides only the points the spheres leave open, with the same outcome.
     """
+    known: dict[float, int] = {}
 
     def at(t: float) -> np.ndarray:
         return np.clip(inside - t * direction, scene.lower, scene.upper)
 
+    def prefetch(ts: tuple[float, ...]) -> None:
+        if spheres is not None and ts:
+            points = np.clip(inside - np.array(ts)[:, None] * direction, scene.lower, scene.upper)
+            known.update(zip(ts, spheres(points).tolist(), strict=True))
+
+    def penetrates(t: float) -> bool:
+        verdict = known.get(t, 0)  # +1 clear, -1 penetrating, 0 unknown
+        return verdict < 0 if verdict else scene.penetrates(at(t))
+
+    prefetch(_doubling_steps(resolution))
     lo, hi = 0.0, resolution
-    while scene.penetrates(at(hi)):
+    while penetrates(hi):
         lo, hi = hi, 2.0 * hi
         if hi > BACK_OFF_MAX * resolution:
             return None
+    prefetch(_bisection_steps(lo, hi, resolution))
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if scene.penetrates(at(mid)) else (lo, mid)
+        lo, hi = (mid, hi) if penetrates(mid) else (lo, mid)
     return at(hi)
+
+
+# The ray parameters that _back_off can probe, in its own arithmetic (so the floats match exactly).
+@functools.cache
+def _doubling_steps(resolution: float) -> tuple[float, ...]:
+    steps, hi = [], resolution
+    while hi <= BACK_OFF_MAX * resolution:
+        steps.append(hi)
+        hi = 2.0 * hi
+    return tuple(steps)
+
+
+@functools.cache
+def _bisection_steps(lo: float, hi: float, resolution: float) -> tuple[float, ...]:
+    if hi - lo <= resolution:
+        return ()
+    mid = 0.5 * (lo + hi)
+    return (mid, *_bisection_steps(lo, mid, resolution), *_bisection_steps(mid, hi, resolution))
 
 
 def _record(rows: dict, setup_id: int, step: int, cat: int, s, a, res) -> None:

@@ -2,7 +2,7 @@
 
 The names below load lazily (PEP 562), so the pybullet-free modules of this package
 (:mod:`~neuroplan.sim.collision_check`, :mod:`~neuroplan.sim.geometry`,
-:mod:`~neuroplan.sim.iiwa_geometry`) import without pybullet.
+:mod:`~neuroplan.sim.iiwa_geometry`, :mod:`~neuroplan.sim.sphere_bounds`) import without pybullet.
 """
 
 from __future__ import annotations

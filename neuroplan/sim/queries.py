@@ -11,6 +11,7 @@ import pybullet as pb
 
 from neuroplan.codec import canonical_quat
 from neuroplan.config import SceneConfig
+from neuroplan.sim.sphere_bounds import SphereBounds
 from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, build_world
 
 # Contact points within this signed distance (m) count as touching; the manifold also keeps
@@ -76,6 +77,10 @@ class QueryWorld:
         self.world = build_world(cfg, pb.DIRECT, dynamic=False)
         self.lower, self.upper = self.world.lower, self.world.upper
         self.has_obstacle = False
+        self.bounds = SphereBounds(cfg)
+        self._box: tuple[np.ndarray, np.ndarray] | None = None  # placed obstacle pose
+        self._box_frame: np.ndarray | None = None  # its (4, 4) inverse, made on first use
+        self._theta_key: bytes | None = None  # the joints last set (bytes of the float64 array)
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.world.cid)
@@ -90,11 +95,30 @@ class QueryWorld:
         """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy."""
         place(self.world, goal_xyz, goal_quat, obs_xyz, obs_quat)
         self.has_obstacle = obs_xyz is not None
+        # Most placements are never asked for verdicts: the box frame is made on first use only.
+        self._box = None if obs_xyz is None else (np.array(obs_xyz), np.array(obs_quat))
+        self._box_frame = None
+
+    def obstacle_verdicts(self, thetas: np.ndarray, margin: float) -> np.ndarray:
+        """(N,) sphere verdicts (:mod:`~neuroplan.sim.sphere_bounds`) of ``thetas`` (N, 7) against the
+        placed obstacle: +1 farther than ``margin`` (m), -1 within it, 0 unknown; all +1 without one."""
+        if self._box is None:
+            return np.ones(len(thetas), dtype=np.int8)
+        if self._box_frame is None:
+            self._box_frame = self.bounds.box_frame(*self._box)
+        return self.bounds.box_verdicts(thetas, self._box_frame, margin)
 
     def set_theta(self, theta: np.ndarray) -> None:
+        """Joints of the query copy to ``theta`` (7,)."""
+        theta = np.asarray(theta, dtype=np.float64)
+        key = theta.tobytes()
+        # Queries often follow each other at one configuration (FK, then collision, then cube
+        # distance); resetting to the very same joints would change nothing, and costs ~10 us.
+        if key == self._theta_key:
+            return
         w = self.world
-        targets = np.asarray(theta, dtype=np.float64).reshape(-1, 1).tolist()
-        pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, targets, physicsClientId=w.cid)
+        pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, theta.reshape(-1, 1).tolist(), physicsClientId=w.cid)
+        self._theta_key = key
 
     def axis_points(self, theta: np.ndarray) -> np.ndarray:
         """(M, 3) points along the robot's link-frame chain at ``theta`` (7,), all inside the robot."""
@@ -137,6 +161,7 @@ class QueryWorld:
         for _ in range(IK_ROUNDS):
             self.set_theta(theta)  # pybullet IK starts from the body's current joints
             sol = pb.calculateInverseKinematics(w.robot, MAGNET_LINK, target.tolist(), **kwargs)
+            self._theta_key = None  # whatever the solver left in the joints, the next set resets them
             theta = np.clip(np.asarray(sol[: len(ARM_JOINTS)], dtype=np.float64), self.lower, self.upper)
             pos, q = self.fk(theta)
             err = float(np.linalg.norm(pos - target))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from neuroplan.errors import NeuroplanError
-from neuroplan.sim.queries import quat_angle, yaw_box_distance
+from neuroplan.sim.queries import quat_angle
 from neuroplan.sim.scene import Scene, Setup
 from neuroplan.sim.world import rest_cube_xyz, tool_offset
 
@@ -34,7 +34,7 @@ START_CUBE_CLEARANCE = 0.05  # m, start arm to cube
 OBSTACLE_CUBE_MARGIN = 0.03  # m, box to cube: the cube stays graspable and never overlaps
 START_ATTEMPTS = 200
 OBSTACLE_ATTEMPTS = 40
-PREFILTER_SLACK = 1e-4  # m: the point prefilter rejects only boxes clearly within clearance
+PREFILTER_SLACK = 1e-4  # m: the sphere prefilter settles only boxes clearly off the clearance
 SETUP_ATTEMPTS = 60
 
 
@@ -145,20 +145,20 @@ def _sample_obstacle(
     cfg = scene.cfg
     half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0
     centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
-    # All draws at once, then a numpy prefilter: points inside the arm at the goal (where ~9 in 10
-    # draws hit it), and a box within clearance of one of them is certainly too close. Only the
-    # survivors get collision queries; the decisions are the same as querying every draw.
+    # All draws at once, then the collision spheres of the arm at the goal (where ~9 in 10 draws hit
+    # it) settle most draws without PyBullet: within clearance for sure (rejected) or beyond it for
+    # sure (no query). The decisions are the same as querying every draw.
     n = OBSTACLE_ATTEMPTS
     xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=(n, 3))
     xyz[:, 2] = np.maximum(xyz[:, 2], half[2])  # the box stands on (or floats above) the table
     yaw = rng.uniform(-np.pi, np.pi, size=n)
-    near = yaw_box_distance(scene.axis_points(theta_goal), xyz, yaw, half) < cfg.clearance - PREFILTER_SLACK
-    for k in np.flatnonzero(~near):
+    goal_ok = scene._yaw_box_verdicts(theta_goal, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
+    for k in np.flatnonzero(goal_ok >= 0):
         quat = yaw_quat(yaw[k])
         scene._set_query_scene(goal_xyz, goal_quat, xyz[k], quat)
         # Table and self contact of both configurations were checked without the box; only the box
         # is new. Most likely rejection first: the arm reaching down to the cube.
-        if not scene.clear_of_obstacle(theta_goal) or not scene.clear_of_obstacle(theta0):
+        if not (goal_ok[k] > 0 or scene.clear_of_obstacle(theta_goal)) or not scene.clear_of_obstacle(theta0):
             continue
         if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) >= OBSTACLE_CUBE_MARGIN:
             return xyz[k].copy(), quat

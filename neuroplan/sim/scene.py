@@ -348,6 +348,19 @@ class Scene:
         """Whether the robot at ``theta`` (7,) touches or penetrates the obstacle (static copy)."""
         return self._qry.penetrates(theta)
 
+    def obstacle_verdicts(self, thetas: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """(N,) int8 for ``thetas`` (N, 7), from the collision spheres alone: +1 where the robot is
+        surely farther than ``margin`` (m) from the obstacle (or there is none), -1 where it is surely
+        within it (PyBullet agrees: :mod:`~neuroplan.sim.sphere_bounds`), 0 where only the exact query
+        (:meth:`penetrates` for 0, :meth:`clear_of_obstacle` for the clearance) can tell."""
+        return self._qry.obstacle_verdicts(thetas, margin)
+
+    def _yaw_box_verdicts(
+        self, theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, margin: float, slack: float
+    ) -> np.ndarray:
+        """(B,) sphere verdicts of ``theta`` (7,) against candidate boxes (used by the sampler)."""
+        return self._qry.bounds.yaw_box_verdicts(theta, box_xyz, yaw, margin, slack)
+
     def _self_contact(self, theta: np.ndarray) -> bool:
         return self._qry.self_contact(theta)
 

@@ -82,4 +82,6 @@ def test_ray_executor_gives_the_local_shards_byte_for_byte(tiny_data, tiny, gen,
         assert again.keys() == first.keys() and again, name
         for part in first:
             assert again[part] == first[part], f"{name}/{part} differs between the local and the Ray executor"
-        assert (tmp_path / name / "meta.json").read_bytes() == (tiny_data.root / name / "meta.json").read_bytes()
+        assert (tmp_path / name / "meta.json").read_bytes() == (
+            tiny_data.root / name / "meta.json"
+        ).read_bytes()
