@@ -3,6 +3,8 @@
 # the TM test set; results: reports/metrics/ablations/<name>.json (+ MLflow), tabulated by the report.
 # `params:` overrides params.yaml (any section); `d3_limit`: train on the first n D3 trajectories
 # (shards are pure functions of their index, so that is the D3 of size n); `group`: a learning curve.
+# Settings run before tm.keep_best became the default (true) ended each phase on its last epoch;
+# the expert-consistency group says keep_best: false to compare with them.
 episodes: 200
 settings:
   tm5_margin0.02:
@@ -66,18 +68,19 @@ settings:
   # a regression model learns their average. Best of 4 plans (the shortest) and/or 200 shortcuts.
   tm5_expert_c1:
     variant: TM5
+    params: {tm: {keep_best: false}}
     group: expert consistency
   tm5_expert_c4:
     variant: TM5
-    params: {planner: {candidates: 4}}
+    params: {planner: {candidates: 4}, tm: {keep_best: false}}
     group: expert consistency
   tm5_expert_s200:
     variant: TM5
-    params: {planner: {shortcut_iterations: 200}}
+    params: {planner: {shortcut_iterations: 200}, tm: {keep_best: false}}
     group: expert consistency
   tm5_expert_c4_s200:
     variant: TM5
-    params: {planner: {candidates: 4, shortcut_iterations: 200}}
+    params: {planner: {candidates: 4, shortcut_iterations: 200}, tm: {keep_best: false}}
     group: expert consistency
   # The supervised val loss oscillates late in training (0.003-0.0045); the last epoch's weights
   # are one draw from that. Keep the best-validation epoch instead.

@@ -93,7 +93,7 @@ tm:
   w_goal: 3.0
   w_ef: 5.0
   stop_gradient: true
-  keep_best: false
+  keep_best: true
   lr: 0.001
   weight_decay: 0.0001
   batch_size: 64

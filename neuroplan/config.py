@@ -158,7 +158,9 @@ class TMConfig:
     w_goal: float = _f(3.0, "weight of L_goal", ge=0)
     w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
     stop_gradient: bool = _f(True, "detach the rectified target")
-    keep_best: bool = _f(False, "end a phase with its best-validation weights (else the last epoch's)")
+    # True: with the last epoch's weights the supervised TM5 got c 23.5 % / m 74.5 %, with the best
+    # validation epoch's c 15.0 % / m 85.0 % (same D3 and seed; ablations tm5_expert_c1, tm5_keep_best).
+    keep_best: bool = _f(True, "end a phase with its best-validation weights (else the last epoch's)")
     lr: float = _f(1e-4 * 10, "AdamW learning rate", gt=0, le=1)
     weight_decay: float = _f(1e-4, "AdamW weight decay", ge=0)
     batch_size: int = _f(64, "trajectories per batch", ge=1)

@@ -69,7 +69,10 @@ def toy_d3(n: int = 24, seed: int = 0) -> Trajectories:
     return Trajectories(np.arange(n), np.arange(n) % 2 == 1, states, actions)
 
 
-TM_CFG = TMConfig(n_timesteps=8, d_shared=16, lr=3e-3, batch_size=8, eval_every=2, eval_queries=6)
+# keep_best off: these tests follow the training loss to the last epoch.
+TM_CFG = TMConfig(
+    n_timesteps=8, d_shared=16, lr=3e-3, batch_size=8, eval_every=2, eval_queries=6, keep_best=False
+)
 VARIANT = VariantConfig(n_gru=1, d_gru=24, rectify_prior_scale=0.5)
 
 
