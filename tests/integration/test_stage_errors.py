@@ -85,6 +85,10 @@ def test_an_error_inside_a_shard_task_is_one_line_on_every_executor(tmp_path: Pa
     params.write_text(yaml.safe_dump(data))
     env = {**os.environ, "MLFLOW_TRACKING_URI": f"sqlite:///{tmp_path / 'mlflow.db'}"}
     env["NEUROPLAN_EXECUTOR"] = executor
+    if executor == "ray":
+        # Ray's first start on a machine announces the auth token it creates, once, on stderr.
+        warm = "import ray; ray.init(address='local', num_cpus=1, include_dashboard=False); ray.shutdown()"
+        subprocess.run([sys.executable, "-c", warm], capture_output=True, timeout=120, check=True)
     out = subprocess.run(
         [sys.executable, str(ROOT / "stages" / "trajectories.py"), "--params", str(params),
          "--d3", str(tmp_path / "d3"), "--tm-test", str(tmp_path / "tm_test"),
