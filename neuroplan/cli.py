@@ -135,9 +135,9 @@ def repro(
             p = load_params(params)
             check_store(p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd())
 
-    _guard(preflight)
     if executor not in EXECUTORS:
         _fail(ValueError(f"--executor {executor!r}: not one of {', '.join(EXECUTORS)}"))
+    _guard(preflight)
     cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
     # dvc.yaml's stage commands call `python`: make it this interpreter.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
