@@ -88,3 +88,26 @@ settings:
     variant: TM5
     params: {tm: {keep_best: true}}
     group: expert consistency
+  # TM3's priors (even spacing, no sharp angles, short paths) all pull towards the straight line,
+  # and TM3 keeps them at full weight through rectification: its plans stay within 2e-5 rad of
+  # uniform straight steps (reports/plots/tm/TM3_rectify.csv). The paper: the priors make the
+  # model "first learn geometrically meaningful trajectories before rectification becomes the main
+  # objective". So: the same prior phase, then rectification with the priors scaled down or off.
+  tm3_prior_scale0.1:
+    variant: TM3
+    params: {variants: {TM3: {rectify_prior_scale: 0.1}}}
+    group: priors (TM3)
+  tm3_prior_scale0:
+    variant: TM3
+    params: {variants: {TM3: {rectify_prior_scale: 0.0}}}
+    group: priors (TM3)
+  # The obstacle input at the current defaults (margin 0.10 expert, best-validation weights).
+  tm5_matrix:
+    variant: TM5
+    params: {tm: {obstacle_input: matrix}}
+    group: inputs
+  # Run-to-run spread of the default TM5 (best-validation weights): another training seed.
+  tm5_keep_best_seed1:
+    variant: TM5
+    params: {tm: {keep_best: true, seed: 1}}
+    group: expert consistency

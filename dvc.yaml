@@ -281,6 +281,68 @@ stages:
           cache: false
           persist: true
 
+  diagnose_fm:
+    cmd: python stages/diagnose_fm.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
+      --tm-test ${paths.tm_test} --metrics ${paths.metrics}/fm_signal.json
+    deps:
+      - neuroplan/artifacts.py
+      - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/execution.py
+      - neuroplan/evaluation/fm_signal.py
+      - neuroplan/executor.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/fm_signal_stage.py
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/world.py
+      - neuroplan/tracking.py
+      - neuroplan/training/__init__.py
+      - neuroplan/training/fm_im.py
+      - neuroplan/training/loop.py
+      - neuroplan/training/rectification.py
+      - stages/diagnose_fm.py
+      - ${paths.fm}
+      - ${paths.im}
+      - ${paths.fmim_test}
+      - ${paths.tm_test}
+    params:
+      - scene
+      - eval.episodes
+      - eval.max_repeats
+      - eval.tol_cfg
+      - tm.n_timesteps
+    metrics:
+      - ${paths.metrics}/fm_signal.json:
+          cache: false
+          persist: true
+
   tm_supervised:
     foreach: ${variants}
     do:
@@ -737,6 +799,7 @@ stages:
       - neuroplan/pipeline/report_stage.py
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/ablations.py
+      - neuroplan/reporting/fm_signal.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/report.py
       - neuroplan/reporting/tables.py

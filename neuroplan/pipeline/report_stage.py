@@ -96,6 +96,7 @@ def report_stage(
         plot_learning_curves(ablations, Path(figures_dir) / "learning_curves.png")
     figures = sorted(Path(figures_dir).glob("*.png"))
     notes = {**notes, "counts": data_counts}
+    signal_json = metrics_dir / "fm_signal.json"
     return write_report(
         out_dir,
         table1_frame(metrics_dir / "fm_im.json"),
@@ -106,4 +107,5 @@ def report_stage(
         reference_dir,
         notes,
         ablations,
+        _load_json(signal_json) if signal_json.is_file() else None,
     )

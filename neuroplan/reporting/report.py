@@ -24,6 +24,7 @@ import pandas as pd
 
 from neuroplan.artifacts import write_text
 from neuroplan.reporting.ablations import render_ablations
+from neuroplan.reporting.fm_signal import render_fm_signal
 from neuroplan.reporting.reference import MODELS, load_reference
 from neuroplan.reporting.tables import (
     EXPLOITATION_METRICS,
@@ -213,6 +214,7 @@ def write_report(
     reference_dir: Path,
     notes: dict,
     ablations: pd.DataFrame | None = None,
+    fm_signal: dict | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -226,7 +228,8 @@ def write_report(
     rt = render_timing(timing) if timing is not None else None
     rg = render_geometric(geometric) if geometric is not None else None
     ra = render_ablations(ablations) if ablations is not None else None
-    for rendered in (r1, r2, rt, rg, ra):
+    rs = render_fm_signal(fm_signal) if fm_signal is not None else None
+    for rendered in (r1, r2, rt, rg, ra, rs):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -245,6 +248,20 @@ def write_report(
             r1,
             "",
             "" if table1 is not None else "Ours: not available in this run (paper values only).",
+        ),
+        _section(
+            "Does the FM stop the arm where the box is?",
+            "The self-supervised signal, measured (`diagnose_fm` stage, "
+            "`neuroplan/evaluation/fm_signal.py`). Top: the FM's θ error on joints that the box "
+            "blocked (realised < half the commanded step) against a model that ignores the box; "
+            "*explained* = 1 − FM/naive. Bottom: straight joint-space lines from start to goal on "
+            "obstacle setups of the TM test set, executed in Cfg mode; the mean EE distance of the "
+            "executed and of the *rectified* waypoints from the line's own, and the collision head's "
+            "maximum probability along the line and along the setup's collision-free expert path. A "
+            "useful signal rectifies the free lines close to themselves and pushes the colliding ones "
+            "off, as the simulator does.",
+            rs,
+            "Not measured in this run.",
         ),
         _section(
             "Table 2 — simulator evaluation",

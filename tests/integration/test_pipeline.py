@@ -18,7 +18,15 @@ import yaml
 from dvc_project import BIN, Repro, TinyProject
 
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
-DATA_STAGES = ("transitions", "trajectories", "train_fm", "train_im", "evaluate_fm_im", "evaluate_baselines")
+DATA_STAGES = (
+    "transitions",
+    "trajectories",
+    "train_fm",
+    "train_im",
+    "evaluate_fm_im",
+    "diagnose_fm",
+    "evaluate_baselines",
+)
 
 pytestmark = pytest.mark.slow
 
@@ -96,6 +104,7 @@ def test_every_stage_output_exists(project: Project) -> None:
         "reports/metrics/fm.json",
         "reports/metrics/im.json",
         "reports/metrics/fm_im.json",
+        "reports/metrics/fm_signal.json",
         "reports/metrics/timing.csv",
         "reports/plots/fm_history.csv",
         "reports/plots/im_history.csv",
@@ -105,6 +114,7 @@ def test_every_stage_output_exists(project: Project) -> None:
         "reports/README.md",
         "reports/tables/table1_fm_im.md",
         "reports/tables/table2_sim.md",
+        "reports/tables/fm_signal.md",
         "dvc.lock",
     ]
     missing = [p for p in expected if not (d / p).is_file()]
@@ -116,6 +126,10 @@ def test_every_stage_output_exists(project: Project) -> None:
 
 def test_metrics_files_hold_numbers(project: Project) -> None:
     d = project.dir / "reports/metrics"
+    signal = json.loads((d / "fm_signal.json").read_text())
+    lines = signal["lines"]
+    assert lines["colliding_lines"]["n"] + lines["free_lines"]["n"] == 2  # eval.episodes (tiny)
+    assert signal["blocked_joints"]["blocked"]["n"] > 0
     tm1 = json.loads((d / "eval/TM1.json").read_text())
     assert set(tm1["sim"]) == {"cfg", "ee_ik"} or len(tm1["sim"]) == 2
     for per_setup in tm1["sim"].values():

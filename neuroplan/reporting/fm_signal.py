@@ -1,0 +1,103 @@
+"""The FM-signal table, from ``reports/metrics/fm_signal.json`` (:mod:`neuroplan.evaluation.fm_signal`).
+
+Two small tables in one: what the FM makes of blocked joints, and what the rectification and the
+collision head make of straight lines through the box against the simulator.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from neuroplan.reporting.tables import Rendered, _md_table, fmt, tex_escape
+
+_JOINT_ROWS = (
+    ("blocked", "blocked joints of colliding transitions"),
+    ("free_in_colliding", "freely moving joints of colliding transitions"),
+    ("non_colliding", "moving joints of non-colliding transitions"),
+)
+_LINE_ROWS = (
+    ("colliding_lines", "lines that collide (through the box)"),
+    ("free_lines", "lines that do not"),
+)
+
+
+def fm_signal_frame(metrics: dict) -> pd.DataFrame:
+    """One row per measured group: ``table, row, n`` and the group's numbers (NaN where absent)."""
+    rows = [{"table": "blocked_joints", "row": k, **metrics["blocked_joints"][k]} for k, _ in _JOINT_ROWS]
+    rows += [{"table": "lines", "row": k, **metrics["lines"][k]} for k, _ in _LINE_ROWS]
+    return pd.DataFrame(rows)
+
+
+def render_fm_signal(metrics: dict) -> Rendered:
+    """Markdown/CSV/LaTeX of both parts; the collision head's mean probabilities under the first."""
+    joints = metrics["blocked_joints"]
+    head1 = [
+        "Joint entries (FM/IM test set)",
+        "n",
+        "FM θ error (rad)",
+        "naive θ+a−θ' error (rad)",
+        "explained",
+    ]
+    body1 = [
+        [
+            label,
+            str(joints[k]["n"]),
+            fmt(joints[k]["fm_mae"], ".4f"),
+            fmt(joints[k]["naive_mae"], ".4f"),
+            fmt(joints[k]["explained"], ".2f"),
+        ]
+        for k, label in _JOINT_ROWS
+    ]
+    lines = metrics["lines"]
+    head2 = [
+        "Straight lines (TM test set, obstacle)",
+        "n",
+        "EE off the line: executed (m)",
+        "rectified (m)",
+        "p_col line",
+        "p_col expert",
+        "line above expert",
+    ]
+    body2 = [
+        [
+            label,
+            str(lines[k]["n"]),
+            fmt(lines[k]["dev_executed"], ".4f"),
+            fmt(lines[k]["dev_rectified"], ".4f"),
+            fmt(lines[k]["p_line"], ".3f"),
+            fmt(lines[k]["p_expert"], ".3f"),
+            fmt(lines[k]["through_above_beside"], ".2f"),
+        ]
+        for k, label in _LINE_ROWS
+    ]
+    col = joints.get("collision_p")
+    head_note = (
+        f"\nCollision head on the FM/IM test set: mean probability {col['collided']:.3f} on colliding "
+        f"transitions, {col['not_collided']:.3f} on the others.\n"
+        if col
+        else ""
+    )
+    markdown = (
+        _md_table(head1, body1, "l" + "r" * (len(head1) - 1))
+        + head_note
+        + "\n"
+        + _md_table(head2, body2, "l" + "r" * (len(head2) - 1))
+    )
+    csv = fm_signal_frame(metrics).to_csv(index=False, float_format="%.6g")
+
+    def tabular(head: list[str], body: list[list[str]]) -> str:
+        cells = [" & ".join(tex_escape(c).replace("θ", r"$\theta$") for c in r) for r in [head, *body]]
+        return (
+            "\\begin{tabular}{l"
+            + "r" * (len(head) - 1)
+            + "}\n"
+            + cells[0]
+            + " \\\\\n\\hline\n"
+            + (" \\\\\n".join(cells[1:]) + " \\\\\n\\end{tabular}\n")
+        )
+
+    latex = tabular(head1, body1) + "\n" + tabular(head2, body2)
+    return Rendered("fm_signal", "Does the FM stop the arm where the box is?", markdown, csv, latex)
+
+
+__all__ = ["fm_signal_frame", "render_fm_signal"]
