@@ -133,7 +133,7 @@ variants:
     supervised_epochs: 0
     prior_epochs: 20
     rectify_epochs: 60
-    rectify_prior_scale: 1.0
+    rectify_prior_scale: 0.0
     w_col: 0.0
   TM4:
     n_gru: 2

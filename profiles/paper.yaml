@@ -22,7 +22,7 @@ tm:
 variants:
   TM1: {n_gru: 1, d_gru: 256, rectify_epochs: 200}
   TM2: {n_gru: 2, d_gru: 768, rectify_epochs: 200}
-  TM3: {n_gru: 2, d_gru: 768, prior_epochs: 50, rectify_epochs: 150, rectify_prior_scale: 1.0}
+  TM3: {n_gru: 2, d_gru: 768, prior_epochs: 50, rectify_epochs: 150}
   TM4: {n_gru: 2, d_gru: 768, supervised_epochs: 50, rectify_epochs: 150}
   TM5: {n_gru: 2, d_gru: 768, supervised_epochs: 200}
   TM6: {n_gru: 1, d_gru: 256, rectify_epochs: 200, w_col: 5.0}
