@@ -111,8 +111,9 @@ def line_signal(
 
     Returns, for lines that collide in the simulator and for those that do not: their count, the
     mean collision score of the line and of the expert path, the fraction of setups where the line
-    scores higher (``through_above_beside``), and the mean EE distance (m) of the rectified and of
-    the executed waypoints from the line's waypoints (``dev_rectified``, ``dev_executed``).
+    scores higher (``through_above_beside``), the mean EE distance (m) of the rectified and of the
+    executed waypoints from the line's waypoints (``dev_rectified``, ``dev_executed``), and the mean
+    over waypoints of the largest joint difference (rad) of the rectified line (``theta_rectified``).
     """
     fm, im = fm.cpu().eval(), im.cpu().eval()
     has_head = hasattr(fm, "collision_logit")
@@ -132,6 +133,9 @@ def line_signal(
             row.setdefault("dev_rectified", []).append(
                 float(np.linalg.norm(rect[:, _EF] - states[1:-1, _EF], axis=1).mean())
             )
+            row.setdefault("theta_rectified", []).append(
+                float(np.abs(rect[:, _TH] - line[1:-1]).max(axis=1).mean())
+            )
             row.setdefault("dev_executed", []).append(
                 float(np.linalg.norm(ep.executed_xyz[:-1] - states[1:-1, _EF], axis=1).mean())
             )
@@ -140,7 +144,7 @@ def line_signal(
                 row.setdefault("p_line", []).append(through)
                 row.setdefault("p_expert", []).append(beside)
                 row.setdefault("through_above_beside", []).append(float(through > beside))
-    keys = ("dev_rectified", "dev_executed", "p_line", "p_expert", "through_above_beside")
+    keys = ("dev_rectified", "theta_rectified", "dev_executed", "p_line", "p_expert", "through_above_beside")
     return {
         name: {
             "n": len(rows[flag].get("dev_executed", [])),

@@ -115,6 +115,7 @@ def test_line_signal_splits_lines_by_the_simulator(setups: Trajectories) -> None
     assert free["dev_executed"] < 0.01 < col["dev_executed"]
     # An IM commanding nothing leaves the rectified arm at the start: far from both kinds of line.
     assert min(col["dev_rectified"], free["dev_rectified"]) > 0.02
+    assert min(col["theta_rectified"], free["theta_rectified"]) > 0.05
     assert np.isnan(col["p_line"])  # no collision head, no score
     again = line_signal(NaiveFM(), FreeIM(), setups, SceneConfig(), EvalConfig(), 10, episodes=12)
     assert json.dumps(again, sort_keys=True) == json.dumps(out, sort_keys=True)  # NaN-safe, exact

@@ -68,7 +68,8 @@ def test_report_without_results_still_shows_paper(tmp_path: Path) -> None:
 
 def _signal(explained: float) -> dict:
     joint = {"n": 3, "fm_mae": 0.01, "naive_mae": 0.03, "explained": explained}
-    line = {"n": 2, "dev_rectified": 0.07, "dev_executed": 0.05, "p_line": 0.9, "p_expert": float("nan")}
+    line = {"n": 2, "dev_rectified": 0.07, "theta_rectified": 0.4, "dev_executed": 0.05, "p_line": 0.9}
+    line["p_expert"] = float("nan")
     return {
         "blocked_joints": {"blocked": joint, "free_in_colliding": joint, "non_colliding": joint},
         "lines": {
@@ -83,8 +84,11 @@ def test_report_renders_the_fm_signal_section(tmp_path: Path) -> None:
     text = readme.read_text()
     section = text.split("## Does the FM stop the arm where the box is?")[1].split("## Table 2")[0]
     assert "| blocked joints of colliding transitions | 3 | 0.0100 | 0.0300 | 0.67 |" in section
-    assert "| lines that collide (through the box) | 2 | 0.0500 | 0.0700 | 0.900 | -- | 0.50 |" in section
-    assert "| lines that do not | 2 | 0.0500 | 0.0700 | 0.900 | -- | -- |" in section
+    assert (
+        "| lines that collide (through the box) | 2 | 0.0500 | 0.0700 | 0.400 | 0.900 | -- | 0.50 |"
+        in section
+    )
+    assert "| lines that do not | 2 | 0.0500 | 0.0700 | 0.400 | 0.900 | -- | -- |" in section
     assert "Collision head" not in section  # no head in these metrics
     csv = (tmp_path / "tables" / "fm_signal.csv").read_text().splitlines()
     assert csv[0].startswith("table,row,n,") and len(csv) == 6
