@@ -26,12 +26,11 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import Any, Literal, Protocol
+from typing import Any, Protocol
 
 from neuroplan.errors import ConfigError
 
 EXECUTORS = ("local", "ray")
-ExecutorName = Literal["local", "ray"]
 PARENT_POLL_S = 0.2  # how often a local worker checks that its parent is still alive
 RAY_TASK_RETRIES = 3  # retries of a task whose worker process died (Ray's default, made explicit)
 OnResult = Callable[[int, Any], None]
