@@ -111,3 +111,16 @@ settings:
     variant: TM5
     params: {tm: {keep_best: true, seed: 1}}
     group: expert consistency
+  # Parameterisation and loss weights of the small self-supervised model (TM1 1x64, 80 rectify epochs).
+  tm1_lr3e-4:
+    variant: TM1
+    params: {tm: {lr: 0.0003}}
+    group: parameterisation (TM1)
+  tm1_d128:
+    variant: TM1
+    params: {variants: {TM1: {d_gru: 128}}}
+    group: parameterisation (TM1)
+  tm1_wgoal1:
+    variant: TM1
+    params: {tm: {w_goal: 1.0}}
+    group: parameterisation (TM1)
