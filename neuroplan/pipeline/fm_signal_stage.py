@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from neuroplan.artifacts import write_json
+from neuroplan.artifacts import read_meta, write_json
 from neuroplan.config import EvalConfig, SceneConfig
 from neuroplan.data.schema import read_trajectories, read_transitions
 from neuroplan.names import CHECKPOINT
@@ -33,7 +33,13 @@ def diagnose_fm_stage(
 
     fm = load_checkpoint(fm_dir / CHECKPOINT, "fm")
     im = load_checkpoint(im_dir / CHECKPOINT, "im")
+    # What the pair was trained on, so that runs at other data scales tabulate side by side.
+    data = {
+        name: {"samples": int(read_meta(d)["counts"]["samples"])}
+        for name, d in (("fm", fm_dir), ("im", im_dir))
+    }
     metrics = {
+        "data": data,
         "blocked_joints": blocked_joint_errors(fm, read_transitions(test), scene_cfg.dq_max),
         "lines": line_signal(
             fm, im, read_trajectories(tm_test), scene_cfg, eval_cfg, n_timesteps, eval_cfg.episodes

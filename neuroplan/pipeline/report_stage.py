@@ -97,6 +97,14 @@ def report_stage(
     figures = sorted(Path(figures_dir).glob("*.png"))
     notes = {**notes, "counts": data_counts}
     signal_json = metrics_dir / "fm_signal.json"
+    signal = _load_json(signal_json) if signal_json.is_file() else None
+    # Other data scales (experiments); the pipeline's own run is one point of the curve.
+    scale = {}
+    for path in sorted((metrics_dir / "fm_scale").glob("*.json")):
+        run = _load_json(path)
+        scale[run["data"]["fm"]["samples"]] = run
+    if signal is not None and "data" in signal:
+        scale[signal["data"]["fm"]["samples"]] = signal
     return write_report(
         out_dir,
         table1_frame(metrics_dir / "fm_im.json"),
@@ -107,5 +115,6 @@ def report_stage(
         reference_dir,
         notes,
         ablations,
-        _load_json(signal_json) if signal_json.is_file() else None,
+        signal,
+        list(scale.values()),
     )

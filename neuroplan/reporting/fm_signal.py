@@ -102,4 +102,55 @@ def render_fm_signal(metrics: dict) -> Rendered:
     return Rendered("fm_signal", "Does the FM stop the arm where the box is?", markdown, csv, latex)
 
 
-__all__ = ["fm_signal_frame", "render_fm_signal"]
+def render_fm_scale(runs: list[dict]) -> Rendered:
+    """One row per FM/IM data scale (``runs``: fm_signal metrics with their ``data`` counts)."""
+    runs = sorted(runs, key=lambda r: r["data"]["fm"]["samples"])
+    head = [
+        "FM / IM transitions",
+        "blocked: explained",
+        "rectified EE off, free lines (m)",
+        "rectified EE off, colliding lines (m)",
+        "executed EE off, colliding lines (m)",
+        "p_col colliding / other transitions",
+    ]
+    body = []
+    for r in runs:
+        lines, col = r["lines"], r["blocked_joints"].get("collision_p")
+        body.append(
+            [
+                f"{r['data']['fm']['samples']:,} / {r['data']['im']['samples']:,}",
+                fmt(r["blocked_joints"]["blocked"]["explained"], ".2f"),
+                fmt(lines["free_lines"]["dev_rectified"], ".4f"),
+                fmt(lines["colliding_lines"]["dev_rectified"], ".4f"),
+                fmt(lines["colliding_lines"]["dev_executed"], ".4f"),
+                f"{col['collided']:.3f} / {col['not_collided']:.3f}" if col else "--",
+            ]
+        )
+    csv = pd.DataFrame(
+        [
+            {
+                "fm_samples": r["data"]["fm"]["samples"],
+                "im_samples": r["data"]["im"]["samples"],
+                "blocked_explained": r["blocked_joints"]["blocked"]["explained"],
+                "free_dev_rectified": r["lines"]["free_lines"]["dev_rectified"],
+                "colliding_dev_rectified": r["lines"]["colliding_lines"]["dev_rectified"],
+                "colliding_dev_executed": r["lines"]["colliding_lines"]["dev_executed"],
+            }
+            for r in runs
+        ]
+    ).to_csv(index=False, float_format="%.6g")
+    cells = [" & ".join(tex_escape(c) for c in row) for row in [head, *body]]
+    latex = (
+        "\\begin{tabular}{l"
+        + "r" * (len(head) - 1)
+        + "}\n"
+        + cells[0]
+        + " \\\\\n\\hline\n"
+        + " \\\\\n".join(cells[1:])
+        + " \\\\\n\\end{tabular}\n"
+    )
+    markdown = _md_table(head, body, "l" + "r" * (len(head) - 1))
+    return Rendered("fm_scale", "The FM signal against FM/IM data scale", markdown, csv, latex)
+
+
+__all__ = ["fm_signal_frame", "render_fm_scale", "render_fm_signal"]

@@ -24,7 +24,7 @@ import pandas as pd
 
 from neuroplan.artifacts import write_text
 from neuroplan.reporting.ablations import render_ablations
-from neuroplan.reporting.fm_signal import render_fm_signal
+from neuroplan.reporting.fm_signal import render_fm_scale, render_fm_signal
 from neuroplan.reporting.reference import MODELS, load_reference
 from neuroplan.reporting.tables import (
     EXPLOITATION_METRICS,
@@ -215,6 +215,7 @@ def write_report(
     notes: dict,
     ablations: pd.DataFrame | None = None,
     fm_signal: dict | None = None,
+    fm_scale: list[dict] | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -229,7 +230,8 @@ def write_report(
     rg = render_geometric(geometric) if geometric is not None else None
     ra = render_ablations(ablations) if ablations is not None else None
     rs = render_fm_signal(fm_signal) if fm_signal is not None else None
-    for rendered in (r1, r2, rt, rg, ra, rs):
+    rf = render_fm_scale(fm_scale) if fm_scale and len(fm_scale) > 1 else None
+    for rendered in (r1, r2, rt, rg, ra, rs, rf):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -262,6 +264,16 @@ def write_report(
             "off, as the simulator does.",
             rs,
             "Not measured in this run.",
+        ),
+        _section(
+            "The FM signal against FM/IM data scale",
+            "The same measurements for FM/IM pairs trained on other D1/D2 sizes (everything else "
+            "the default profile): `dvc exp run diagnose_fm -S data.d1_transitions=N -S "
+            "data.d2_transitions=N`, its `reports/metrics/fm_signal.json` kept in "
+            "`reports/metrics/fm_scale/` (docs/EXPERIMENTS.md). The simulator moves a free line "
+            "by about a millimetre; the rectification's offset on free lines is model error.",
+            rf,
+            "No other data scale measured (reports/metrics/fm_scale/).",
         ),
         _section(
             "Table 2 — simulator evaluation",

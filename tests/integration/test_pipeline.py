@@ -130,6 +130,7 @@ def test_metrics_files_hold_numbers(project: Project) -> None:
     lines = signal["lines"]
     assert lines["colliding_lines"]["n"] + lines["free_lines"]["n"] == 2  # eval.episodes (tiny)
     assert signal["blocked_joints"]["blocked"]["n"] > 0
+    assert signal["data"] == {"fm": {"samples": 400}, "im": {"samples": 400}}  # tiny D1 / D2
     tm1 = json.loads((d / "eval/TM1.json").read_text())
     assert set(tm1["sim"]) == {"cfg", "ee_ik"} or len(tm1["sim"]) == 2
     for per_setup in tm1["sim"].values():

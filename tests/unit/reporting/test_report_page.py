@@ -93,3 +93,20 @@ def test_report_renders_the_fm_signal_section(tmp_path: Path) -> None:
     csv = (tmp_path / "tables" / "fm_signal.csv").read_text().splitlines()
     assert csv[0].startswith("table,row,n,") and len(csv) == 6
     assert r"$\theta$" in (tmp_path / "tables" / "fm_signal.tex").read_text()
+
+
+def test_report_tabulates_fm_signal_against_data_scale(tmp_path: Path) -> None:
+    runs = []
+    for n, explained in ((60000, 0.64), (30000, 0.6)):
+        run = _signal(explained)
+        run["blocked_joints"]["collision_p"] = {"collided": 0.9, "not_collided": 0.2}
+        runs.append({"data": {"fm": {"samples": n}, "im": {"samples": n}}, **run})
+    readme = write_report(tmp_path, None, None, None, None, [], REFERENCE, {}, fm_scale=runs)
+    section = readme.read_text().split("## The FM signal against FM/IM data scale")[1].split("## ")[0]
+    rows = [r for r in section.splitlines() if r.startswith("| 30,000") or r.startswith("| 60,000")]
+    assert rows == [
+        "| 30,000 / 30,000 | 0.60 | 0.0700 | 0.0700 | 0.0500 | 0.900 / 0.200 |",
+        "| 60,000 / 60,000 | 0.64 | 0.0700 | 0.0700 | 0.0500 | 0.900 / 0.200 |",
+    ]
+    one = write_report(tmp_path / "one", None, None, None, None, [], REFERENCE, {}, fm_scale=runs[:1])
+    assert "No other data scale measured" in one.read_text()
