@@ -90,7 +90,12 @@ class PlannerConfig:
     # 3000: the expert's solved queries took <= 1.7k iterations (60 default obstacle setups), and a
     # hopeless query fails in ~0.2 s instead of running out the clock (docs/DECISIONS.md).
     max_iterations: int = _f(3000, "RRT-Connect iterations per query before giving up (reproducible)", ge=1)
-    timeout: float = _f(10.0, "wall-clock safety net per query (s); max_iterations limits", gt=0, le=600)
+    timeout: float = _f(
+        10.0,
+        "wall-clock cap per baseline / hybrid RRT-Connect query (s); the expert: max_iterations only",
+        gt=0,
+        le=600,
+    )
     shortcut_iterations: int = _f(60, "random shortcut attempts after planning", ge=0)
     candidates: int = _f(1, "expert plans per query; the shortest after shortcutting is kept", ge=1, le=32)
     checker: Literal["pybullet", "spheres"] = _f(

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pyarrow as pa
@@ -25,7 +25,6 @@ from neuroplan.errors import NeuroplanError
 REJECT_REASONS = (
     "no_ik",
     "planner_exhausted",
-    "planner_timeout",
     "too_long",
     "collision",
     "contact",
@@ -33,7 +32,12 @@ REJECT_REASONS = (
     "not_attached",
 )
 _CHECKERS: dict[str, object] = {}  # per process: see _sphere_checker
-_PLANNER_REJECTION = {"exhausted": "planner_exhausted", "timeout": "planner_timeout"}
+_PLANNER_REJECTION = {"exhausted": "planner_exhausted"}
+# The expert is bounded by planner.max_iterations alone, so D3 is a pure function of its seeds. Its
+# clock is only a runaway guard far above any real query (tens of ms to a few s), and running into
+# it is an error, never a rejection: with planner.timeout (10 s) as the clock, a heavily loaded
+# machine once recorded a timeout where an idle one planned (tiny D3, shard 2).
+EXPERT_CLOCK_S = 600.0
 _G_XYZ = STATE["g_xyz"].slice
 MARGIN_SLACK = 1e-3  # m: the start and goal stay strictly valid under the expert's clearance
 MARGIN_SLOPE = 0.15  # m per rad: how fast the expert's clearance grows away from start and goal
@@ -166,12 +170,18 @@ def expert_waypoints(scene, setup, cfg: PlannerConfig, seed: int) -> tuple[np.nd
 
     scene.load_setup(setup)  # the collision checker must see this setup's obstacle
     valid, batch = expert_validity(scene, setup, cfg)
+    clock = replace(cfg, timeout=EXPERT_CLOCK_S)
     best, status, plan_time = None, "exhausted", 0.0
     for k in range(cfg.candidates):
         s = candidate_seed(seed, k)
         res = plan_rrt_connect(
-            setup.theta0, setup.theta_goal, valid, cfg, s, scene.lower, scene.upper, is_valid_batch=batch
+            setup.theta0, setup.theta_goal, valid, clock, s, scene.lower, scene.upper, is_valid_batch=batch
         )
+        if res.status == "timeout":
+            raise NeuroplanError(
+                f"expert RRT-Connect ran {EXPERT_CLOCK_S:.0f} s without spending its "
+                f"{cfg.max_iterations} iterations (seed {s}); lower planner.max_iterations"
+            )
         plan_time += res.time_s
         if res.path is None:
             status = res.status if best is None else "ok"

@@ -57,7 +57,7 @@ def test_best_of_k_candidates_is_the_shortest_and_k1_is_the_plain_expert(scene) 
         plain, status, _ = expert_waypoints(scene, setup, one, seed=k)
         again, _, _ = expert_waypoints(scene, setup, one, seed=candidate_seed(k, 0))
         if plain is None:
-            assert again is None and status in ("exhausted", "timeout")
+            assert again is None and status == "exhausted"
             continue
         np.testing.assert_array_equal(plain, again)
         best, status, _ = expert_waypoints(scene, setup, four, seed=k)
@@ -68,3 +68,19 @@ def test_best_of_k_candidates_is_the_shortest_and_k1_is_the_plain_expert(scene) 
         compared += 1
     assert compared >= 2
     assert len({candidate_seed(7, k) for k in range(8)}) == 8
+
+
+def test_the_expert_ignores_the_wall_clock_and_errs_on_a_runaway(scene, monkeypatch) -> None:
+    """planner.timeout caps only the baseline: the expert's plan is the same under a 1 µs cap, so
+    a loaded machine cannot change D3; its own runaway guard stops with an error, not a rejection."""
+    import neuroplan.data.trajectories as trajectories
+    from neuroplan.errors import NeuroplanError
+
+    setup = sample_setup(scene, np.random.default_rng(5), with_obstacle=True)
+    plain, status, _ = expert_waypoints(scene, setup, PlannerConfig(), seed=1)
+    rushed, rushed_status, _ = expert_waypoints(scene, setup, PlannerConfig(timeout=1e-6), seed=1)
+    assert status == rushed_status == "ok"
+    np.testing.assert_array_equal(plain, rushed)
+    monkeypatch.setattr(trajectories, "EXPERT_CLOCK_S", 1e-6)
+    with pytest.raises(NeuroplanError, match="without spending its 3000 iterations"):
+        expert_waypoints(scene, setup, PlannerConfig(), seed=1)
