@@ -124,3 +124,7 @@ settings:
     variant: TM1
     params: {tm: {w_goal: 1.0}}
     group: parameterisation (TM1)
+  # The reference point of the parameterisation group: TM1 as the default profile has it.
+  tm1_default:
+    variant: TM1
+    group: parameterisation (TM1)
