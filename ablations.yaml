@@ -128,3 +128,12 @@ settings:
   tm1_default:
     variant: TM1
     group: parameterisation (TM1)
+  # The margin trend beyond the default: does a wider expert funnel keep lowering the supervised c%?
+  tm5_margin0.14:
+    variant: TM5
+    params: {planner: {margin: 0.14}}
+    group: margin
+  tm5_margin0.14_seed1:
+    variant: TM5
+    params: {planner: {margin: 0.14}, tm: {seed: 1}}
+    group: margin
