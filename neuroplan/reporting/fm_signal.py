@@ -21,6 +21,14 @@ _LINE_ROWS = (
 )
 
 
+def _tabular(head: list[str], body: list[list[str]]) -> str:
+    """A LaTeX tabular: the first column left-aligned, the rest right-aligned."""
+    cells = [" & ".join(tex_escape(c).replace("θ", r"$\theta$") for c in r) for r in [head, *body]]
+    rows = " \\\\\n".join(cells[1:])
+    spec = "l" + "r" * (len(head) - 1)
+    return f"\\begin{{tabular}}{{{spec}}}\n{cells[0]} \\\\\n\\hline\n{rows} \\\\\n\\end{{tabular}}\n"
+
+
 def fm_signal_frame(metrics: dict) -> pd.DataFrame:
     """One row per measured group: ``table, row, n`` and the group's numbers (NaN where absent)."""
     rows = [{"table": "blocked_joints", "row": k, **metrics["blocked_joints"][k]} for k, _ in _JOINT_ROWS]
@@ -87,18 +95,7 @@ def render_fm_signal(metrics: dict) -> Rendered:
     )
     csv = fm_signal_frame(metrics).to_csv(index=False, float_format="%.6g")
 
-    def tabular(head: list[str], body: list[list[str]]) -> str:
-        cells = [" & ".join(tex_escape(c).replace("θ", r"$\theta$") for c in r) for r in [head, *body]]
-        return (
-            "\\begin{tabular}{l"
-            + "r" * (len(head) - 1)
-            + "}\n"
-            + cells[0]
-            + " \\\\\n\\hline\n"
-            + (" \\\\\n".join(cells[1:]) + " \\\\\n\\end{tabular}\n")
-        )
-
-    latex = tabular(head1, body1) + "\n" + tabular(head2, body2)
+    latex = _tabular(head1, body1) + "\n" + _tabular(head2, body2)
     return Rendered("fm_signal", "Does the FM stop the arm where the box is?", markdown, csv, latex)
 
 
@@ -139,16 +136,7 @@ def render_fm_scale(runs: list[dict]) -> Rendered:
             for r in runs
         ]
     ).to_csv(index=False, float_format="%.6g")
-    cells = [" & ".join(tex_escape(c) for c in row) for row in [head, *body]]
-    latex = (
-        "\\begin{tabular}{l"
-        + "r" * (len(head) - 1)
-        + "}\n"
-        + cells[0]
-        + " \\\\\n\\hline\n"
-        + " \\\\\n".join(cells[1:])
-        + " \\\\\n\\end{tabular}\n"
-    )
+    latex = _tabular(head, body)
     markdown = _md_table(head, body, "l" + "r" * (len(head) - 1))
     return Rendered("fm_scale", "The FM signal against FM/IM data scale", markdown, csv, latex)
 
