@@ -386,6 +386,7 @@ stages:
         - tm.val_fraction
         - tm.keep_best
         - tm.obstacle_input
+        - tm.output
         - tm.w_init
         - tm.w_goal
         - tm.w_ef
@@ -446,6 +447,7 @@ stages:
         - tm.val_fraction
         - tm.keep_best
         - tm.obstacle_input
+        - tm.output
         - tm.w_init
         - tm.w_goal
         - tm.w_ef

@@ -51,7 +51,7 @@ planner:
   shortcut_iterations: 60
   candidates: 1
   checker: pybullet
-  margin: 0.1
+  margin: 0.14
 fm:
   trunk:
   - 512
@@ -102,6 +102,7 @@ tm:
   eval_queries: 200
   val_fraction: 0.1
   obstacle_input: quat
+  output: residual
   seed: 0
   priors:
     spacing: 1.0

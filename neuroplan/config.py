@@ -101,10 +101,11 @@ class PlannerConfig:
     checker: Literal["pybullet", "spheres"] = _f(
         "pybullet", "expert's collision check: PyBullet distances, or the batched sphere checker"
     )
-    # 0.10 m, not the planning clearance: imitating a path that grazes the box at 2 cm fails with any
-    # error above 2 cm; supervised TM5 went from c 68 % to 12 % (ablations.yaml, docs/DECISIONS.md).
+    # 0.14 m, not the planning clearance: imitating a path that grazes the box at 2 cm fails with any
+    # error above 2 cm; supervised TM5 went from c 68 % (0.02) to 15-24 % (0.10) and 9-11 % (0.14)
+    # (ablations.yaml, docs/DECISIONS.md).
     margin: float = _f(
-        0.10,
+        0.14,
         "obstacle distance the expert keeps where start and goal allow (m; >= scene.clearance)",
         ge=0,
         le=0.3,
@@ -176,6 +177,10 @@ class TMConfig:
     obstacle_input: Literal["quat", "matrix"] = _f(
         "quat",
         "obstacle orientation as the TM sees it: the state's quaternion only, or + its rotation matrix",
+    )
+    output: Literal["residual", "plain"] = _f(
+        "residual",
+        "theta / EE heads: a residual on the start->goal blend, or the values themselves (ablation)",
     )
     seed: int = _f(0, "training seed", ge=0)
     priors: PriorWeights = _f(PriorWeights(), "geometric prior weights")

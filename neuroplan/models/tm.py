@@ -11,6 +11,8 @@ Output parameterisation (a design decision; the paper does not fix it):
   is a normalised lerp on sign-aligned quaternions. The residual heads start near zero, so an untrained
   TM already proposes an evenly spaced joint-space line; training has to *earn* any deviation. This
   removes the trivial "learn where start and goal are" phase without constraining the solution space.
+  With ``plain_output=1`` (``tm.output: plain``, an ablation) these heads predict the values
+  themselves, from a standard initialisation, as the paper's figure draws it.
 - ``g_xyz``, ``g_R``, ``o_xyz``, ``o_R`` are copies of ``s_0``'s values plus a small learned residual: the
   scene does not move during a reach, so the model should not spend capacity re-deriving it. The
   "no obstacle" sentinel (-2) is returned exactly for queries without obstacle (as the FM does), so
@@ -42,7 +44,7 @@ from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 
 _BLEND_HEADS = ("theta", "ef_xyz", "ef_R")
 _COPY_HEADS = ("g_xyz", "g_R", "o_xyz", "o_R")
-CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps", "obstacle_matrix")
+CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps", "obstacle_matrix", "plain_output")
 _O_XYZ, _O_R = STATE["o_xyz"].slice, STATE["o_R"].slice
 _RESIDUAL_INIT_SCALE = 1e-3  # residual heads start at the blend / copy (a smooth, evenly spaced path)
 _MGT_INIT_BIAS = -3.0  # sigmoid(-3) ~ 0.05: magnet off along the path
@@ -95,19 +97,27 @@ class TrajectoryModel(nn.Module):
     """``TM(s_0, s_T) -> (ŝ_1 ... ŝ_{T-1})`` raw (mgt logit, unit quaternions)."""
 
     def __init__(
-        self, n_gru: int, d_gru: int, d_shared: int, n_timesteps: int, obstacle_matrix: int = 0
+        self,
+        n_gru: int,
+        d_gru: int,
+        d_shared: int,
+        n_timesteps: int,
+        obstacle_matrix: int = 0,
+        plain_output: int = 0,
     ) -> None:
         super().__init__()
         self.n_gru, self.d_gru, self.d_shared, self.n_timesteps = n_gru, d_gru, d_shared, n_timesteps
         self.obstacle_matrix = int(obstacle_matrix)  # 1: the box's rotation matrix is an extra input
+        self.plain_output = int(plain_output)  # 1: theta / ef heads predict values, not a residual
         in_dim = 2 * STATE_DIM + 9 * self.obstacle_matrix  # 58 (+ 9)
         # Input normalisation from training statistics; buffers so they travel in the state dict.
         self.in_norm = Normalizer(in_dim)
         self.gru = nn.GRU(in_dim, d_gru, num_layers=n_gru, batch_first=True)
         self.shared = nn.Linear(d_gru, d_shared)
         self.heads = nn.ModuleDict({h.name: nn.Linear(d_shared, h.size) for h in STATE_HEADS})
+        residual_heads = _COPY_HEADS if self.plain_output else (*_BLEND_HEADS, *_COPY_HEADS)
         with torch.no_grad():
-            for name in (*_BLEND_HEADS, *_COPY_HEADS):
+            for name in residual_heads:
                 self.heads[name].weight.mul_(_RESIDUAL_INIT_SCALE)
                 self.heads[name].bias.zero_()
             self.heads["mgt"].bias.fill_(_MGT_INIT_BIAS)
@@ -124,7 +134,8 @@ class TrajectoryModel(nn.Module):
     @classmethod
     def from_config(cls, cfg: dict) -> TrajectoryModel:
         """Rebuild from :meth:`config`'s dict (checkpoint builder); extra keys are ignored."""
-        return cls(**{k: int(cfg.get(k, 0)) for k in CONFIG_KEYS})  # older checkpoints: no matrix input
+        # Older checkpoints lack the later keys; 0 is what they were built with.
+        return cls(**{k: int(cfg.get(k, 0)) for k in CONFIG_KEYS})
 
     @torch.no_grad()
     def set_normalisation(self, s0: np.ndarray | torch.Tensor, sT: np.ndarray | torch.Tensor) -> None:
@@ -151,7 +162,9 @@ class TrajectoryModel(nn.Module):
             r = self.heads[head.name](z)  # (B, T-1, size)
             sl = STATE[head.name].slice
             x0, xT = s0[:, None, sl], sT[:, None, sl]  # (B, 1, size)
-            if head.name in _BLEND_HEADS:
+            if head.name in _BLEND_HEADS and self.plain_output:
+                y = soft_bound(r, self.theta_lo, self.theta_hi, LIMIT_MARGIN) if head.name == "theta" else r
+            elif head.name in _BLEND_HEADS:
                 if head.is_quaternion:
                     # Sign-align so the lerp takes the short way (q and -q are one rotation).
                     sign = torch.where((x0 * xT).sum(-1, keepdim=True) < 0, -1.0, 1.0)

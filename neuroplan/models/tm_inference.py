@@ -27,6 +27,7 @@ def tm_model_config(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
         "d_shared": tm_cfg.d_shared,
         "n_timesteps": tm_cfg.n_timesteps,
         "obstacle_matrix": int(tm_cfg.obstacle_input == "matrix"),
+        "plain_output": int(tm_cfg.output == "plain"),
     }
 
 

@@ -112,3 +112,29 @@ def test_obstacle_matrix_input_is_the_box_rotation_and_round_trips(tmp_path) -> 
     cfg = TMConfig(n_timesteps=5, d_shared=8, obstacle_input="matrix")
     loaded = load_tm(tmp_path / "m.pt", cfg, VariantConfig(n_gru=1, d_gru=8))
     torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
+
+
+def test_plain_output_predicts_theta_itself_inside_the_limits_and_round_trips(tmp_path) -> None:
+    from neuroplan.codec import THETA_LOWER, THETA_UPPER
+
+    torch.manual_seed(0)
+    model = TrajectoryModel(1, 8, 8, 5, plain_output=1)
+    s0, sT = _queries(6)
+    th = STATE["theta"].slice
+    out = model(s0, sT).detach()
+    alpha = (torch.arange(1, 6) / 6)[None, :, None]
+    blend = (1 - alpha) * s0[:, None, th] + alpha * sT[:, None, th]
+    # The heads start from a standard init, not at the blend: theta no longer follows the queries.
+    assert (out[..., th] - blend).abs().max() > 0.3
+    lo, hi = torch.as_tensor(THETA_LOWER), torch.as_tensor(THETA_UPPER)
+    assert bool(((out[..., th] >= lo) & (out[..., th] <= hi)).all())
+    g = STATE["g_xyz"].slice
+    assert (out[..., g] - s0[:, None, g]).abs().max() < 0.1  # the scene heads still copy s_0
+    model.set_normalisation(s0.numpy(), sT.numpy())
+    save_tm(tmp_path / "m.pt", model)
+    loaded = load_tm(
+        tmp_path / "m.pt",
+        TMConfig(n_timesteps=5, d_shared=8, output="plain"),
+        VariantConfig(n_gru=1, d_gru=8),
+    )
+    torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
