@@ -137,3 +137,13 @@ settings:
     variant: TM5
     params: {planner: {margin: 0.14}, tm: {seed: 1}}
     group: margin
+  # Output parameterisation: theta / EE heads as a residual on the start->goal line (default) or
+  # the values themselves (tm.output: plain), against tm1_default and tm5_margin0.14.
+  tm1_plain:
+    variant: TM1
+    params: {tm: {output: plain}}
+    group: parameterisation (TM1)
+  tm5_plain_margin0.14:
+    variant: TM5
+    params: {planner: {margin: 0.14}, tm: {output: plain}}
+    group: parameterisation (TM5)
