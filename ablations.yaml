@@ -147,3 +147,20 @@ settings:
     variant: TM5
     params: {planner: {margin: 0.14}, tm: {output: plain}}
     group: parameterisation (TM5)
+  # TM6 on the margin-0.14 run's D3 and TM test set (the pipeline's TM6 got c 29.5 / m 59.5 there,
+  # 18.0 / 71.0 on the b9f8369 run's): its spread, the collision weight and the epochs.
+  tm6_default:
+    variant: TM6
+    group: TM6 (margin-0.14 data)
+  tm6_seed1:
+    variant: TM6
+    params: {tm: {seed: 1}}
+    group: TM6 (margin-0.14 data)
+  tm6_wcol10:
+    variant: TM6
+    params: {variants: {TM6: {w_col: 10.0}}}
+    group: TM6 (margin-0.14 data)
+  tm6_rect160:
+    variant: TM6
+    params: {variants: {TM6: {rectify_epochs: 160}}}
+    group: TM6 (margin-0.14 data)
