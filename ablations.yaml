@@ -164,3 +164,19 @@ settings:
     variant: TM6
     params: {variants: {TM6: {rectify_epochs: 160}}}
     group: TM6 (margin-0.14 data)
+  tm6_wcol2.5:
+    variant: TM6
+    params: {variants: {TM6: {w_col: 2.5}}}
+    group: TM6 (margin-0.14 data)
+  tm6_2x256:
+    variant: TM6
+    params: {variants: {TM6: {n_gru: 2, d_gru: 256}}}
+    group: TM6 (margin-0.14 data)
+  tm6_lr2e-3:
+    variant: TM6
+    params: {tm: {lr: 0.002}}
+    group: TM6 (margin-0.14 data)
+  tm6_rect160_seed1:
+    variant: TM6
+    params: {variants: {TM6: {rectify_epochs: 160}}, tm: {seed: 1}}
+    group: TM6 (margin-0.14 data)
