@@ -157,7 +157,7 @@ variants:
     d_gru: 64
     supervised_epochs: 0
     prior_epochs: 0
-    rectify_epochs: 80
+    rectify_epochs: 160
     rectify_prior_scale: 0.0
     w_col: 5.0
 eval:

@@ -213,7 +213,7 @@ _DEFAULT_VARIANTS = {
     "TM3": {"n_gru": 2, "d_gru": 256, "prior_epochs": 20, "rectify_epochs": 60},
     "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 20, "rectify_epochs": 60},
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
-    "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 80, "w_col": 5.0},
+    "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0},
 }
 
 
