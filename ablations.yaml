@@ -168,10 +168,6 @@ settings:
     variant: TM6
     params: {variants: {TM6: {w_col: 2.5}}}
     group: TM6 (margin-0.14 data)
-  tm6_2x256:
-    variant: TM6
-    params: {variants: {TM6: {n_gru: 2, d_gru: 256}}}
-    group: TM6 (margin-0.14 data)
   tm6_lr2e-3:
     variant: TM6
     params: {tm: {lr: 0.002}}
