@@ -176,3 +176,8 @@ settings:
     variant: TM6
     params: {variants: {TM6: {rectify_epochs: 160}}, tm: {seed: 1}}
     group: TM6 (margin-0.14 data)
+  # TM6's validation loss was still falling at 160 epochs; does TM1's regime gain the same way?
+  tm1_rect160:
+    variant: TM1
+    params: {variants: {TM1: {rectify_epochs: 160}}}
+    group: parameterisation (TM1)
