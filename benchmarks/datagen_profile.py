@@ -1,0 +1,86 @@
+"""Where a D2 transition's time goes: one D2-style shard (one transition per setup) under cProfile.
+
+Prints the cumulative time of the generator's parts (setup sampling, the episode start with its
+contact search and back-off, the simulator step, ...) as seconds and as a share of the shard, plus
+the rate with and without the profiler. cProfile adds overhead to every Python call, so the shares
+are a guide, and the unprofiled rate is the figure to compare with ``benchmarks/datagen.py``.
+
+Run: ``.venv/bin/python benchmarks/datagen_profile.py [--transitions 3000] [--steps-per-setup 1]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import time
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from neuroplan.config import DataConfig, SceneConfig
+from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+
+# (label, function name as cProfile reports it) in the order of one episode.
+PARTS = (
+    ("sample a setup", "sample_setup"),
+    ("  goal and its IK", "_sample_goal"),
+    ("  start configuration", "_sample_start"),
+    ("  obstacle pose", "_sample_obstacle"),
+    ("load the setup", "load_setup"),
+    ("episode start", "_episode_start"),
+    ("  contact search", "_contact_start"),
+    ("    back-off to contact", "_back_off"),
+    ("simulator step", "step"),
+    ("state read-out", "state"),
+    ("Parquet table", "transitions_table"),
+)
+
+
+def _job(n: int, steps: int) -> TransitionJob:
+    data = DataConfig()
+    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
+    return TransitionJob(SceneConfig(), n, n, steps, mixed, data.magnet_fraction)
+
+
+def _cumulative(stats: pstats.Stats) -> dict[str, float]:
+    """Cumulative seconds per function name, summed over files (names here are unique enough)."""
+    out: dict[str, float] = {}
+    for (path, _, name), (_, _, _, cum, _) in stats.stats.items():  # type: ignore[attr-defined]
+        if "neuroplan" in path:
+            out[name] = out.get(name, 0.0) + cum
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--transitions", type=int, default=3000)
+    ap.add_argument("--steps-per-setup", type=int, default=1, help="1 = D2; D1 uses several")
+    args = ap.parse_args()
+    job = _job(args.transitions, args.steps_per_setup)
+    generate_transition_shard(_job(50, args.steps_per_setup), 0, np.random.SeedSequence(0))  # warm-up
+    start = time.perf_counter()
+    generate_transition_shard(job, 0, np.random.SeedSequence(1))
+    plain = time.perf_counter() - start
+    profiler = cProfile.Profile()
+    start = time.perf_counter()
+    profiler.runcall(generate_transition_shard, job, 0, np.random.SeedSequence(1))
+    profiled = time.perf_counter() - start
+    cum = _cumulative(pstats.Stats(profiler))
+    table = Table(title=f"{args.transitions} transitions, {args.steps_per_setup} per setup, one core")
+    for col in ("part", "seconds (profiled)", "share"):
+        table.add_column(col, justify="left" if col == "part" else "right")
+    for label, name in PARTS:
+        sec = cum.get(name, 0.0)
+        table.add_row(label, f"{sec:.2f}", f"{sec / profiled:.0%}")
+    console = Console()
+    console.print(table)
+    console.print(
+        f"rate: {args.transitions / plain:,.0f} transitions/s unprofiled, "
+        f"{args.transitions / profiled:,.0f} under cProfile"
+    )
+
+
+if __name__ == "__main__":
+    main()
