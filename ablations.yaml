@@ -42,11 +42,11 @@ settings:
     group: self_supervised
   tm6_wcol1:
     variant: TM6
-    params: {variants: {TM6: {w_col: 1.0}}}
+    params: {variants: {TM6: {rectify_epochs: 80, w_col: 1.0}}}  # 80: the default when run
     group: self_supervised
   tm6_wcol5:
     variant: TM6
-    params: {variants: {TM6: {w_col: 5.0}}}
+    params: {variants: {TM6: {rectify_epochs: 80, w_col: 5.0}}}  # 80: the default when run
     group: self_supervised
   # Model input: the box's rotation matrix beside its quaternion (its corners become linear in the input).
   tm5_m06_matrix:
@@ -148,17 +148,20 @@ settings:
     params: {planner: {margin: 0.14}, tm: {output: plain}}
     group: parameterisation (TM5)
   # TM6 on the margin-0.14 run's D3 and TM test set (the pipeline's TM6 got c 29.5 / m 59.5 there,
-  # 18.0 / 71.0 on the b9f8369 run's): its spread, the collision weight and the epochs.
+  # 18.0 / 71.0 on the b9f8369 run's): its spread, the collision weight and the epochs. They ran
+  # when TM6's default was 80 rectify epochs (their JSON records no override); the settings now pin
+  # the 80 so that a rerun trains what was measured.
   tm6_default:
     variant: TM6
+    params: {variants: {TM6: {rectify_epochs: 80}}}
     group: TM6 (margin-0.14 data)
   tm6_seed1:
     variant: TM6
-    params: {tm: {seed: 1}}
+    params: {variants: {TM6: {rectify_epochs: 80}}, tm: {seed: 1}}
     group: TM6 (margin-0.14 data)
   tm6_wcol10:
     variant: TM6
-    params: {variants: {TM6: {w_col: 10.0}}}
+    params: {variants: {TM6: {rectify_epochs: 80, w_col: 10.0}}}
     group: TM6 (margin-0.14 data)
   tm6_rect160:
     variant: TM6
@@ -166,11 +169,11 @@ settings:
     group: TM6 (margin-0.14 data)
   tm6_wcol2.5:
     variant: TM6
-    params: {variants: {TM6: {w_col: 2.5}}}
+    params: {variants: {TM6: {rectify_epochs: 80, w_col: 2.5}}}
     group: TM6 (margin-0.14 data)
   tm6_lr2e-3:
     variant: TM6
-    params: {tm: {lr: 0.002}}
+    params: {variants: {TM6: {rectify_epochs: 80}}, tm: {lr: 0.002}}
     group: TM6 (margin-0.14 data)
   tm6_rect160_seed1:
     variant: TM6
