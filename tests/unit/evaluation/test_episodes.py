@@ -18,6 +18,9 @@ from neuroplan.planning import interpolate
 
 CFG = SceneConfig()
 EVAL = EvalConfig(hybrid_budget=5.0)  # generous: no hybrid outcome may hinge on the clock
+# Every RRT-Connect row must be planned, so that the frames compare plans. At the default margin
+# (0.14 m) setup 2 of these five exhausts its iterations (deterministically, in < 1 s); at 0.10 all plan.
+PLANNER = PlannerConfig(margin=0.10)
 WALL_CLOCK = ["hybrid_time_s"]
 
 
@@ -39,8 +42,8 @@ def specs(tmp_path_factory: pytest.TempPathFactory) -> list[EpisodeSpec]:
 def _jobs() -> list[EpisodeJob]:
     return [
         EpisodeJob("interpolation", "line", CFG, EVAL),
-        EpisodeJob("rrt_connect", "rrt", CFG, EVAL, PlannerConfig(), ("cfg",)),
-        EpisodeJob("line+hybrid", "hybrid", CFG, EVAL, PlannerConfig(), ("cfg",)),
+        EpisodeJob("rrt_connect", "rrt", CFG, EVAL, PLANNER, ("cfg",)),
+        EpisodeJob("line+hybrid", "hybrid", CFG, EVAL, PLANNER, ("cfg",)),
     ]
 
 
