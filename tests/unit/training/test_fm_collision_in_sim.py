@@ -8,14 +8,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from neuroplan.codec import STATE, encode_action
+from neuroplan.codec import encode_action
 from neuroplan.config import FMConfig, SceneConfig, TrainConfig
 from neuroplan.data.tables import COLLIDING, NON_COLLIDING, Transitions
+from neuroplan.evaluation.fm_signal import _collision_score  # max p_col along a path, as the stage scores it
 from neuroplan.models import load_checkpoint
+from neuroplan.planning import interpolate
 from neuroplan.sim import Scene, Setup, sample_setup
 from neuroplan.training import train_fm
 
-_TH = STATE["theta"].slice
 WAYPOINTS = 40  # steps of ~0.05 rad along a start->goal line
 NEAR_BOX = 0.015  # m: every other training start lies this close to the box
 ROWS = 1500
@@ -23,8 +24,7 @@ ROWS = 1500
 
 def _line(setup: Setup, shift: float) -> np.ndarray:
     """(WAYPOINTS, 7) the start->goal joint line with joint 0 (the base) turned by ``shift`` rad."""
-    a = np.linspace(0.0, 1.0, WAYPOINTS)[:, None]
-    th = (1 - a) * setup.theta0 + a * setup.theta_goal
+    th = interpolate(setup.theta0, setup.theta_goal, n=WAYPOINTS)
     th[:, 0] += shift
     return th
 
@@ -77,15 +77,6 @@ def _path_states(scene: Scene, thetas: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def _max_collision_p(fm: torch.nn.Module, states: np.ndarray) -> float:
-    """Max over the path's steps of p(collided | s_k, theta_{k+1} - theta_k)."""
-    st = torch.as_tensor(states).float()
-    dth = st[1:, _TH] - st[:-1, _TH]
-    action = torch.cat([dth, torch.zeros_like(dth[:, :1])], dim=1)  # (L-1, 8), magnet unchanged
-    with torch.no_grad():
-        return float(torch.sigmoid(fm.collision_logit(st[:-1], action)).max())
-
-
 def test_a_trained_collision_head_scores_the_path_through_the_box_above_the_one_beside_it(
     tmp_path: Path,
 ) -> None:
@@ -104,6 +95,7 @@ def test_a_trained_collision_head_scores_the_path_through_the_box_above_the_one_
         progress=False,
     )
     fm = load_checkpoint(tmp_path / "model.pt", "fm")
-    p_through, p_beside = _max_collision_p(fm, through), _max_collision_p(fm, beside)
+    with torch.no_grad():  # the stage scores paths under no_grad too
+        p_through, p_beside = _collision_score(fm, through), _collision_score(fm, beside)
     # Measured: 0.55 against 0.02. The bound leaves room for other platforms' float noise.
     assert p_through > max(0.25, 5 * p_beside), (p_through, p_beside)
