@@ -12,7 +12,7 @@ import pybullet as pb
 from neuroplan.codec import canonical_quat
 from neuroplan.config import SceneConfig
 from neuroplan.sim.sphere_bounds import SphereBounds
-from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, build_world
+from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, build_robot_only, build_world
 
 # Contact points within this signed distance (m) count as touching; the manifold also keeps
 # not-yet-touching points (distance > 0), which must not count.
@@ -81,9 +81,11 @@ class QueryWorld:
         self._box: tuple[np.ndarray, np.ndarray] | None = None  # placed obstacle pose
         self._box_frame: np.ndarray | None = None  # its (4, 4) inverse, made on first use
         self._theta_key: bytes | None = None  # the joints last set (bytes of the float64 array)
+        self._self_cid, self._self_robot = build_robot_only(cfg)  # for self_contact alone
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.world.cid)
+        pb.disconnect(physicsClientId=self._self_cid)
 
     def place(
         self,
@@ -94,6 +96,16 @@ class QueryWorld:
     ) -> None:
         """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy."""
         place(self.world, goal_xyz, goal_quat, obs_xyz, obs_quat)
+        self._note_obstacle(obs_xyz, obs_quat)
+
+    def move_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
+        """Obstacle pose (3,)+(4,) of the query copy; the cube stays where it is."""
+        pb.resetBasePositionAndOrientation(
+            self.world.obstacle, obs_xyz, obs_quat, physicsClientId=self.world.cid
+        )
+        self._note_obstacle(obs_xyz, obs_quat)
+
+    def _note_obstacle(self, obs_xyz: np.ndarray | None, obs_quat: np.ndarray | None) -> None:
         self.has_obstacle = obs_xyz is not None
         # Most placements are never asked for verdicts: the box frame is made on first use only.
         self._box = None if obs_xyz is None else (np.array(obs_xyz), np.array(obs_quat))
@@ -174,10 +186,11 @@ class QueryWorld:
 
     def self_contact(self, theta: np.ndarray) -> bool:
         """Whether two non-adjacent robot links touch at ``theta`` (7,)."""
-        w = self.world
-        self.set_theta(theta)
-        pb.performCollisionDetection(physicsClientId=w.cid)
-        pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.robot, physicsClientId=w.cid)
+        cid, robot = self._self_cid, self._self_robot
+        theta = np.asarray(theta, dtype=np.float64)
+        pb.resetJointStatesMultiDof(robot, ARM_JOINTS, theta.reshape(-1, 1).tolist(), physicsClientId=cid)
+        pb.performCollisionDetection(physicsClientId=cid)
+        pts = pb.getContactPoints(bodyA=robot, bodyB=robot, physicsClientId=cid)
         return any(pt[8] <= TOUCH_TOL for pt in pts)
 
     def _near_box(self, clearance: float | None = None) -> bool:

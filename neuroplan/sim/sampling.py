@@ -155,7 +155,7 @@ def _sample_obstacle(
     goal_ok = scene._yaw_box_verdicts(theta_goal, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
     for k in np.flatnonzero(goal_ok >= 0):
         quat = yaw_quat(yaw[k])
-        scene._set_query_scene(goal_xyz, goal_quat, xyz[k], quat)
+        scene._move_query_obstacle(xyz[k], quat)
         # Table and self contact of both configurations were checked without the box; only the box
         # is new. Most likely rejection first: the arm reaching down to the cube.
         if not (goal_ok[k] > 0 or scene.clear_of_obstacle(theta_goal)) or not scene.clear_of_obstacle(theta0):

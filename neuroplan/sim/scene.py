@@ -361,6 +361,10 @@ class Scene:
         """(B,) sphere verdicts of ``theta`` (7,) against candidate boxes (used by the sampler)."""
         return self._qry.bounds.yaw_box_verdicts(theta, box_xyz, yaw, margin, slack)
 
+    def _move_query_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
+        """Move the query copy's obstacle only (sampling; :meth:`_restore_query_scene` undoes it)."""
+        self._qry.move_obstacle(obs_xyz, obs_quat)
+
     def _self_contact(self, theta: np.ndarray) -> bool:
         return self._qry.self_contact(theta)
 

@@ -118,17 +118,7 @@ def build_world(cfg: SceneConfig, mode: int = pb.DIRECT, dynamic: bool = True) -
     plane = pb.loadURDF(str(Path(pybullet_data.getDataPath()) / "plane.urdf"), physicsClientId=cid)
     # Plain light table instead of the blue checker texture, so the blue box stands out in renders.
     pb.changeVisualShape(plane, -1, textureUniqueId=-1, rgbaColor=COLOUR_TABLE, physicsClientId=cid)
-    with tempfile.TemporaryDirectory(prefix="neuroplan_urdf_") as tmp:
-        path = Path(tmp) / "iiwa_magnet.urdf"
-        path.write_text(_robot_urdf(cfg))
-        robot = pb.loadURDF(
-            str(path),
-            basePosition=(0.0, 0.0, 0.0),
-            useFixedBase=True,
-            # Self-collision between non-adjacent links (query copy only, see above).
-            flags=0 if dynamic else pb.URDF_USE_SELF_COLLISION,
-            physicsClientId=cid,
-        )
+    robot = _load_robot(cid, cfg, self_collision=not dynamic)  # query copy only, see above
     for link in range(-1, FLANGE_LINK + 1):
         pb.changeVisualShape(robot, link, rgbaColor=COLOUR_ROBOT, physicsClientId=cid)
     infos = [pb.getJointInfo(robot, j, physicsClientId=cid) for j in ARM_JOINTS]
@@ -166,6 +156,39 @@ def build_world(cfg: SceneConfig, mode: int = pb.DIRECT, dynamic: bool = True) -
                 body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid
             )
     return World(cid, plane, robot, cube, obstacle, lower, upper)
+
+
+def build_robot_only(cfg: SceneConfig) -> tuple[int, int]:
+    """(client id, robot id) of a new DIRECT client holding only the robot, with self-collision.
+
+    Self-contact queries run here rather than in the query copy: its collision detection would also
+    compute every robot-box, robot-table and robot-cube manifold, which near the box triples the
+    cost; the self pairs, and so the answer, are the same.
+    """
+    cid = pb.connect(pb.DIRECT)
+    if cid < 0:
+        raise RuntimeError("could not start a PyBullet client")
+    pb.setPhysicsEngineParameter(
+        contactBreakingThreshold=QUERY_BREAKING_THRESHOLD,
+        deterministicOverlappingPairs=1,
+        physicsClientId=cid,
+    )
+    return cid, _load_robot(cid, cfg, self_collision=True)
+
+
+def _load_robot(cid: int, cfg: SceneConfig, self_collision: bool) -> int:
+    """Body id of the iiwa + magnet, base fixed at the origin, in client ``cid``; ``self_collision``:
+    non-adjacent links collide with each other."""
+    with tempfile.TemporaryDirectory(prefix="neuroplan_urdf_") as tmp:
+        path = Path(tmp) / "iiwa_magnet.urdf"
+        path.write_text(_robot_urdf(cfg))
+        return pb.loadURDF(
+            str(path),
+            basePosition=(0.0, 0.0, 0.0),
+            useFixedBase=True,
+            flags=pb.URDF_USE_SELF_COLLISION if self_collision else 0,
+            physicsClientId=cid,
+        )
 
 
 def flush_contacts(world: World) -> None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pybullet as pb
 
 from neuroplan.config import SceneConfig
-from neuroplan.sim import Scene, Setup
+from neuroplan.sim import Scene, Setup, sample_setup
+from neuroplan.sim.queries import TOUCH_TOL
 
 CFG = SceneConfig()
 ID_QUAT = np.array([0.0, 0.0, 0.0, 1.0])
@@ -89,3 +91,24 @@ def test_self_collision_is_separate_from_obstacle_and_table(scene: Scene) -> Non
     assert any(r.self_collision for r in results)
     assert not any(r.collided for r in results)
     assert scene.collision_free(ok)  # the clear start really is clear
+
+
+def test_self_contact_client_agrees_with_the_query_copy_next_to_the_box(scene: Scene) -> None:
+    """``self_contact`` runs in a robot-only client; the query copy, with table, cube and box placed,
+    finds the very same self pairs (here at configurations touching the box, and self-colliding ones)."""
+    rng = np.random.default_rng(11)
+    setup = sample_setup(scene, np.random.default_rng(2), with_obstacle=True)
+    scene.load_setup(setup)
+    qry = scene._qry
+    thetas = [(setup.theta0 + setup.theta_goal) / 2 + rng.normal(0, 0.4, 7) for _ in range(150)]
+    thetas += [rng.uniform(scene.lower, scene.upper) for _ in range(150)]
+    near_box = seen = 0
+    for theta in np.clip(thetas, scene.lower, scene.upper):
+        qry.set_theta(theta)
+        pb.performCollisionDetection(physicsClientId=qry.world.cid)
+        pts = pb.getContactPoints(bodyA=qry.world.robot, bodyB=qry.world.robot, physicsClientId=qry.world.cid)
+        expected = any(pt[8] <= TOUCH_TOL for pt in pts)
+        assert scene._self_contact(theta) == expected
+        near_box += scene.penetrates(theta)
+        seen += expected
+    assert near_box >= 10 and seen >= 10  # both kinds of configuration were exercised
