@@ -120,13 +120,12 @@ class SphereBounds:
     ) -> np.ndarray:
         """(B,) verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
         each rotated by ``yaw`` (B,) rad about world z."""
-        p = self.centres(np.asarray(theta, dtype=np.float64)[None], np.eye(4))[:, :, 0]  # (8 W, 3)
-        homogeneous = np.concatenate([p.T, np.ones((1, len(p)))])  # (4, 8 W)
-        c, s = np.cos(yaw), np.sin(yaw)
-        x, y, z = box_xyz[:, 0], box_xyz[:, 1], box_xyz[:, 2]
-        world_to_box = np.zeros((len(yaw), 3, 4))  # [R^T | -R^T xyz] of the yaw rotations
-        world_to_box[:, 0, 0], world_to_box[:, 0, 1], world_to_box[:, 0, 3] = c, s, -(c * x + s * y)
-        world_to_box[:, 1, 0], world_to_box[:, 1, 1], world_to_box[:, 1, 3] = -s, c, s * x - c * y
-        world_to_box[:, 2, 2], world_to_box[:, 2, 3] = 1.0, -z
-        local = world_to_box @ homogeneous  # (B, 3, 8 W)
-        return self._verdicts(np.swapaxes(self._squared_excess(local), 0, 1), margin, slack)
+        px, py, pz = self.centres(np.asarray(theta, dtype=np.float64)[None], np.eye(4))[:, :, 0].T  # (8 W,)
+        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]  # (B, 1)
+        dx, dy = px - box_xyz[:, 0, None], py - box_xyz[:, 1, None]  # (B, 8 W) in world axes
+        # Box-frame coordinates R^T (p - xyz) of the yaw rotations, folded into the excess directly.
+        ex = np.maximum(np.abs(c * dx + s * dy) - self.half[0], 0.0)
+        ey = np.maximum(np.abs(c * dy - s * dx) - self.half[1], 0.0)
+        ez = np.maximum(np.abs(pz - box_xyz[:, 2, None]) - self.half[2], 0.0)
+        d2 = ex * ex + ey * ey + ez * ez  # (B, 8 W)
+        return self._verdicts(d2.T, margin, slack)
