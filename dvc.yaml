@@ -578,6 +578,65 @@ stages:
             cache: false
             persist: true
 
+  obstacle_input:
+    foreach: ${variants}
+    do:
+      cmd: python stages/obstacle_input.py --variant ${key} --model ${paths.tm}/${key}/final
+        --tm-test ${paths.tm_test} --metrics ${paths.metrics}/obstacle_input/${key}.json
+      deps:
+        - neuroplan/artifacts.py
+        - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/data/trajectories.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/episodes.py
+        - neuroplan/evaluation/execution.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/hybrid.py
+        - neuroplan/evaluation/obstacle_input.py
+        - neuroplan/evaluation/polyline.py
+        - neuroplan/evaluation/sim_metrics.py
+        - neuroplan/executor.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/eval_stages.py
+        - neuroplan/pipeline/obstacle_input_stage.py
+        - neuroplan/planning
+        - neuroplan/reporting/__init__.py
+        - neuroplan/reporting/trajectory_figures.py
+        - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/world.py
+        - neuroplan/tracking.py
+        - stages/obstacle_input.py
+        - ${paths.tm}/${key}/final
+        - ${paths.tm_test}
+      params:
+        - scene
+        - eval.episodes
+        - eval.seed
+        - eval.max_repeats
+        - eval.tol_cfg
+      metrics:
+        - ${paths.metrics}/obstacle_input/${key}.json:
+            cache: false
+            persist: true
+
   evaluate_baselines:
     cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test} --out ${paths.eval}/baselines
       --metrics ${paths.metrics}/eval/baselines.json
@@ -802,6 +861,7 @@ stages:
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/ablations.py
       - neuroplan/reporting/fm_signal.py
+      - neuroplan/reporting/obstacle_input.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/report.py
       - neuroplan/reporting/tables.py

@@ -105,6 +105,7 @@ def report_stage(
         scale[run["data"]["fm"]["samples"]] = run
     if signal is not None and "data" in signal:
         scale[signal["data"]["fm"]["samples"]] = signal
+    obstacle_input = {p.stem: _load_json(p) for p in sorted((metrics_dir / "obstacle_input").glob("*.json"))}
     return write_report(
         out_dir,
         table1_frame(metrics_dir / "fm_im.json"),
@@ -117,4 +118,5 @@ def report_stage(
         ablations,
         signal,
         list(scale.values()),
+        obstacle_input or None,
     )

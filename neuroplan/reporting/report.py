@@ -25,6 +25,7 @@ import pandas as pd
 from neuroplan.artifacts import write_text
 from neuroplan.reporting.ablations import render_ablations
 from neuroplan.reporting.fm_signal import render_fm_scale, render_fm_signal
+from neuroplan.reporting.obstacle_input import render_obstacle_input
 from neuroplan.reporting.reference import MODELS, load_reference
 from neuroplan.reporting.tables import (
     EXPLOITATION_METRICS,
@@ -216,6 +217,7 @@ def write_report(
     ablations: pd.DataFrame | None = None,
     fm_signal: dict | None = None,
     fm_scale: list[dict] | None = None,
+    obstacle_input: dict[str, dict] | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -231,7 +233,8 @@ def write_report(
     ra = render_ablations(ablations) if ablations is not None else None
     rs = render_fm_signal(fm_signal) if fm_signal is not None else None
     rf = render_fm_scale(fm_scale) if fm_scale and len(fm_scale) > 1 else None
-    for rendered in (r1, r2, rt, rg, ra, rs, rf):
+    ro = render_obstacle_input(obstacle_input) if obstacle_input else None
+    for rendered in (r1, r2, rt, rg, ra, rs, rf, ro):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -284,6 +287,20 @@ def write_report(
             "" if table2 is not None else "Ours: not available in this run (paper values only).",
         ),
         "### Paper findings, checked on our numbers\n\n" + _claims_md(table2, paper2),
+        _section(
+            "Does a TM use where the box is?",
+            "Table 2's obstacle episodes planned again with a counterfactual box in the query while "
+            "the simulator keeps the true one (`obstacle_input` stage, "
+            "`neuroplan/evaluation/obstacle_input.py`), Cfg mode, ± the standard error. *Another "
+            "episode's box*: each query gets the box of the next chosen episode. A planner that "
+            "avoids this box collides more with another's than with its own; one whose detour "
+            "ignores the box's pose collides as rarely with either, and only *no box* shows that "
+            "it reacts to a box at all. The sampler puts every box near its own start-goal midpoint "
+            "(SPEC §2, as the original setup), so start and goal alone already say where a box "
+            "probably is.",
+            ro,
+            "Not measured in this run.",
+        ),
         _section(
             "Ablations — what limits obstacle avoidance",
             "One TM trained from scratch per setting (`ablations.yaml`, `neuroplan ablate`), executed in "

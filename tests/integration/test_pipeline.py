@@ -79,7 +79,11 @@ def test_first_repro_runs_every_stage(project: Project) -> None:
         "report",
         "unscreened",
         "evaluate_unscreened",
-        *(f"{s}@{v}" for s in ("tm_supervised", "tm_priors", "tm_rectify", "evaluate_tm") for v in VARIANTS),
+        *(
+            f"{s}@{v}"
+            for s in ("tm_supervised", "tm_priors", "tm_rectify", "evaluate_tm", "obstacle_input")
+            for v in VARIANTS
+        ),
     }
     assert expected <= ran, sorted(expected - ran)
     assert "Traceback" not in project.first.output
@@ -94,6 +98,7 @@ def test_every_stage_output_exists(project: Project) -> None:
         "data/models/im/model.pt",
         *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
+        *(f"reports/metrics/obstacle_input/{v}.json" for v in VARIANTS),
         *(f"reports/figures/trajectories_{v}.png" for v in VARIANTS),
         "reports/metrics/eval/baselines.json",
         "reports/metrics/eval/unscreened.json",
@@ -115,6 +120,7 @@ def test_every_stage_output_exists(project: Project) -> None:
         "reports/tables/table1_fm_im.md",
         "reports/tables/table2_sim.md",
         "reports/tables/fm_signal.md",
+        "reports/tables/obstacle_input.md",
         "dvc.lock",
     ]
     missing = [p for p in expected if not (d / p).is_file()]
@@ -139,6 +145,10 @@ def test_metrics_files_hold_numbers(project: Project) -> None:
             assert 0 <= vals["c"] <= 100 and 0 <= vals["m"] <= 100
     assert tm1["geometric"]
     assert set(tm1["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
+    counterfactual = json.loads((d / "obstacle_input/TM1.json").read_text())
+    assert set(counterfactual) == {"true", "swapped", "none"}
+    # The true box gives Table 2's obstacle Cfg episodes exactly (same plans, same simulator).
+    assert counterfactual["true"] == tm1["sim"]["cfg"]["obstacle"]
     baselines = json.loads((d / "eval/baselines.json").read_text())
     assert set(baselines) == {"rrt_connect", "interpolation"}
     unscreened = json.loads((d / "eval/unscreened.json").read_text())
@@ -201,6 +211,8 @@ def test_report_readme_contains_both_tables(project: Project) -> None:
         assert body and all(line in readme for line in body[:3] + body[-2:])
     for v in VARIANTS:
         assert v in readme
+    counterfactual = (project.dir / "reports/tables/obstacle_input.md").read_text()
+    assert "## Does a TM use where the box is?" in readme and counterfactual in readme
 
 
 def test_dvc_metrics_show(project: Project) -> None:

@@ -1,0 +1,51 @@
+"""Obstacle-input stage: a TM's obstacle episodes planned with the true, another episode's and no box
+(:mod:`neuroplan.evaluation.obstacle_input`), each executed in Cfg mode against the true box."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+from neuroplan.artifacts import write_json
+from neuroplan.codec import STATE
+from neuroplan.config import EvalConfig, SceneConfig
+from neuroplan.data.schema import read_theta_goal, read_trajectories
+from neuroplan.evaluation.episodes import EpisodeJob, simulate
+from neuroplan.evaluation.obstacle_input import CONDITIONS, counterfactual_queries
+from neuroplan.names import CHECKPOINT
+from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.eval_stages import episode_specs, select_episodes, summarise_episodes
+
+SETUP = "obstacle"
+MODE = "cfg"
+
+
+def obstacle_input_stage(
+    name: str,
+    model_dir: Path,
+    tm_test_path: Path,
+    scene_cfg: SceneConfig,
+    eval_cfg: EvalConfig,
+    metrics_path: Path,
+    ctx: StageContext,
+) -> dict:
+    """``{condition: {metric: value}}`` of the fixed obstacle episodes (Table 2's) in Cfg mode."""
+    from neuroplan.models.tm_inference import load_tm, plan
+
+    test = read_trajectories(tm_test_path)
+    model = load_tm(Path(model_dir) / CHECKPOINT)
+    chosen = {SETUP: select_episodes(test, eval_cfg.episodes, eval_cfg.seed)[SETUP]}
+    specs_for = functools.partial(episode_specs, test, read_theta_goal(tm_test_path), chosen)
+    s0, sT = test.endpoints()
+    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
+    metrics = {}
+    for condition in CONDITIONS:
+        pred = plan(model, *counterfactual_queries(s0, sT, chosen[SETUP], condition))  # (N, T-1, 29)
+        # The episode specs keep the true start state: the simulator holds the true box.
+        job = EpisodeJob(f"{name}/{condition}", "given", scene_cfg, eval_cfg, modes=(MODE,))
+        frame = simulate(job, specs_for(theta=pred[..., th], xyz=pred[..., ef]), ctx.pool, ctx.show_progress)
+        metrics[condition] = summarise_episodes(frame)[MODE][SETUP]
+    write_json(metrics_path, metrics)
+    with ctx.variant_run("obstacle_input", name) as run:
+        run.log_metrics({f"{c}/{k}": v for c, vals in metrics.items() for k, v in vals.items()})
+    return metrics
