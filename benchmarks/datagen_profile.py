@@ -1,8 +1,9 @@
 """Where a D2 transition's time goes: one D2-style shard (one transition per setup) under cProfile.
 
 Prints the cumulative time of the generator's parts (setup sampling, the episode start with its
-contact search and back-off, the simulator step, ...) as seconds and as a share of the shard, plus
-the rate with and without the profiler. cProfile adds overhead to every Python call, so the shares
+contact search and back-off, the simulator step, ...) as seconds and as a share of the shard, the
+calls and own (C) time of each PyBullet function per transition, and the rate with and without the
+profiler. cProfile adds overhead to every Python call, so the shares
 are a guide, and the unprofiled rate is the figure to compare with ``benchmarks/datagen.py``.
 
 Run: ``.venv/bin/python benchmarks/datagen_profile.py [--transitions 3000] [--steps-per-setup 1]``
@@ -53,6 +54,17 @@ def _cumulative(stats: pstats.Stats) -> dict[str, float]:
     return out
 
 
+def _pybullet_calls(stats: pstats.Stats) -> list[tuple[str, int, float]]:
+    """(PyBullet function, calls, own seconds) of every PyBullet call, most time first: the C time
+    that no Python-side change removes, only fewer calls."""
+    rows = [
+        (name.split("pybullet.")[1].rstrip(">"), calls, own)
+        for (_, _, name), (_, calls, own, _, _) in stats.stats.items()  # type: ignore[attr-defined]
+        if "pybullet." in name
+    ]
+    return sorted(rows, key=lambda r: -r[2])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--transitions", type=int, default=3000)
@@ -76,6 +88,17 @@ def main() -> None:
         table.add_row(label, f"{sec:.2f}", f"{sec / profiled:.0%}")
     console = Console()
     console.print(table)
+    n = args.transitions
+    calls = Table(title="PyBullet's own time (C, under cProfile), per transition")
+    for col in ("function", "calls", "us"):
+        calls.add_column(col, justify="left" if col == "function" else "right")
+    rows = _pybullet_calls(pstats.Stats(profiler))
+    for name, k, own in rows:
+        if own / n >= 1e-6:  # scene building and the like round to nothing over a shard
+            calls.add_row(name, f"{k / n:.1f}", f"{own / n * 1e6:.0f}")
+    total = sum(own for *_, own in rows)
+    calls.add_row("all PyBullet calls", f"{sum(k for _, k, _ in rows) / n:.1f}", f"{total / n * 1e6:.0f}")
+    console.print(calls)
     console.print(
         f"rate: {args.transitions / plain:,.0f} transitions/s unprofiled, "
         f"{args.transitions / profiled:,.0f} under cProfile"
