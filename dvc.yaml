@@ -852,6 +852,8 @@ stages:
       - neuroplan/codec.py
       - neuroplan/config.py
       - neuroplan/errors.py
+      - neuroplan/evaluation/__init__.py
+      - neuroplan/evaluation/obstacle_input.py
       - neuroplan/executor.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py

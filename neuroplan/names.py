@@ -7,8 +7,6 @@
 - ``TABLE1_COLUMNS`` / ``TABLE2_METRICS``: the paper's table columns; ``SIM_METRIC_KEYS`` maps the
   simulator metric names of :mod:`neuroplan.evaluation.sim_metrics` to Table 2's short names.
 - ``CHECKPOINT``: the model file inside every model folder.
-- ``OBSTACLE_INPUT_CONDITIONS``: the boxes a TM's query is given in the obstacle-input counterfactual
-  (:mod:`neuroplan.evaluation.obstacle_input`).
 """
 
 from __future__ import annotations
@@ -18,7 +16,6 @@ UNSCREENED = "obstacle_unscreened"  # the unscreened evaluation set's setup name
 ALL_SETUPS = "all"
 CATEGORIES: tuple[str, ...] = ("no_obstacle", "colliding", "non_colliding")
 MODES: tuple[str, ...] = ("cfg", "ee_ik")
-OBSTACLE_INPUT_CONDITIONS: tuple[str, ...] = ("true", "swapped", "none")
 TABLE1_COLUMNS: tuple[str, ...] = (
     "fm_theta",
     "fm_ef_xyz",

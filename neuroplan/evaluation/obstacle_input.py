@@ -20,7 +20,8 @@ import numpy as np
 
 from neuroplan.codec import NO_OBSTACLE_VALUE, OBSTACLE_SLICE
 from neuroplan.errors import NeuroplanError
-from neuroplan.names import OBSTACLE_INPUT_CONDITIONS as CONDITIONS
+
+CONDITIONS: tuple[str, ...] = ("true", "swapped", "none")
 
 
 def counterfactual_queries(

@@ -7,7 +7,7 @@ import math
 
 import pandas as pd
 
-from neuroplan.names import OBSTACLE_INPUT_CONDITIONS as CONDITIONS
+from neuroplan.evaluation.obstacle_input import CONDITIONS
 from neuroplan.reporting.tables import Rendered, _csv, _md_table, tex_escape
 
 LABELS = {"true": "true box", "swapped": "another episode's box", "none": "no box"}

@@ -211,8 +211,10 @@ def test_report_readme_contains_both_tables(project: Project) -> None:
         assert body and all(line in readme for line in body[:3] + body[-2:])
     for v in VARIANTS:
         assert v in readme
+    assert "## Does a TM use where the box is?" in readme
     counterfactual = (project.dir / "reports/tables/obstacle_input.md").read_text()
-    assert "## Does a TM use where the box is?" in readme and counterfactual in readme
+    rows = [line for line in counterfactual.splitlines() if line.startswith("| TM")]
+    assert len(rows) >= len(VARIANTS) and all(line in readme for line in rows)
 
 
 def test_dvc_metrics_show(project: Project) -> None:
