@@ -14,6 +14,7 @@ kind (the trajectory model) passes ``build=`` to :func:`load_checkpoint`.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -91,7 +92,12 @@ def save_checkpoint(
         "extra": to_dict(dict(extra)),
         "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-safe
     }
-    return atomic_write(path, lambda tmp: torch.save(payload, tmp))
+    # Serialised in memory: saved to a file, torch names the archive's records after it, and the temp
+    # file's name is random, so the same weights would give different bytes on every run (and DVC
+    # would retrain everything downstream of a rerun that changed nothing).
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    return atomic_write(path, lambda tmp: tmp.write_bytes(buffer.getvalue()))
 
 
 def read_checkpoint(path: str | Path) -> dict:

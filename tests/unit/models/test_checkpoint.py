@@ -41,6 +41,15 @@ def test_round_trip_identical_outputs(fm_file: tuple[Path, ForwardModel]) -> Non
     assert not list(path.parent.glob("*.tmp"))
 
 
+def test_the_same_weights_give_the_same_bytes(fm_file: tuple[Path, ForwardModel], tmp_path: Path) -> None:
+    """Identical work, identical outputs: DVC reruns every stage downstream of a changed file."""
+    path, fm = fm_file
+    again = save_checkpoint(
+        tmp_path / "other" / "model.pt", fm, "fm", to_dict(SMALL_FM), {"epoch": 4, "val_loss": 0.5}
+    )
+    assert again.read_bytes() == path.read_bytes()
+
+
 def test_im_round_trip(tmp_path: Path) -> None:
     im = InverseModel(SMALL_IM)
     s, a, s_next = random_batch(30)
