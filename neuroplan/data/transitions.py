@@ -99,7 +99,9 @@ def _contact_start(
     """A configuration just outside the obstacle (< one step away) and the unit direction back into it."""
     for _ in range(40):
         inside = _near_line(scene, rng, setup, 0.15)
-        if not scene.penetrates(inside):
+        # Most draws are clear of the box; the spheres settle those (and most others) without PyBullet.
+        verdict = scene.obstacle_verdicts(inside[None])[0]
+        if verdict > 0 or (verdict == 0 and not scene.penetrates(inside)):
             continue
         direction = rng.normal(0, 1, 7) + (setup.theta_goal - setup.theta0) / 2
         direction /= np.abs(direction).max()
@@ -265,7 +267,7 @@ def generate_transition_shard(
             target = open_cats[int(rng.integers(len(open_cats)))]
             setup = sample_setup(scene, rng, with_obstacle=target != NO_OBSTACLE)
             setup_id = index * SETUP_ID_STRIDE + episodes
-            scene.load_setup(setup)
+            scene.place_setup(setup)  # every episode start places the robot itself
             start = _episode_start(scene, rng, setup, target, job)
             if start is None:
                 contact_fail += 1

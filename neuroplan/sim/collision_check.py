@@ -87,8 +87,8 @@ def robot_spheres(cfg: SceneConfig) -> RobotSpheres:
 def quat_matrix(q: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices of unit quaternions ``q`` (..., 4) xyzw."""
     q = np.asarray(q, dtype=np.float64)
-    if q.ndim == 1:  # one box pose per placement: plain floats are ~10x cheaper than the batch path
-        return _single_quat_matrix(*q.tolist())
+    if q.ndim == 1:
+        return np.array(quat_rows(*q.tolist()))
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = np.moveaxis(q, -1, 0)
     rows = [
@@ -99,17 +99,16 @@ def quat_matrix(q: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def _single_quat_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    """(3, 3) rotation matrix of one quaternion xyzw (normalised here), same formula as the batch."""
+def quat_rows(x: float, y: float, z: float, w: float) -> list[list[float]]:
+    """The 3 rows of the rotation matrix of one quaternion xyzw (normalised here) as plain floats,
+    same formula as the batch: one box pose per placement costs ~10x less than the array path."""
     n = (x * x + y * y + z * z + w * w) ** 0.5
     x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
 
 
 JointPlan = tuple[list[tuple[int, np.float32]], tuple[int, float], tuple[int, float], tuple[int, float]]

@@ -17,6 +17,8 @@ from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, buil
 # Contact points within this signed distance (m) count as touching; the manifold also keeps
 # not-yet-touching points (distance > 0), which must not count.
 TOUCH_TOL = 0.0
+# m: the collision balls prove the robot off the table only this far above it (GJK's tolerance).
+TABLE_SLACK = 1e-4
 # Range (m) of the obstacle-distance query; farther than this reads as ``inf``.
 DISTANCE_RANGE = 5.0
 # Points per link on the chain of link frames (base top, joint origins, EE point): every one lies
@@ -81,6 +83,10 @@ class QueryWorld:
         self._box: tuple[np.ndarray, np.ndarray] | None = None  # placed obstacle pose
         self._box_frame: np.ndarray | None = None  # its (4, 4) inverse, made on first use
         self._theta_key: bytes | None = None  # the joints last set (bytes of the float64 array)
+        self._cube_half = np.full(3, cfg.cube_size / 2.0)
+        xyz, quat = pb.getBasePositionAndOrientation(self.world.cube, physicsClientId=self.world.cid)
+        self._cube = (np.array(xyz), np.array(quat))  # its placed pose
+        self._cube_frame: np.ndarray | None = None
         self._self_cid, self._self_robot = build_robot_only(cfg)  # for self_contact alone
 
     def close(self) -> None:
@@ -97,6 +103,8 @@ class QueryWorld:
         """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy."""
         place(self.world, goal_xyz, goal_quat, obs_xyz, obs_quat)
         self._note_obstacle(obs_xyz, obs_quat)
+        self._cube = (np.array(goal_xyz, dtype=np.float64), np.array(goal_quat, dtype=np.float64))
+        self._cube_frame = None
 
     def move_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
         """Obstacle pose (3,)+(4,) of the query copy; the cube stays where it is."""
@@ -119,6 +127,14 @@ class QueryWorld:
         if self._box_frame is None:
             self._box_frame = self.bounds.box_frame(*self._box)
         return self.bounds.box_verdicts(thetas, self._box_frame, margin)
+
+    def cube_verdict(self, theta: np.ndarray, margin: float) -> int:
+        """Sphere verdict of ``theta`` (7,) against the placed cube: +1 farther than ``margin`` (m)
+        for sure. -1 is not trusted for the cube: a 5 cm box's rounded corners (Bullet's margin is a
+        tenth of its half size) can exceed the inner buffer; the far side needs no buffer."""
+        if self._cube_frame is None:
+            self._cube_frame = self.bounds.box_frame(*self._cube)
+        return int(self.bounds.box_verdicts(theta[None], self._cube_frame, margin, half=self._cube_half)[0])
 
     def set_theta(self, theta: np.ndarray) -> None:
         """Joints of the query copy to ``theta`` (7,)."""
@@ -219,6 +235,10 @@ class QueryWorld:
             clearance
         ):  # cheapest decisive test first: one closest-points query against the box
             return False
+        if self.bounds.lowest_ball(theta) > TABLE_SLACK:
+            # Surely off the table: only self contact is left, and the robot-only client answers it
+            # without the cube's and the table's manifolds.
+            return not self.self_contact(theta)
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
             if pt[8] > TOUCH_TOL:

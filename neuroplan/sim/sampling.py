@@ -12,7 +12,7 @@ import numpy as np
 from neuroplan.errors import NeuroplanError
 from neuroplan.sim.queries import quat_angle
 from neuroplan.sim.scene import Scene, Setup
-from neuroplan.sim.world import rest_cube_xyz, tool_offset
+from neuroplan.sim.world import tool_offset
 
 # EE point above the cube's top face at the goal (m): inside magnet_radius of the cube centre
 # (cube_size / 2 + 0.01 = 0.035 m for the reference 5 cm cube) without touching the cube.
@@ -35,6 +35,8 @@ OBSTACLE_CUBE_MARGIN = 0.03  # m, box to cube: the cube stays graspable and neve
 START_ATTEMPTS = 200
 OBSTACLE_ATTEMPTS = 40
 PREFILTER_SLACK = 1e-4  # m: the sphere prefilter settles only boxes clearly off the clearance
+# m: the sphere model's FK (within ~2e-7 m of PyBullet's) rejects only starts clearly off the rules.
+FK_PREFILTER_SLACK = 1e-5
 SETUP_ATTEMPTS = 60
 
 
@@ -117,16 +119,30 @@ def _sample_start(
     cfg = scene.cfg
     lo = np.maximum(scene.lower, theta_goal - START_SPREAD)
     hi = np.minimum(scene.upper, theta_goal + START_SPREAD)
+    h_lo, h_hi = cfg.start_ee_height
+    span = hi - lo
     for _ in range(START_ATTEMPTS):
-        theta0 = rng.uniform(lo, hi)
+        # = rng.uniform(lo, hi), the same doubles: numpy's uniform computes low + (high - low) * U
+        # from the same stream, and its array-bounds path costs 8 us against 1 us here.
+        theta0 = lo + span * rng.random(7)
+        # Most draws break the height or distance rule: the compiled FK settles those without
+        # PyBullet (the same decisions), which then answers for the rest exactly.
+        guess = scene._ee_estimate(theta0)
+        if not h_lo - FK_PREFILTER_SLACK <= guess[2] <= h_hi + FK_PREFILTER_SLACK:
+            continue
+        if np.linalg.norm(guess - goal_xyz) < START_MIN_GOAL_DIST - FK_PREFILTER_SLACK:
+            continue
         ee, _ = scene.fk(theta0)
-        if not cfg.start_ee_height[0] <= ee[2] <= cfg.start_ee_height[1]:
+        if not h_lo <= ee[2] <= h_hi:
             continue
         if np.linalg.norm(ee - goal_xyz) < START_MIN_GOAL_DIST:
             continue
         if not scene.collision_free(theta0):
             continue
-        if scene._cube_distance(theta0, START_CUBE_CLEARANCE) < START_CUBE_CLEARANCE:
+        if (
+            not scene._surely_clear_of_cube(theta0, START_CUBE_CLEARANCE)
+            and scene._cube_distance(theta0, START_CUBE_CLEARANCE) < START_CUBE_CLEARANCE
+        ):
             continue
         return theta0, ee
     return None
@@ -146,19 +162,22 @@ def _sample_obstacle(
     half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0
     centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
     # All draws at once, then the collision spheres of the arm at the goal (where ~9 in 10 draws hit
-    # it) settle most draws without PyBullet: within clearance for sure (rejected) or beyond it for
-    # sure (no query). The decisions are the same as querying every draw.
+    # it) and at the start settle most draws without PyBullet: within clearance for sure (rejected)
+    # or beyond it for sure (no query). The decisions are the same as querying every draw.
     n = OBSTACLE_ATTEMPTS
     xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=(n, 3))
     xyz[:, 2] = np.maximum(xyz[:, 2], half[2])  # the box stands on (or floats above) the table
     yaw = rng.uniform(-np.pi, np.pi, size=n)
     goal_ok = scene._yaw_box_verdicts(theta_goal, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
-    for k in np.flatnonzero(goal_ok >= 0):
+    start_ok = scene._yaw_box_verdicts(theta0, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
+    for k in np.flatnonzero((goal_ok >= 0) & (start_ok >= 0)):
         quat = yaw_quat(yaw[k])
         scene._move_query_obstacle(xyz[k], quat)
         # Table and self contact of both configurations were checked without the box; only the box
         # is new. Most likely rejection first: the arm reaching down to the cube.
-        if not (goal_ok[k] > 0 or scene.clear_of_obstacle(theta_goal)) or not scene.clear_of_obstacle(theta0):
+        if not (goal_ok[k] > 0 or scene.clear_of_obstacle(theta_goal)):
+            continue
+        if not (start_ok[k] > 0 or scene.clear_of_obstacle(theta0)):
             continue
         if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) >= OBSTACLE_CUBE_MARGIN:
             return xyz[k].copy(), quat
@@ -172,8 +191,7 @@ def sample_setup(scene: Scene, rng: np.random.Generator, with_obstacle: bool) ->
     """
     try:
         for _ in range(SETUP_ATTEMPTS):
-            scene._set_query_scene(rest_cube_xyz(scene.cfg), yaw_quat(0.0), None, None)
-            goal = _sample_goal(scene, rng)
+            goal = _sample_goal(scene, rng)  # kinematics only: whatever the query copy holds
             if goal is None:
                 continue
             goal_xyz, goal_quat, theta_goal = goal

@@ -144,6 +144,12 @@ class Scene:
     # ------------------------------------------------------------------ setup
     def load_setup(self, setup: Setup) -> np.ndarray:
         """Place cube and obstacle (or none), robot at ``theta0``, magnet off; return the (29,) state."""
+        self.place_setup(setup)
+        self.reset_robot(setup.theta0)
+        return self.state()
+
+    def place_setup(self, setup: Setup) -> None:
+        """:meth:`load_setup` without placing the robot, for a caller that resets it next anyway."""
         sim = self._sim
         self._release()
         self._magnet_on = False
@@ -158,8 +164,6 @@ class Scene:
             self._obs_quat = canonical_quat(setup.obstacle_quat)
         place(sim, self._goal_xyz, self._goal_quat, self._obs_xyz, self._obs_quat)
         self._restore_query_scene()
-        self.reset_robot(setup.theta0)
-        return self.state()
 
     def _set_query_scene(
         self,
@@ -361,12 +365,21 @@ class Scene:
         """(B,) sphere verdicts of ``theta`` (7,) against candidate boxes (used by the sampler)."""
         return self._qry.bounds.yaw_box_verdicts(theta, box_xyz, yaw, margin, slack)
 
+    def _ee_estimate(self, theta: np.ndarray) -> np.ndarray:
+        """(3,) EE point at ``theta`` (7,) from the sphere model's FK: within ~2e-7 m of :meth:`fk`."""
+        return self._qry.bounds.ee_point(theta)
+
     def _move_query_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
         """Move the query copy's obstacle only (sampling; :meth:`_restore_query_scene` undoes it)."""
         self._qry.move_obstacle(obs_xyz, obs_quat)
 
     def _self_contact(self, theta: np.ndarray) -> bool:
         return self._qry.self_contact(theta)
+
+    def _surely_clear_of_cube(self, theta: np.ndarray, margin: float) -> bool:
+        """Whether the collision spheres put the robot at ``theta`` (7,) farther than ``margin`` (m)
+        from the cube of the query copy (False: only :meth:`_cube_distance` can tell)."""
+        return self._qry.cube_verdict(theta, margin) > 0
 
     def _cube_distance(self, theta: np.ndarray, limit: float) -> float:
         return self._qry.cube_distance(theta, limit)

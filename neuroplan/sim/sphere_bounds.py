@@ -11,7 +11,9 @@ that asks PyBullet about those alone makes the same decisions, and the same data
 
 A verdict is +1 (surely farther than ``margin``: PyBullet finds no point within it), -1 (surely
 within ``margin``: PyBullet reports a point at distance <= ``margin``) or 0 (ask PyBullet).
-``tests/unit/sim/test_sphere_bounds.py`` checks the FK and the verdicts against PyBullet.
+The loops are compiled (:mod:`~neuroplan.sim.sphere_kernels`): a call costs about a microsecond,
+so callers can ask the spheres before every exact query. ``tests/unit/sim/test_sphere_bounds.py``
+checks the FK and the verdicts against PyBullet.
 """
 
 from __future__ import annotations
@@ -19,17 +21,19 @@ from __future__ import annotations
 import numpy as np
 
 from neuroplan.config import SceneConfig
-from neuroplan.sim.collision_check import N_FRAMES, quat_matrix, robot_spheres
-from neuroplan.sim.geometry import rpy_matrix
+from neuroplan.sim import sphere_kernels
+from neuroplan.sim.collision_check import N_FRAMES, quat_rows, robot_spheres
+from neuroplan.sim.geometry import rpy_matrix, tool_offset
 from neuroplan.sim.iiwa_geometry import JOINTS
 
 
 class SphereBounds:
-    """Batched forward kinematics of the iiwa's sphere centres and their distances to the box."""
+    """Forward kinematics of the iiwa's sphere centres and their distances to the box."""
 
     def __init__(self, cfg: SceneConfig) -> None:
         sph = robot_spheres(cfg)
         self.half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0  # (3,)
+        self.tool = tool_offset(cfg)
         origins = np.zeros((len(JOINTS), 4, 4))
         for i, (xyz, rpy, axis) in enumerate(JOINTS):
             if tuple(axis) != (0.0, 0.0, 1.0):
@@ -37,25 +41,22 @@ class SphereBounds:
             origins[i, :3, :3] = rpy_matrix(rpy)
             origins[i, :3, 3] = xyz
             origins[i, 3, 3] = 1.0
-        # origin @ Rz(theta) = fixed + cos(theta) * cos_part + sin(theta) * sin_part: the (7, 3, 16)
-        # constant terms turn all joint transforms of a batch into one matrix product.
+        # origin @ Rz(theta) = fixed + cos(theta) * cos_part + sin(theta) * sin_part: (7, 3, 16).
         rz_cos, rz_sin = np.diag([1.0, 1.0, 0.0, 0.0]), np.zeros((4, 4))
         rz_sin[0, 1], rz_sin[1, 0] = -1.0, 1.0
         terms = [origins @ np.diag([0.0, 0.0, 1.0, 1.0]), origins @ rz_cos, origins @ rz_sin]
-        self._terms = np.stack(terms, axis=1).reshape(len(JOINTS), 3, 16)
-        # Spheres padded to the same count W per link (repeating one: the verdicts are unchanged),
-        # so that one broadcast product maps every link frame to its spheres. Batches run along the
-        # last axis throughout: numpy's inner loops then run over the whole batch.
+        self._terms = np.ascontiguousarray(np.stack(terms, axis=1).reshape(len(JOINTS), 3, 16))
+        # Spheres padded to the same count W per link (repeating one: the verdicts are unchanged).
         per_link = [np.flatnonzero(sph.link == link) for link in range(N_FRAMES)]
-        self._width = max(len(rows) for rows in per_link)
-        rows = np.stack([np.resize(r, self._width) for r in per_link])  # (8, W) sphere indices
-        homogeneous = np.concatenate([sph.centre[rows], np.ones((N_FRAMES, self._width, 1))], axis=2)
-        self._centres = homogeneous[:, None]  # (8, 1, W, 4) in the link frames
-        self._outer, self._inner = sph.radius[rows].ravel(), sph.inner[rows].ravel()  # (8 W,)
+        width = max(len(rows) for rows in per_link)
+        rows = np.stack([np.resize(r, width) for r in per_link])  # (8, W) sphere indices
+        self._centres = np.ascontiguousarray(sph.centre[rows], dtype=np.float64)  # (8, W, 3)
+        self._outer = np.ascontiguousarray(sph.radius[rows])  # (8, W)
+        self._inner = sph.inner[rows]
         self._limits: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def _squared_limits(self, margin: float, slack: float) -> tuple[np.ndarray, np.ndarray]:
-        """(8 W,) squared centre-box distances beyond which every outer ball is farther than
+        """(8, W) squared centre-box distances beyond which every outer ball is farther than
         ``margin + slack``, and within which an inner ball is within ``margin - slack`` (-1: never)."""
         key = (margin, slack)
         if key not in self._limits:
@@ -64,68 +65,62 @@ class SphereBounds:
             self._limits[key] = (far * far, np.where(near >= 0.0, near * near, -1.0))
         return self._limits[key]
 
-    def _verdicts(self, d2: np.ndarray, margin: float, slack: float) -> np.ndarray:
-        """Verdicts from squared centre-box distances ``d2`` (..., 8 W, M) along M."""
-        far, near = self._squared_limits(margin, slack)
-        surely_far = (d2 > far[:, None]).all(axis=-2)
-        surely_near = (d2 <= near[:, None]).any(axis=-2)
-        return surely_far.astype(np.int8) - surely_near.astype(np.int8)
-
     def frames(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         """(8, N, 4, 4) frames of links 0..7 at ``thetas`` (N, 7); ``base`` (4, 4): the robot base."""
-        th = np.asarray(thetas, dtype=np.float64).T  # (7, N)
-        n = th.shape[1]
-        coeff = np.empty((3, len(JOINTS), n))
-        coeff[0] = 1.0
-        np.cos(th, out=coeff[1])
-        np.sin(th, out=coeff[2])
-        joint = (coeff.transpose(1, 2, 0) @ self._terms).reshape(len(JOINTS), n, 4, 4)
-        out = np.empty((N_FRAMES, n, 4, 4))
-        out[0] = base
-        for i in range(len(JOINTS)):
-            np.matmul(out[i], joint[i], out=out[i + 1])
-        return out
+        th = np.ascontiguousarray(thetas, dtype=np.float64).reshape(-1, len(JOINTS))
+        return sphere_kernels.frames(th, np.asarray(base, dtype=np.float64), self._terms, N_FRAMES)
 
-    def centres(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
-        """(8 W, 3, N) sphere centres (W per link, padded) at ``thetas`` (N, 7) in ``base``'s frame."""
-        frames = self.frames(thetas, base)[:, :, :3].transpose(0, 2, 3, 1)  # (8, 3, 4, N)
-        q = self._centres @ frames  # (8, 3, W, N)
-        return q.transpose(0, 2, 1, 3).reshape(N_FRAMES * self._width, 3, len(thetas))
+    def ee_point(self, theta: np.ndarray) -> np.ndarray:
+        """(3,) EE point at ``theta`` (7,) in the robot base frame: PyBullet's FK within ~2e-7 m."""
+        return sphere_kernels.tool_point(
+            np.asarray(theta, dtype=np.float64), self._terms, N_FRAMES, self.tool
+        )
+
+    def lowest_ball(self, theta: np.ndarray) -> float:
+        """Lowest z (m) of the outer balls of every link but the base at ``theta`` (7,): above 0 the
+        robot surely does not touch the table (the plane's box has its top face at z = 0)."""
+        return sphere_kernels.lowest_ball(
+            np.asarray(theta, dtype=np.float64), self._terms, self._centres, self._outer
+        )
 
     @staticmethod
     def box_frame(box_xyz: np.ndarray, box_quat: np.ndarray) -> np.ndarray:
         """(4, 4) world-to-box transform of a box at ``box_xyz`` (3,) with orientation xyzw (4,)."""
-        rot_t = quat_matrix(box_quat).T
-        out = np.eye(4)
-        out[:3, :3] = rot_t
-        out[:3, 3] = -rot_t @ np.asarray(box_xyz, dtype=np.float64)
-        return out
-
-    def _squared_excess(self, local: np.ndarray) -> np.ndarray:
-        """(..., M) squared distances to the box of points ``local`` (..., 3, M) in its frame."""
-        e = np.abs(local)
-        e -= self.half[:, None]
-        np.maximum(e, 0.0, out=e)
-        e *= e
-        return e[..., 0, :] + e[..., 1, :] + e[..., 2, :]
+        rot = quat_rows(*np.asarray(box_quat, dtype=np.float64).tolist())
+        x, y, z = np.asarray(box_xyz, dtype=np.float64).tolist()
+        # Row j of R^T is column j of R; the translation is -R^T xyz. Plain floats: ~2 us a frame.
+        rows = [[rot[0][j], rot[1][j], rot[2][j]] for j in range(3)]
+        out = [[*r, -(r[0] * x + r[1] * y + r[2] * z)] for r in rows]
+        return np.array([*out, [0.0, 0.0, 0.0, 1.0]])
 
     def box_verdicts(
-        self, thetas: np.ndarray, frame: np.ndarray, margin: float, slack: float = 0.0
+        self,
+        thetas: np.ndarray,
+        frame: np.ndarray,
+        margin: float,
+        slack: float = 0.0,
+        half: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(N,) verdicts of ``thetas`` (N, 7) against the box of :meth:`box_frame` ``frame``."""
-        return self._verdicts(self._squared_excess(self.centres(thetas, frame)), margin, slack)
+        """(N,) verdicts of ``thetas`` (N, 7) against the box of :meth:`box_frame` ``frame``, of half
+        extents ``half`` (3,) (default: the obstacle's)."""
+        far, near = self._squared_limits(margin, slack)
+        th = np.ascontiguousarray(thetas, dtype=np.float64).reshape(-1, len(JOINTS))
+        half = self.half if half is None else half
+        return sphere_kernels.box_verdicts(th, frame, self._terms, self._centres, far, near, half)
 
     def yaw_box_verdicts(
         self, theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, margin: float, slack: float = 0.0
     ) -> np.ndarray:
         """(B,) verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
         each rotated by ``yaw`` (B,) rad about world z."""
-        px, py, pz = self.centres(np.asarray(theta, dtype=np.float64)[None], np.eye(4))[:, :, 0].T  # (8 W,)
-        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]  # (B, 1)
-        dx, dy = px - box_xyz[:, 0, None], py - box_xyz[:, 1, None]  # (B, 8 W) in world axes
-        # Box-frame coordinates R^T (p - xyz) of the yaw rotations, folded into the excess directly.
-        ex = np.maximum(np.abs(c * dx + s * dy) - self.half[0], 0.0)
-        ey = np.maximum(np.abs(c * dy - s * dx) - self.half[1], 0.0)
-        ez = np.maximum(np.abs(pz - box_xyz[:, 2, None]) - self.half[2], 0.0)
-        d2 = ex * ex + ey * ey + ez * ez  # (B, 8 W)
-        return self._verdicts(d2.T, margin, slack)
+        far, near = self._squared_limits(margin, slack)
+        return sphere_kernels.yaw_box_verdicts(
+            np.asarray(theta, dtype=np.float64),
+            np.ascontiguousarray(box_xyz, dtype=np.float64),
+            np.asarray(yaw, dtype=np.float64),
+            self._terms,
+            self._centres,
+            far,
+            near,
+            self.half,
+        )

@@ -1,0 +1,176 @@
+"""Compiled loops behind :class:`~neuroplan.sim.sphere_bounds.SphereBounds` (numba, float64).
+
+The data generators ask for sphere verdicts a few configurations at a time, thousands of times per
+shard. As numpy array programs those calls cost 30-80 us each, nearly all of it per-operation
+overhead; as one compiled loop a call costs about a microsecond, cheap enough to ask the spheres
+before every exact PyBullet query. A configuration's loop also stops at the first sphere that
+settles it (one inner ball in the box), which numpy's whole-array form cannot.
+
+Layouts (W spheres per link, padded; L = 8 link frames, base .. flange):
+- ``terms`` (7, 3, 16): joint i's transform is ``terms[i, 0] + cos(q) terms[i, 1] + sin(q)
+  terms[i, 2]``, row-major 4x4;
+- ``centres`` (L, W, 3): sphere centres in their link frames;
+- ``far2``, ``near2`` (L, W): squared centre-box distances beyond which the outer ball is surely
+  farther than the margin, and within which the inner ball is surely inside it (-1: never).
+
+Compiled once per machine (``cache=True`` keeps the machine code beside this file).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+SURELY_FAR, UNKNOWN, SURELY_NEAR = 1, 0, -1
+
+
+@numba.njit(cache=True)
+def link_frames(theta: np.ndarray, base: np.ndarray, terms: np.ndarray, out: np.ndarray) -> None:
+    """Fill ``out`` (L, 4, 4) with the link frames at ``theta`` (7,) under ``base`` (4, 4)."""
+    out[0] = base
+    joint = np.empty((4, 4))
+    for i in range(terms.shape[0]):
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        for m in range(16):
+            joint[m // 4, m % 4] = terms[i, 0, m] + c * terms[i, 1, m] + s * terms[i, 2, m]
+        for r in range(4):
+            for k in range(4):
+                acc = 0.0
+                for m in range(4):
+                    acc += out[i, r, m] * joint[m, k]
+                out[i + 1, r, k] = acc
+
+
+@numba.njit(cache=True)
+def frames(thetas: np.ndarray, base: np.ndarray, terms: np.ndarray, n_frames: int) -> np.ndarray:
+    """(L, N, 4, 4) link frames of ``thetas`` (N, 7) under ``base`` (4, 4)."""
+    out = np.empty((n_frames, thetas.shape[0], 4, 4))
+    one = np.empty((n_frames, 4, 4))
+    for n in range(thetas.shape[0]):
+        link_frames(thetas[n], base, terms, one)
+        out[:, n] = one
+    return out
+
+
+@numba.njit(cache=True)
+def _sphere_verdict(d2: float, far2: float, near2: float, verdict: int) -> int:
+    """The running verdict of a configuration after one more sphere at squared distance ``d2``."""
+    if d2 <= near2:
+        return SURELY_NEAR
+    if d2 <= far2:
+        return UNKNOWN
+    return verdict
+
+
+@numba.njit(cache=True)
+def box_verdicts(
+    thetas: np.ndarray,
+    frame: np.ndarray,
+    terms: np.ndarray,
+    centres: np.ndarray,
+    far2: np.ndarray,
+    near2: np.ndarray,
+    half: np.ndarray,
+) -> np.ndarray:
+    """(N,) int8 verdicts of ``thetas`` (N, 7) against the box whose world-to-box transform is
+    ``frame`` (4, 4) and whose half extents are ``half`` (3,)."""
+    n_links, width = centres.shape[0], centres.shape[1]
+    out = np.empty(thetas.shape[0], dtype=np.int8)
+    f = np.empty((n_links, 4, 4))
+    for n in range(thetas.shape[0]):
+        link_frames(thetas[n], frame, terms, f)
+        verdict = SURELY_FAR
+        for link in range(n_links):
+            for w in range(width):
+                d2 = 0.0
+                for a in range(3):
+                    p = f[link, a, 3]
+                    for b in range(3):
+                        p += f[link, a, b] * centres[link, w, b]
+                    e = abs(p) - half[a]
+                    if e > 0.0:
+                        d2 += e * e
+                verdict = _sphere_verdict(d2, far2[link, w], near2[link, w], verdict)
+                if verdict == SURELY_NEAR:
+                    break
+            if verdict == SURELY_NEAR:
+                break
+        out[n] = verdict
+    return out
+
+
+@numba.njit(cache=True)
+def yaw_box_verdicts(
+    theta: np.ndarray,
+    box_xyz: np.ndarray,
+    yaw: np.ndarray,
+    terms: np.ndarray,
+    centres: np.ndarray,
+    far2: np.ndarray,
+    near2: np.ndarray,
+    half: np.ndarray,
+) -> np.ndarray:
+    """(B,) int8 verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
+    each rotated by ``yaw`` (B,) rad about world z."""
+    n_links, width = centres.shape[0], centres.shape[1]
+    f = np.empty((n_links, 4, 4))
+    link_frames(theta, np.eye(4), terms, f)
+    world = np.empty((n_links, width, 3))
+    for link in range(n_links):
+        for w in range(width):
+            for a in range(3):
+                p = f[link, a, 3]
+                for b in range(3):
+                    p += f[link, a, b] * centres[link, w, b]
+                world[link, w, a] = p
+    out = np.empty(box_xyz.shape[0], dtype=np.int8)
+    for k in range(box_xyz.shape[0]):
+        c, s = math.cos(yaw[k]), math.sin(yaw[k])
+        verdict = SURELY_FAR
+        for link in range(n_links):
+            for w in range(width):
+                dx = world[link, w, 0] - box_xyz[k, 0]
+                dy = world[link, w, 1] - box_xyz[k, 1]
+                # Box-frame coordinates R^T (p - xyz) of the yaw rotation.
+                ex = abs(c * dx + s * dy) - half[0]
+                ey = abs(c * dy - s * dx) - half[1]
+                ez = abs(world[link, w, 2] - box_xyz[k, 2]) - half[2]
+                d2 = max(ex, 0.0) ** 2 + max(ey, 0.0) ** 2 + max(ez, 0.0) ** 2
+                verdict = _sphere_verdict(d2, far2[link, w], near2[link, w], verdict)
+                if verdict == SURELY_NEAR:
+                    break
+            if verdict == SURELY_NEAR:
+                break
+        out[k] = verdict
+    return out
+
+
+@numba.njit(cache=True)
+def tool_point(theta: np.ndarray, terms: np.ndarray, n_frames: int, offset: float) -> np.ndarray:
+    """(3,) world point ``offset`` (m) along the last frame's z axis at ``theta`` (7,): the EE point
+    for the tool offset of :func:`~neuroplan.sim.geometry.tool_offset`."""
+    f = np.empty((n_frames, 4, 4))
+    link_frames(theta, np.eye(4), terms, f)
+    out = np.empty(3)
+    for a in range(3):
+        out[a] = f[n_frames - 1, a, 3] + offset * f[n_frames - 1, a, 2]
+    return out
+
+
+@numba.njit(cache=True)
+def lowest_ball(theta: np.ndarray, terms: np.ndarray, centres: np.ndarray, outer: np.ndarray) -> float:
+    """Lowest world z (m) reached by the outer balls of links 1 .. L-1 (the base excepted) at
+    ``theta`` (7,); ``outer`` (L, W): the outer radii."""
+    n_links, width = centres.shape[0], centres.shape[1]
+    f = np.empty((n_links, 4, 4))
+    link_frames(theta, np.eye(4), terms, f)
+    low = np.inf
+    for link in range(1, n_links):
+        for w in range(width):
+            z = f[link, 2, 3]
+            for b in range(3):
+                z += f[link, 2, b] * centres[link, w, b]
+            low = min(low, z - outer[link, w])
+    return low
