@@ -51,6 +51,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/transitions.py
@@ -109,6 +110,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/trajectories.py
@@ -321,6 +323,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - neuroplan/training/__init__.py
@@ -553,6 +556,7 @@ stages:
         - neuroplan/sim/sampling.py
         - neuroplan/sim/scene.py
         - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/tracking.py
         - stages/evaluate_tm.py
@@ -621,6 +625,7 @@ stages:
         - neuroplan/sim/sampling.py
         - neuroplan/sim/scene.py
         - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/tracking.py
         - stages/obstacle_input.py
@@ -676,6 +681,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/evaluate_baselines.py
@@ -724,6 +730,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/unscreened.py
@@ -776,6 +783,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
@@ -827,6 +835,7 @@ stages:
       - neuroplan/sim/sampling.py
       - neuroplan/sim/scene.py
       - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/tracking.py
       - stages/timing.py

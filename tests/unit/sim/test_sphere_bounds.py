@@ -11,8 +11,15 @@ import pytest
 
 from neuroplan.config import SceneConfig
 from neuroplan.sim.collision_check import quat_matrix
-from neuroplan.sim.queries import QueryWorld
-from neuroplan.sim.sampling import yaw_quat
+from neuroplan.sim.geometry import tool_offset
+from neuroplan.sim.queries import TABLE_SLACK, TOUCH_TOL, QueryWorld
+from neuroplan.sim.sampling import (
+    FK_PREFILTER_SLACK,
+    GOAL_HOVER,
+    START_CUBE_CLEARANCE,
+    reach_down_ik,
+    yaw_quat,
+)
 from neuroplan.sim.sphere_bounds import SphereBounds
 
 CFG = SceneConfig()
@@ -77,3 +84,62 @@ def test_infinite_slack_decides_nothing_and_no_obstacle_is_far(world: QueryWorld
     assert not bounds.box_verdicts(thetas, frame, 0.0, slack=np.inf).any()
     world.place(np.array([0.6, 0.0, CFG.cube_size / 2]), ROOM, None, None)
     assert (world.obstacle_verdicts(thetas, CFG.clearance) == 1).all()
+
+
+def test_ee_point_is_pybullets_fk(world: QueryWorld) -> None:
+    """The start sampler rejects draws on this FK alone, with FK_PREFILTER_SLACK to spare."""
+    bounds = SphereBounds(CFG)
+    thetas = np.random.default_rng(4).uniform(world.lower, world.upper, (300, 7))
+    err = max(float(np.abs(bounds.ee_point(t) - world.fk(t)[0]).max()) for t in thetas)
+    assert err < FK_PREFILTER_SLACK / 10
+
+
+def _table_contact(world: QueryWorld, theta: np.ndarray) -> bool:
+    """PyBullet's own answer: a robot link other than the base touches the plane."""
+    w = world.world
+    world.set_theta(theta)
+    pb.performCollisionDetection(physicsClientId=w.cid)
+    pts = pb.getContactPoints(bodyA=w.robot, bodyB=w.plane, physicsClientId=w.cid)
+    return any(pt[8] <= TOUCH_TOL and pt[3] != -1 for pt in pts)
+
+
+def test_balls_above_the_table_mean_no_table_contact(world: QueryWorld) -> None:
+    bounds = SphereBounds(CFG)
+    world.place(np.array([0.6, 0.0, CFG.cube_size / 2]), ROOM, None, None)
+    rng = np.random.default_rng(5)
+    thetas = rng.uniform(world.lower, world.upper, (600, 7))
+    thetas[:300, 1] = rng.uniform(1.2, world.upper[1], 300)  # leaning far forward: often on the table
+    lowest = np.array([bounds.lowest_ball(t) for t in thetas])
+    touching = np.array([_table_contact(world, t) for t in thetas])
+    assert not touching[lowest > TABLE_SLACK].any()
+    assert touching.sum() >= 20 and (lowest > TABLE_SLACK).mean() > 0.5  # both sides were exercised
+
+
+def test_collision_free_equals_the_full_contact_query(world: QueryWorld) -> None:
+    """Off the table, collision_free asks the robot-only client about self contact: the same answer
+    as the query copy's own contacts (self or table), at configurations of every kind."""
+    world.place(np.array([0.6, 0.0, CFG.cube_size / 2]), ROOM, None, None)
+    w = world.world
+    rng = np.random.default_rng(6)
+    thetas = rng.uniform(world.lower, world.upper, (400, 7))
+    free = 0
+    for theta in thetas:
+        world.set_theta(theta)
+        pb.performCollisionDetection(physicsClientId=w.cid)
+        pts = pb.getContactPoints(bodyA=w.robot, physicsClientId=w.cid)
+        self_pts = any(pt[8] <= TOUCH_TOL and pt[2] == w.robot for pt in pts)
+        expected = not (self_pts or _table_contact(world, theta))
+        assert world.collision_free(theta) == expected
+        free += expected
+    assert 50 <= free <= 350
+
+
+def test_a_far_cube_verdict_is_pybullets_answer(world: QueryWorld) -> None:
+    cube_xyz = np.array([0.55, 0.1, CFG.cube_size / 2])
+    world.place(cube_xyz, yaw_quat(0.7), None, None)
+    above = reach_down_ik(cube_xyz + np.array([0.0, 0.0, CFG.cube_size / 2 + GOAL_HOVER]), tool_offset(CFG))
+    thetas = np.clip(above + np.random.default_rng(7).normal(0, 0.15, (400, 7)), world.lower, world.upper)
+    far = np.array([world.cube_verdict(t, START_CUBE_CLEARANCE) > 0 for t in thetas])
+    dist = np.array([world.cube_distance(t, START_CUBE_CLEARANCE) for t in thetas])
+    assert (dist[far] >= START_CUBE_CLEARANCE).all()
+    assert far.sum() >= 50 and (dist < START_CUBE_CLEARANCE).sum() >= 50  # both sides exercised
