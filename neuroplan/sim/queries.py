@@ -13,6 +13,7 @@ from neuroplan.codec import canonical_quat
 from neuroplan.config import SceneConfig
 from neuroplan.sim.sphere_bounds import SphereBounds
 from neuroplan.sim.world import ARM_JOINTS, MAGNET_LINK, PARKED_XYZ, World, build_robot_only, build_world
+from neuroplan.sim.wrist import wrist_certificate
 
 # Contact points within this signed distance (m) count as touching; the manifold also keeps
 # not-yet-touching points (distance > 0), which must not count.
@@ -88,6 +89,7 @@ class QueryWorld:
         self._cube = (np.array(xyz), np.array(quat))  # its placed pose
         self._cube_frame: np.ndarray | None = None
         self._self_cid, self._self_robot = build_robot_only(cfg)  # for self_contact alone
+        self._wrist = wrist_certificate(cfg)
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.world.cid)
@@ -204,6 +206,8 @@ class QueryWorld:
         """Whether two non-adjacent robot links touch at ``theta`` (7,)."""
         cid, robot = self._self_cid, self._self_robot
         theta = np.asarray(theta, dtype=np.float64)
+        if self.bounds.self_apart(theta) and self._wrist.clear(theta):
+            return False  # every pair PyBullet checks is proven apart (~9 in 10 configurations)
         pb.resetJointStatesMultiDof(robot, ARM_JOINTS, theta.reshape(-1, 1).tolist(), physicsClientId=cid)
         pb.performCollisionDetection(physicsClientId=cid)
         pts = pb.getContactPoints(bodyA=robot, bodyB=robot, physicsClientId=cid)

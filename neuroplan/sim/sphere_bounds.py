@@ -22,9 +22,14 @@ import numpy as np
 
 from neuroplan.config import SceneConfig
 from neuroplan.sim import sphere_kernels
-from neuroplan.sim.collision_check import N_FRAMES, quat_rows, robot_spheres
+from neuroplan.sim.collision_check import N_FRAMES, TOOL_SPHERES, quat_rows, robot_spheres
 from neuroplan.sim.geometry import rpy_matrix, tool_offset
 from neuroplan.sim.iiwa_geometry import JOINTS
+
+# Ball bodies (link frames 0..7, the magnet 8) of the pairs across the wrist: their balls always
+# overlap, so neuroplan.sim.wrist decides them.
+WRIST_BODIES = {(5, 7), (6, 8)}
+SELF_SLACK = 5e-4  # m between outer balls: beyond Bullet's GJK tolerance and breaking threshold
 
 
 class SphereBounds:
@@ -54,6 +59,14 @@ class SphereBounds:
         self._outer = np.ascontiguousarray(sph.radius[rows])  # (8, W)
         self._inner = sph.inner[rows]
         self._limits: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        # Self contact: the magnet's balls form their own body (child of the flange); PyBullet skips
+        # parent-child pairs, and the two pairs across the wrist are left to neuroplan.sim.wrist.
+        body = sph.link.copy()
+        body[-TOOL_SPHERES:] = N_FRAMES
+        i, j = np.triu_indices(len(body), k=1)  # body[i] <= body[j]: balls are listed link by link
+        keep = [b - a >= 2 and (a, b) not in WRIST_BODIES for a, b in zip(body[i], body[j], strict=True)]
+        self._self_pairs = np.ascontiguousarray(np.column_stack([i, j])[keep])  # (P, 2)
+        self._self_balls = (sph.link.astype(np.int64), np.ascontiguousarray(sph.centre), sph.radius.copy())
 
     def _squared_limits(self, margin: float, slack: float) -> tuple[np.ndarray, np.ndarray]:
         """(8, W) squared centre-box distances beyond which every outer ball is farther than
@@ -74,6 +87,20 @@ class SphereBounds:
         """(3,) EE point at ``theta`` (7,) in the robot base frame: PyBullet's FK within ~2e-7 m."""
         return sphere_kernels.tool_point(
             np.asarray(theta, dtype=np.float64), self._terms, N_FRAMES, self.tool
+        )
+
+    def self_apart(self, theta: np.ndarray) -> bool:
+        """Whether every non-adjacent link pair but the two wrist pairs is surely apart (no self
+        contact) at ``theta`` (7,), by the outer balls."""
+        link, centre, radius = self._self_balls
+        return sphere_kernels.balls_apart(
+            np.asarray(theta, dtype=np.float64),
+            self._terms,
+            link,
+            centre,
+            radius,
+            self._self_pairs,
+            SELF_SLACK,
         )
 
     def lowest_ball(self, theta: np.ndarray) -> float:

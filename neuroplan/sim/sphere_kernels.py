@@ -174,3 +174,35 @@ def lowest_ball(theta: np.ndarray, terms: np.ndarray, centres: np.ndarray, outer
                 z += f[link, 2, b] * centres[link, w, b]
             low = min(low, z - outer[link, w])
     return low
+
+
+@numba.njit(cache=True)
+def balls_apart(
+    theta: np.ndarray,
+    terms: np.ndarray,
+    link: np.ndarray,
+    centres: np.ndarray,
+    radius: np.ndarray,
+    pairs: np.ndarray,
+    slack: float,
+) -> bool:
+    """Whether every ball pair ``pairs`` (P, 2) is more than ``slack`` (m) apart at ``theta`` (7,);
+    balls: ``link`` (S,) frame index, ``centres`` (S, 3) in that frame, ``radius`` (S,)."""
+    f = np.empty((terms.shape[0] + 1, 4, 4))
+    link_frames(theta, np.eye(4), terms, f)
+    world = np.empty((link.shape[0], 3))
+    for s in range(link.shape[0]):
+        for a in range(3):
+            p = f[link[s], a, 3]
+            for b in range(3):
+                p += f[link[s], a, b] * centres[s, b]
+            world[s, a] = p
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        d2 = 0.0
+        for a in range(3):
+            d2 += (world[i, a] - world[j, a]) ** 2
+        reach = radius[i] + radius[j] + slack
+        if d2 <= reach * reach:
+            return False
+    return True
