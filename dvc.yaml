@@ -53,6 +53,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/transitions.py
     params:
@@ -112,6 +113,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/trajectories.py
     params:
@@ -325,6 +327,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
@@ -558,6 +561,7 @@ stages:
         - neuroplan/sim/sphere_bounds.py
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
         - neuroplan/tracking.py
         - stages/evaluate_tm.py
         - ${paths.tm}/${key}/final
@@ -627,6 +631,7 @@ stages:
         - neuroplan/sim/sphere_bounds.py
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
         - neuroplan/tracking.py
         - stages/obstacle_input.py
         - ${paths.tm}/${key}/final
@@ -683,6 +688,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/evaluate_baselines.py
       - ${paths.tm_test}
@@ -732,6 +738,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/unscreened.py
     params:
@@ -785,6 +792,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
       - ${paths.tm}
@@ -837,6 +845,7 @@ stages:
       - neuroplan/sim/sphere_bounds.py
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - stages/timing.py
       - ${paths.tm}

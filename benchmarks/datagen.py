@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -83,6 +84,19 @@ def _jobs(args: argparse.Namespace, procs: int) -> dict[str, TransitionJob | Tra
     return {name: job for name, job in jobs.items() if name in args.only}
 
 
+def _warm_up() -> float:
+    """Seconds to load the compiled sphere kernels and the first wrist cells in this process (a
+    small D2 shard): one worker runs its shards here, and every pipeline worker pays this once,
+    so it stays out of the first dataset's rate."""
+    data = DataConfig()
+    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
+    start = time.perf_counter()
+    generate_transition_shard(
+        TransitionJob(SceneConfig(), 50, 50, 1, mixed, data.magnet_fraction), 0, np.random.SeedSequence(0)
+    )
+    return time.perf_counter() - start
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -104,6 +118,7 @@ def main() -> None:
         "--only", nargs="+", choices=sorted(PAPER), default=sorted(PAPER), help="datasets to measure"
     )
     args = parser.parse_args()
+    print(f"warm-up (once per process): {_warm_up():.1f} s")
     rates: dict[tuple[str, str, int], float] = {}  # (dataset, executor, P) -> per-worker rate
     starts: dict[tuple[str, str, int], float] = {}  # executor start-up, s (paid once per stage)
     rejected: dict[tuple[str, str, int], str] = {}  # trajectory sets: the expert's rejections

@@ -222,27 +222,30 @@ class QueryWorld:
             pb.getClosestPoints(w.robot, w.obstacle, dist, physicsClientId=w.cid)
         )
 
-    def clear_of_obstacle(self, theta: np.ndarray) -> bool:
-        """Whether the robot at ``theta`` (7,) is farther than ``clearance`` from the obstacle (or none)."""
+    def clear_of_obstacle(self, theta: np.ndarray, clearance: float | None = None) -> bool:
+        """Whether the robot at ``theta`` (7,) is farther than ``clearance`` (default: the scene's)
+        from the obstacle (or there is none)."""
         if not self.has_obstacle:
             return True
         self.set_theta(theta)
-        return not self._near_box()
+        return not self._near_box(clearance)
 
     def collision_free(self, theta: np.ndarray, clearance: float | None = None) -> bool:
         """Obstacle distance > ``clearance`` (default: the scene's), no robot link (base excepted) on
         the table, no self contact."""
         w = self.world
         cid, robot = w.cid, w.robot
-        self.set_theta(theta)
-        if self._near_box(
-            clearance
-        ):  # cheapest decisive test first: one closest-points query against the box
-            return False
+        theta = np.asarray(theta, dtype=np.float64)
+        if self.has_obstacle:  # the box first: the likeliest rejection; the balls settle most
+            margin = self.cfg.clearance if clearance is None else clearance
+            verdict = self.obstacle_verdicts(theta[None], margin)[0]
+            if verdict < 0 or (verdict == 0 and not self.clear_of_obstacle(theta, margin)):
+                return False
         if self.bounds.lowest_ball(theta) > TABLE_SLACK:
             # Surely off the table: only self contact is left, and the robot-only client answers it
             # without the cube's and the table's manifolds.
             return not self.self_contact(theta)
+        self.set_theta(theta)
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):
             if pt[8] > TOUCH_TOL:

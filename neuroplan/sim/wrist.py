@@ -63,6 +63,7 @@ class WristCertificate:
         self.upper = np.array([i[9] for i in info])
         self._width = (self.upper - self.lower) / np.array([CELLS_A[0], CELLS_A[1]])  # (2,) rad
         self._width_b = float(self.upper[1] - self.lower[1]) / CELLS_B
+        self._grid = (self.lower.tolist(), self.upper.tolist(), self._width.tolist())  # plain floats
         rho5, rho6, rho_b = _reach(cfg)
         # The farthest any point of the moving link travels within a cell, from its centre.
         self._travel_a = (rho5 * self._width[0] + rho6 * self._width[1]) / 2.0
@@ -72,12 +73,12 @@ class WristCertificate:
 
     def clear(self, theta: np.ndarray) -> bool:
         """Whether neither wrist pair can touch at ``theta`` (7,); False outside the joint limits."""
-        q5, q6 = float(theta[5]), float(theta[6])
-        lo5, lo6 = self.lower.tolist()
-        if not (lo5 <= q5 <= self.upper[0] and lo6 <= q6 <= self.upper[1]):
+        q5, q6 = theta[5:].tolist()
+        (lo5, lo6), (hi5, hi6), (w5, w6) = self._grid
+        if not (lo5 <= q5 <= hi5 and lo6 <= q6 <= hi6):
             return False
-        i = min(int((q5 - lo5) / self._width[0]), CELLS_A[0] - 1)
-        j = min(int((q6 - lo6) / self._width[1]), CELLS_A[1] - 1)
+        i = min(int((q5 - lo5) / w5), CELLS_A[0] - 1)
+        j = min(int((q6 - lo6) / w6), CELLS_A[1] - 1)
         k = min(int((q6 - lo6) / self._width_b), CELLS_B - 1)
         if self._b[k] == UNMEASURED:
             self._b[k] = self._distance(PAIR_B, 0.0, lo6 + (k + 0.5) * self._width_b) > self._travel_b + SLACK
