@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from neuroplan.errors import NeuroplanError
+from neuroplan.sim.collision_check import quat_matrix
 from neuroplan.sim.queries import quat_angle
 from neuroplan.sim.scene import Scene, Setup
 from neuroplan.sim.world import tool_offset
@@ -35,7 +36,7 @@ OBSTACLE_CUBE_MARGIN = 0.03  # m, box to cube: the cube stays graspable and neve
 START_ATTEMPTS = 200
 OBSTACLE_ATTEMPTS = 40
 PREFILTER_SLACK = 1e-4  # m: the sphere prefilter settles only boxes clearly off the clearance
-# m: the sphere model's FK (within ~2e-7 m of PyBullet's) rejects only starts clearly off the rules.
+# m (and rad): the sphere model's FK (within ~2e-7 of PyBullet's) settles only clear-cut checks.
 FK_PREFILTER_SLACK = 1e-5
 SETUP_ATTEMPTS = 60
 
@@ -93,10 +94,26 @@ def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
     theta_goal = reach_down_ik(target, tool_offset(cfg))
     if theta_goal is None:
         return None
+    if _surely_on_target(scene, theta_goal, target, goal_xyz):
+        return theta_goal  # what PyBullet's FK below would say, as the closed form nearly always is
     ee, q = scene.fk(theta_goal)
     if np.linalg.norm(ee - target) > GOAL_IK_TOL or quat_angle(q, down_quat(theta_goal[0])) > GOAL_ROT_TOL:
         return None
     return theta_goal if np.linalg.norm(ee - goal_xyz) <= cfg.magnet_radius else None
+
+
+def _surely_on_target(scene: Scene, theta_goal: np.ndarray, target: np.ndarray, goal_xyz: np.ndarray) -> bool:
+    """Whether the compiled FK passes :func:`goal_configuration`'s three checks by more than its own
+    error (~2e-7): then PyBullet's FK passes them too."""
+    frame = scene._ee_estimate(theta_goal)
+    ee = frame[:3, 3]
+    # Rotation angle a between the flange and straight down: trace(R_down^T R) = 1 + 2 cos(a).
+    cos_angle = (float(np.sum(quat_matrix(down_quat(theta_goal[0])) * frame[:3, :3])) - 1.0) / 2.0
+    return bool(
+        np.linalg.norm(ee - target) < GOAL_IK_TOL - FK_PREFILTER_SLACK
+        and cos_angle > np.cos(GOAL_ROT_TOL - FK_PREFILTER_SLACK)
+        and np.linalg.norm(ee - goal_xyz) < scene.cfg.magnet_radius - FK_PREFILTER_SLACK
+    )
 
 
 def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -127,7 +144,7 @@ def _sample_start(
         theta0 = lo + span * rng.random(7)
         # Most draws break the height or distance rule: the compiled FK settles those without
         # PyBullet (the same decisions), which then answers for the rest exactly.
-        guess = scene._ee_estimate(theta0)
+        guess = scene._ee_estimate(theta0)[:3, 3]
         if not h_lo - FK_PREFILTER_SLACK <= guess[2] <= h_hi + FK_PREFILTER_SLACK:
             continue
         if np.linalg.norm(guess - goal_xyz) < START_MIN_GOAL_DIST - FK_PREFILTER_SLACK:

@@ -366,8 +366,9 @@ class Scene:
         return self._qry.bounds.yaw_box_verdicts(theta, box_xyz, yaw, margin, slack)
 
     def _ee_estimate(self, theta: np.ndarray) -> np.ndarray:
-        """(3,) EE point at ``theta`` (7,) from the sphere model's FK: within ~2e-7 m of :meth:`fk`."""
-        return self._qry.bounds.ee_point(theta)
+        """(4, 4) EE point and flange orientation at ``theta`` (7,) from the sphere model's FK:
+        within ~2e-7 of :meth:`fk`."""
+        return self._qry.bounds.ee_frame(theta)
 
     def _move_query_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
         """Move the query copy's obstacle only (sampling; :meth:`_restore_query_scene` undoes it)."""

@@ -83,9 +83,10 @@ class SphereBounds:
         th = np.ascontiguousarray(thetas, dtype=np.float64).reshape(-1, len(JOINTS))
         return sphere_kernels.frames(th, np.asarray(base, dtype=np.float64), self._terms, N_FRAMES)
 
-    def ee_point(self, theta: np.ndarray) -> np.ndarray:
-        """(3,) EE point at ``theta`` (7,) in the robot base frame: PyBullet's FK within ~2e-7 m."""
-        return sphere_kernels.tool_point(
+    def ee_frame(self, theta: np.ndarray) -> np.ndarray:
+        """(4, 4) EE point (translation) and flange orientation at ``theta`` (7,) in the robot base
+        frame: PyBullet's FK within ~2e-7 m."""
+        return sphere_kernels.tool_frame(
             np.asarray(theta, dtype=np.float64), self._terms, N_FRAMES, self.tool
         )
 

@@ -148,14 +148,14 @@ def yaw_box_verdicts(
 
 
 @numba.njit(cache=True)
-def tool_point(theta: np.ndarray, terms: np.ndarray, n_frames: int, offset: float) -> np.ndarray:
-    """(3,) world point ``offset`` (m) along the last frame's z axis at ``theta`` (7,): the EE point
-    for the tool offset of :func:`~neuroplan.sim.geometry.tool_offset`."""
+def tool_frame(theta: np.ndarray, terms: np.ndarray, n_frames: int, offset: float) -> np.ndarray:
+    """(4, 4) last link frame at ``theta`` (7,) moved ``offset`` (m) along its z axis: the EE point
+    and flange orientation for the tool offset of :func:`~neuroplan.sim.geometry.tool_offset`."""
     f = np.empty((n_frames, 4, 4))
     link_frames(theta, np.eye(4), terms, f)
-    out = np.empty(3)
+    out = f[n_frames - 1].copy()
     for a in range(3):
-        out[a] = f[n_frames - 1, a, 3] + offset * f[n_frames - 1, a, 2]
+        out[a, 3] += offset * out[a, 2]
     return out
 
 

@@ -10,7 +10,17 @@ from hypothesis import strategies as st
 from neuroplan.config import SceneConfig
 from neuroplan.errors import NeuroplanError
 from neuroplan.sim import Scene, Setup, sample_setup
-from neuroplan.sim.sampling import OBSTACLE_CUBE_MARGIN
+from neuroplan.sim.geometry import tool_offset
+from neuroplan.sim.queries import quat_angle
+from neuroplan.sim.sampling import (
+    GOAL_HOVER,
+    GOAL_IK_TOL,
+    GOAL_ROT_TOL,
+    OBSTACLE_CUBE_MARGIN,
+    _surely_on_target,
+    down_quat,
+    reach_down_ik,
+)
 
 CFG = SceneConfig()
 
@@ -79,3 +89,21 @@ def test_sampling_leaves_the_loaded_setup_in_the_query_copy(scene: Scene) -> Non
 def test_impossible_params_raise_a_user_error() -> None:
     with Scene(SceneConfig(start_ee_height=[5.0, 6.0])) as s, pytest.raises(NeuroplanError):
         sample_setup(s, np.random.default_rng(0), with_obstacle=False)
+
+
+def test_a_goal_settled_by_the_compiled_fk_passes_pybullets_checks(scene: Scene) -> None:
+    rng = np.random.default_rng(3)
+    settled = 0
+    for _ in range(200):
+        r, az = rng.uniform(0.2, 1.0), rng.uniform(-np.pi, np.pi)  # beyond the sampled ranges too
+        goal = np.array([r * np.cos(az), r * np.sin(az), CFG.cube_size / 2])
+        target = goal + np.array([0.0, 0.0, CFG.cube_size / 2 + GOAL_HOVER])
+        theta = reach_down_ik(target, tool_offset(CFG))
+        if theta is None or not _surely_on_target(scene, theta, target, goal):
+            continue
+        settled += 1
+        ee, q = scene.fk(theta)
+        assert np.linalg.norm(ee - target) <= GOAL_IK_TOL
+        assert quat_angle(q, down_quat(theta[0])) <= GOAL_ROT_TOL
+        assert np.linalg.norm(ee - goal) <= CFG.magnet_radius
+    assert settled >= 50

@@ -86,12 +86,13 @@ def test_infinite_slack_decides_nothing_and_no_obstacle_is_far(world: QueryWorld
     assert (world.obstacle_verdicts(thetas, CFG.clearance) == 1).all()
 
 
-def test_ee_point_is_pybullets_fk(world: QueryWorld) -> None:
-    """The start sampler rejects draws on this FK alone, with FK_PREFILTER_SLACK to spare."""
+def test_ee_frame_is_pybullets_fk(world: QueryWorld) -> None:
+    """The start and goal samplers decide clear-cut checks on this FK alone (FK_PREFILTER_SLACK)."""
     bounds = SphereBounds(CFG)
     thetas = np.random.default_rng(4).uniform(world.lower, world.upper, (300, 7))
-    err = max(float(np.abs(bounds.ee_point(t) - world.fk(t)[0]).max()) for t in thetas)
-    assert err < FK_PREFILTER_SLACK / 10
+    err = max(float(np.abs(bounds.ee_frame(t)[:3, 3] - world.fk(t)[0]).max()) for t in thetas)
+    rot = max(float(np.abs(bounds.ee_frame(t)[:3, :3] - quat_matrix(world.fk(t)[1])).max()) for t in thetas)
+    assert err < FK_PREFILTER_SLACK / 10 and rot < FK_PREFILTER_SLACK / 10
 
 
 def _table_contact(world: QueryWorld, theta: np.ndarray) -> bool:
