@@ -144,12 +144,6 @@ class Scene:
     # ------------------------------------------------------------------ setup
     def load_setup(self, setup: Setup) -> np.ndarray:
         """Place cube and obstacle (or none), robot at ``theta0``, magnet off; return the (29,) state."""
-        self.place_setup(setup)
-        self.reset_robot(setup.theta0)
-        return self.state()
-
-    def place_setup(self, setup: Setup) -> None:
-        """:meth:`load_setup` without placing the robot, for a caller that resets it next anyway."""
         sim = self._sim
         self._release()
         self._magnet_on = False
@@ -164,6 +158,11 @@ class Scene:
             self._obs_quat = canonical_quat(setup.obstacle_quat)
         place(sim, self._goal_xyz, self._goal_quat, self._obs_xyz, self._obs_quat)
         self._restore_query_scene()
+        # Always through theta0, even when the caller resets the robot again next: the simulation
+        # keeps state across joint resets, and skipping this one moved a D2 cube by 1e-6 m (once
+        # in 60,000 transitions).
+        self.reset_robot(setup.theta0)
+        return self.state()
 
     def _set_query_scene(
         self,
