@@ -134,7 +134,7 @@ class SphereBounds:
         far, near = self._squared_limits(margin, slack)
         th = np.ascontiguousarray(thetas, dtype=np.float64).reshape(-1, len(JOINTS))
         half = self.half if half is None else half
-        return sphere_kernels.box_verdicts(th, frame, self._terms, self._centres, far, near, half)
+        return sphere_kernels.box_verdicts(th, frame, (self._terms, self._centres, far, near, half))
 
     def yaw_box_verdicts(
         self, theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, margin: float, slack: float = 0.0
@@ -142,13 +142,6 @@ class SphereBounds:
         """(B,) verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
         each rotated by ``yaw`` (B,) rad about world z."""
         far, near = self._squared_limits(margin, slack)
-        return sphere_kernels.yaw_box_verdicts(
-            np.asarray(theta, dtype=np.float64),
-            np.ascontiguousarray(box_xyz, dtype=np.float64),
-            np.asarray(yaw, dtype=np.float64),
-            self._terms,
-            self._centres,
-            far,
-            near,
-            self.half,
-        )
+        theta, box_xyz = np.asarray(theta, dtype=np.float64), np.ascontiguousarray(box_xyz, dtype=np.float64)
+        balls = (self._terms, self._centres, far, near, self.half)
+        return sphere_kernels.yaw_box_verdicts(theta, box_xyz, np.asarray(yaw, dtype=np.float64), balls)

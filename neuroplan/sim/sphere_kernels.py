@@ -65,55 +65,54 @@ def _sphere_verdict(d2: float, far2: float, near2: float, verdict: int) -> int:
 
 
 @numba.njit(cache=True)
-def box_verdicts(
-    thetas: np.ndarray,
-    frame: np.ndarray,
-    terms: np.ndarray,
-    centres: np.ndarray,
-    far2: np.ndarray,
-    near2: np.ndarray,
-    half: np.ndarray,
-) -> np.ndarray:
+def _in_frame(f: np.ndarray, link: int, c: np.ndarray, a: int) -> float:
+    """Coordinate ``a`` of the point ``c`` (3,), given in frame ``f[link]`` (4, 4), in f's base."""
+    p = f[link, a, 3]
+    for b in range(3):
+        p += f[link, a, b] * c[b]
+    return p
+
+
+@numba.njit(cache=True)
+def _verdict(d2: np.ndarray, far2: np.ndarray, near2: np.ndarray) -> int:
+    """A configuration's verdict from its balls' squared box distances ``d2`` (L, W): -1 at the
+    first inner ball inside the margin, else +1 if every outer ball is beyond it, else 0."""
+    verdict = SURELY_FAR
+    for link in range(d2.shape[0]):
+        for w in range(d2.shape[1]):
+            verdict = _sphere_verdict(d2[link, w], far2[link, w], near2[link, w], verdict)
+            if verdict == SURELY_NEAR:
+                return verdict
+    return verdict
+
+
+@numba.njit(cache=True)
+def box_verdicts(thetas: np.ndarray, frame: np.ndarray, balls: tuple) -> np.ndarray:
     """(N,) int8 verdicts of ``thetas`` (N, 7) against the box whose world-to-box transform is
-    ``frame`` (4, 4) and whose half extents are ``half`` (3,)."""
+    ``frame`` (4, 4); ``balls``: (terms, centres, far2, near2, half extents (3,))."""
+    terms, centres, far2, near2, half = balls
     n_links, width = centres.shape[0], centres.shape[1]
     out = np.empty(thetas.shape[0], dtype=np.int8)
     f = np.empty((n_links, 4, 4))
+    d2 = np.zeros((n_links, width))
     for n in range(thetas.shape[0]):
         link_frames(thetas[n], frame, terms, f)
-        verdict = SURELY_FAR
         for link in range(n_links):
             for w in range(width):
-                d2 = 0.0
+                d2[link, w] = 0.0
                 for a in range(3):
-                    p = f[link, a, 3]
-                    for b in range(3):
-                        p += f[link, a, b] * centres[link, w, b]
-                    e = abs(p) - half[a]
+                    e = abs(_in_frame(f, link, centres[link, w], a)) - half[a]
                     if e > 0.0:
-                        d2 += e * e
-                verdict = _sphere_verdict(d2, far2[link, w], near2[link, w], verdict)
-                if verdict == SURELY_NEAR:
-                    break
-            if verdict == SURELY_NEAR:
-                break
-        out[n] = verdict
+                        d2[link, w] += e * e
+        out[n] = _verdict(d2, far2, near2)
     return out
 
 
 @numba.njit(cache=True)
-def yaw_box_verdicts(
-    theta: np.ndarray,
-    box_xyz: np.ndarray,
-    yaw: np.ndarray,
-    terms: np.ndarray,
-    centres: np.ndarray,
-    far2: np.ndarray,
-    near2: np.ndarray,
-    half: np.ndarray,
-) -> np.ndarray:
+def yaw_box_verdicts(theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, balls: tuple) -> np.ndarray:
     """(B,) int8 verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
-    each rotated by ``yaw`` (B,) rad about world z."""
+    each rotated by ``yaw`` (B,) rad about world z; ``balls`` as for :func:`box_verdicts`."""
+    terms, centres, far2, near2, half = balls
     n_links, width = centres.shape[0], centres.shape[1]
     f = np.empty((n_links, 4, 4))
     link_frames(theta, np.eye(4), terms, f)
@@ -121,14 +120,11 @@ def yaw_box_verdicts(
     for link in range(n_links):
         for w in range(width):
             for a in range(3):
-                p = f[link, a, 3]
-                for b in range(3):
-                    p += f[link, a, b] * centres[link, w, b]
-                world[link, w, a] = p
+                world[link, w, a] = _in_frame(f, link, centres[link, w], a)
     out = np.empty(box_xyz.shape[0], dtype=np.int8)
+    d2 = np.empty((n_links, width))
     for k in range(box_xyz.shape[0]):
         c, s = math.cos(yaw[k]), math.sin(yaw[k])
-        verdict = SURELY_FAR
         for link in range(n_links):
             for w in range(width):
                 dx = world[link, w, 0] - box_xyz[k, 0]
@@ -137,13 +133,8 @@ def yaw_box_verdicts(
                 ex = abs(c * dx + s * dy) - half[0]
                 ey = abs(c * dy - s * dx) - half[1]
                 ez = abs(world[link, w, 2] - box_xyz[k, 2]) - half[2]
-                d2 = max(ex, 0.0) ** 2 + max(ey, 0.0) ** 2 + max(ez, 0.0) ** 2
-                verdict = _sphere_verdict(d2, far2[link, w], near2[link, w], verdict)
-                if verdict == SURELY_NEAR:
-                    break
-            if verdict == SURELY_NEAR:
-                break
-        out[k] = verdict
+                d2[link, w] = max(ex, 0.0) ** 2 + max(ey, 0.0) ** 2 + max(ez, 0.0) ** 2
+        out[k] = _verdict(d2, far2, near2)
     return out
 
 
@@ -169,10 +160,7 @@ def lowest_ball(theta: np.ndarray, terms: np.ndarray, centres: np.ndarray, outer
     low = np.inf
     for link in range(1, n_links):
         for w in range(width):
-            z = f[link, 2, 3]
-            for b in range(3):
-                z += f[link, 2, b] * centres[link, w, b]
-            low = min(low, z - outer[link, w])
+            low = min(low, _in_frame(f, link, centres[link, w], 2) - outer[link, w])
     return low
 
 
@@ -193,10 +181,7 @@ def balls_apart(
     world = np.empty((link.shape[0], 3))
     for s in range(link.shape[0]):
         for a in range(3):
-            p = f[link[s], a, 3]
-            for b in range(3):
-                p += f[link[s], a, b] * centres[s, b]
-            world[s, a] = p
+            world[s, a] = _in_frame(f, link[s], centres[s], a)
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
         d2 = 0.0
