@@ -45,6 +45,7 @@ def compare(new_dir: Path, old_dir: Path) -> bool:
             sorted((old_dir / ds).glob("part-*.parquet")),
         )
         if not old:
+            print(f"{ds}: not in {old_dir}, not compared")
             continue
         if [p.name for p in new] != [p.name for p in old]:
             print(f"{ds}: different shards ({len(new)} vs {len(old)})")
@@ -65,6 +66,9 @@ def main() -> None:
     ap.add_argument("new", type=Path)
     ap.add_argument("old", type=Path)
     args = ap.parse_args()
+    for folder in (args.new, args.old):
+        if not any(folder.glob("*/*/part-*.parquet")):
+            sys.exit(f"error: {folder} holds no dataset shards (<kind>/<name>/part-*.parquet)")
     sys.exit(0 if compare(args.new, args.old) else 1)
 
 
