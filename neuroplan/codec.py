@@ -88,17 +88,25 @@ QUAT_HEADS = tuple(h for h in STATE_HEADS if h.is_quaternion)
 
 W_UP = (0.0, 0.0, 0.0, 1.0)
 QUAT_REFERENCE = {"ef_R": (1.0, 0.0, 0.0, 0.0), "g_R": W_UP, "o_R": W_UP}
+_SENTINEL = {name: [NO_OBSTACLE_VALUE] * STATE[name].size for name in ("o_xyz", "o_R")}
+
+
+def _unit_quat(q, ref: tuple[float, float, float, float]) -> list[float]:
+    """Four plain floats: ``q`` (4,) normalised, signed so that ``q . ref >= 0``.
+
+    The simulator's hot path: scalar arithmetic beats ufunc dispatch on four numbers."""
+    x, y, z, w = map(float, q)
+    inv = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+    if (x * ref[0] + y * ref[1] + z * ref[2] + w * ref[3]) < 0:
+        inv = -inv
+    return [x * inv, y * inv, z * inv, w * inv]
 
 
 def canonical_quat(q: np.ndarray, ref: tuple[float, float, float, float] = W_UP) -> np.ndarray:
     """Normalise ``q`` (..., 4) xyzw and pick the sign with ``q . ref >= 0`` (default: ``w >= 0``)."""
     q = np.asarray(q, dtype=np.float64)
-    if q.shape == (4,):  # the simulator's hot path: scalar arithmetic beats ufunc dispatch here
-        x, y, z, w = q.tolist()
-        inv = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
-        if (x * ref[0] + y * ref[1] + z * ref[2] + w * ref[3]) < 0:
-            inv = -inv
-        return np.array((x * inv, y * inv, z * inv, w * inv))
+    if q.shape == (4,):
+        return np.array(_unit_quat(q.tolist(), ref))
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where((q @ np.asarray(ref))[..., None] < 0, -q, q)
 
@@ -114,19 +122,27 @@ def encode_state(
     o_R: np.ndarray | None,
 ) -> np.ndarray:
     """Pack named components into a (29,) float64 state; ``o_xyz=None`` means no obstacle."""
-    s = np.empty(STATE_DIM, dtype=np.float64)
-    s[STATE["theta"].slice] = theta
-    s[STATE["mgt"].slice] = float(mgt)
-    s[STATE["ef_xyz"].slice] = ef_xyz
-    s[STATE["ef_R"].slice] = canonical_quat(ef_R, QUAT_REFERENCE["ef_R"])
-    s[STATE["g_xyz"].slice] = g_xyz
-    s[STATE["g_R"].slice] = canonical_quat(g_R, QUAT_REFERENCE["g_R"])
+    # Plain floats per head, joined in STATE_HEADS order into one array: ~4x faster than slice
+    # assignments, with the same doubles (float64 arithmetic either way).
+    parts = {
+        "theta": np.asarray(theta, dtype=np.float64).reshape(STATE["theta"].size).tolist(),
+        "mgt": [float(mgt)],
+        "ef_xyz": list(map(float, ef_xyz)),
+        "ef_R": _unit_quat(ef_R, QUAT_REFERENCE["ef_R"]),
+        "g_xyz": list(map(float, g_xyz)),
+        "g_R": _unit_quat(g_R, QUAT_REFERENCE["g_R"]),
+    }
     if o_xyz is None:
-        s[OBSTACLE_SLICE] = NO_OBSTACLE_VALUE
+        parts["o_xyz"], parts["o_R"] = _SENTINEL["o_xyz"], _SENTINEL["o_R"]
     else:
-        s[STATE["o_xyz"].slice] = o_xyz
-        s[STATE["o_R"].slice] = canonical_quat(o_R, QUAT_REFERENCE["o_R"])
-    return s
+        parts["o_xyz"], parts["o_R"] = list(map(float, o_xyz)), _unit_quat(o_R, QUAT_REFERENCE["o_R"])
+    values: list[float] = []
+    for head in STATE_HEADS:
+        part = parts[head.name]
+        if len(part) != head.size:
+            raise ValueError(f"encode_state: {head.name} has {len(part)} values, not {head.size}")
+        values += part
+    return np.array(values)
 
 
 def decode_state(s: np.ndarray) -> dict[str, np.ndarray]:

@@ -21,6 +21,7 @@ from neuroplan.codec import STATE, encode_action
 from neuroplan.config import SceneConfig
 from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
 from neuroplan.errors import NeuroplanError
+from neuroplan.sim.geometry import clamp
 
 CATEGORIES = (NO_OBSTACLE, NON_COLLIDING, COLLIDING)
 BACK_OFF_MAX = 64  # longest back-off from a penetrating configuration, in resolution units
@@ -73,16 +74,16 @@ def _random_action(
 ) -> np.ndarray:
     """Half the time a step towards ``target`` (as planners do), else a uniform random step."""
     if rng.random() < 0.5:
-        step = np.clip(target - theta, -dq_max, dq_max) + rng.normal(0, 0.2 * dq_max, 7)
+        step = clamp(target - theta, -dq_max, dq_max) + rng.normal(0, 0.2 * dq_max, 7)
     else:
         step = rng.uniform(-1, 1, 7) * dq_max * rng.uniform(0.2, 1.0)
-    return np.clip(step, -dq_max, dq_max)
+    return clamp(step, -dq_max, dq_max)
 
 
 def _near_line(scene, rng: np.random.Generator, setup, noise: float) -> np.ndarray:
     alpha = rng.uniform(0, 1)
     theta = (1 - alpha) * setup.theta0 + alpha * setup.theta_goal + rng.normal(0, noise, 7)
-    return np.clip(theta, scene.lower, scene.upper)
+    return clamp(theta, scene.lower, scene.upper)
 
 
 def _free_start(scene, rng: np.random.Generator, setup) -> np.ndarray:
@@ -128,11 +129,11 @@ def _back_off(
     known: dict[float, int] = {}
 
     def at(t: float) -> np.ndarray:
-        return np.clip(inside - t * direction, scene.lower, scene.upper)
+        return clamp(inside - t * direction, scene.lower, scene.upper)
 
     def prefetch(ts: tuple[float, ...]) -> None:
         if spheres is not None and ts:
-            points = np.clip(inside - np.array(ts)[:, None] * direction, scene.lower, scene.upper)
+            points = clamp(inside - np.array(ts)[:, None] * direction, scene.lower, scene.upper)
             known.update(zip(ts, spheres(points).tolist(), strict=True))
 
     def penetrates(t: float) -> bool:
@@ -237,7 +238,7 @@ def _episode_action(scene, rng, step: int, magnet: bool, direction, theta, setup
             dmgt = -1
     elif direction is not None:
         push = direction * dq * rng.uniform(*PUSH_SPEED) + rng.normal(0, PUSH_NOISE * dq, 7)
-        dtheta = np.clip(push, -dq, dq)
+        dtheta = clamp(push, -dq, dq)
     else:
         dtheta = _random_action(rng, theta, setup.theta_goal, dq)
     return dtheta, dmgt

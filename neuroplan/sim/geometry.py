@@ -1,4 +1,4 @@
-"""Tool geometry shared by the PyBullet world and the pybullet-free collision checker."""
+"""Geometry shared by the PyBullet world, the pybullet-free collision checker and the generators."""
 
 from __future__ import annotations
 
@@ -28,3 +28,9 @@ def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
     ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     return rz @ ry @ rx
+
+
+def clamp(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` of ``x`` (..., 7): the same doubles (NaN included) without its Python
+    wrapper (~5 us of a 6 us call; the generators clip several times per transition)."""
+    return np.minimum(np.maximum(x, lo), hi)

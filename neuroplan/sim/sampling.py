@@ -7,10 +7,12 @@ deterministic query on the scene's static query copy -- so the same seed gives t
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from neuroplan.errors import NeuroplanError
-from neuroplan.sim.collision_check import quat_matrix
+from neuroplan.sim.collision_check import quat_rows
 from neuroplan.sim.queries import quat_angle
 from neuroplan.sim.scene import Scene, Setup
 from neuroplan.sim.world import tool_offset
@@ -74,10 +76,10 @@ def reach_down_ik(target: np.ndarray, flange_to_ee: float) -> np.ndarray | None:
     inner = np.arctan2(FOREARM * np.sin(elbow), UPPER_ARM + FOREARM * np.cos(elbow))
     upper = float(np.arctan2(wx, wz) - inner)
     # Link directions from vertical are theta_2, theta_2 - theta_4 and theta_2 - theta_4 + theta_6.
-    theta = np.array([np.arctan2(y, x), upper, 0.0, -elbow, 0.0, np.pi - upper - elbow, 0.0])
-    if np.any(np.abs(theta[[1, 3, 5]]) > JOINT_2_4_6_LIMIT):
+    wrist = float(np.pi - upper - elbow)
+    if max(abs(upper), elbow, abs(wrist)) > JOINT_2_4_6_LIMIT:  # elbow >= 0
         return None
-    return theta
+    return np.array([np.arctan2(y, x), upper, 0.0, -elbow, 0.0, wrist, 0.0])
 
 
 def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
@@ -104,15 +106,16 @@ def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
 
 def _surely_on_target(scene: Scene, theta_goal: np.ndarray, target: np.ndarray, goal_xyz: np.ndarray) -> bool:
     """Whether the compiled FK passes :func:`goal_configuration`'s three checks by more than its own
-    error (~2e-7): then PyBullet's FK passes them too."""
-    frame = scene._ee_estimate(theta_goal)
-    ee = frame[:3, 3]
+    error (~2e-7): then PyBullet's FK passes them too. Plain floats: ~3 us against ~25 us in numpy."""
+    frame = scene._ee_estimate(theta_goal).tolist()
+    ee = [frame[0][3], frame[1][3], frame[2][3]]
+    down = quat_rows(*down_quat(float(theta_goal[0])).tolist())
     # Rotation angle a between the flange and straight down: trace(R_down^T R) = 1 + 2 cos(a).
-    cos_angle = (float(np.sum(quat_matrix(down_quat(theta_goal[0])) * frame[:3, :3])) - 1.0) / 2.0
+    trace = sum(down[r][c] * frame[r][c] for r in range(3) for c in range(3))
     return bool(
-        np.linalg.norm(ee - target) < GOAL_IK_TOL - FK_PREFILTER_SLACK
-        and cos_angle > np.cos(GOAL_ROT_TOL - FK_PREFILTER_SLACK)
-        and np.linalg.norm(ee - goal_xyz) < scene.cfg.magnet_radius - FK_PREFILTER_SLACK
+        math.dist(ee, target.tolist()) < GOAL_IK_TOL - FK_PREFILTER_SLACK
+        and (trace - 1.0) / 2.0 > math.cos(GOAL_ROT_TOL - FK_PREFILTER_SLACK)
+        and math.dist(ee, goal_xyz.tolist()) < scene.cfg.magnet_radius - FK_PREFILTER_SLACK
     )
 
 
@@ -186,8 +189,10 @@ def _sample_obstacle(
     xyz[:, 2] = np.maximum(xyz[:, 2], half[2])  # the box stands on (or floats above) the table
     yaw = rng.uniform(-np.pi, np.pi, size=n)
     goal_ok = scene._yaw_box_verdicts(theta_goal, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
-    start_ok = scene._yaw_box_verdicts(theta0, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
-    for k in np.flatnonzero((goal_ok >= 0) & (start_ok >= 0)):
+    start_ok = np.full(n, -1, dtype=np.int8)  # asked only for the draws the goal leaves in play
+    live = np.flatnonzero(goal_ok >= 0)
+    start_ok[live] = scene._yaw_box_verdicts(theta0, xyz[live], yaw[live], cfg.clearance, PREFILTER_SLACK)
+    for k in np.flatnonzero(start_ok >= 0):
         quat = yaw_quat(yaw[k])
         scene._move_query_obstacle(xyz[k], quat)
         # Table and self contact of both configurations were checked without the box; only the box

@@ -27,6 +27,7 @@ import pybullet as pb
 
 from neuroplan.codec import STATE, canonical_quat, encode_state, has_obstacle
 from neuroplan.config import SceneConfig
+from neuroplan.sim.geometry import clamp
 from neuroplan.sim.queries import ID_QUAT, TOUCH_TOL, QueryWorld, place
 from neuroplan.sim.render import render_rgb
 from neuroplan.sim.world import (
@@ -238,8 +239,8 @@ class Scene:
         sim, cfg = self._sim, self.cfg
         cid, robot, obstacle, plane = sim.cid, sim.robot, sim.obstacle, sim.plane
         theta_before = self._theta
-        d = np.clip(np.asarray(dtheta, dtype=np.float64), -cfg.dq_max, cfg.dq_max)
-        self._command(np.clip(theta_before + d, self.lower, self.upper))
+        d = clamp(np.asarray(dtheta, dtype=np.float64), -cfg.dq_max, cfg.dq_max)
+        self._command(clamp(theta_before + d, self.lower, self.upper))
         collided = table = selfc = False
         for _ in range(cfg.action_repeat):
             pb.stepSimulation(physicsClientId=cid)

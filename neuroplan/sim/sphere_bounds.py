@@ -1,4 +1,4 @@
-"""Robot-box distance verdicts from the conservative collision spheres (numpy only, float64).
+"""Robot-box distance verdicts and self-contact bounds from the conservative collision spheres.
 
 PyBullet answers one configuration per call (~20-30 us near the box, much of it per-call overhead).
 The spheres of :func:`~neuroplan.sim.collision_check.robot_spheres` bound the robot-box distance from
@@ -58,25 +58,22 @@ class SphereBounds:
         self._centres = np.ascontiguousarray(sph.centre[rows], dtype=np.float64)  # (8, W, 3)
         self._outer = np.ascontiguousarray(sph.radius[rows])  # (8, W)
         self._inner = sph.inner[rows]
-        self._limits: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
-        # Self contact: the magnet's balls form their own body (child of the flange); PyBullet skips
-        # parent-child pairs, and the two pairs across the wrist are left to neuroplan.sim.wrist.
-        body = sph.link.copy()
-        body[-TOOL_SPHERES:] = N_FRAMES
-        i, j = np.triu_indices(len(body), k=1)  # body[i] <= body[j]: balls are listed link by link
-        keep = [b - a >= 2 and (a, b) not in WRIST_BODIES for a, b in zip(body[i], body[j], strict=True)]
-        self._self_pairs = np.ascontiguousarray(np.column_stack([i, j])[keep])  # (P, 2)
-        self._self_balls = (sph.link.astype(np.int64), np.ascontiguousarray(sph.centre), sph.radius.copy())
+        self._hubs = _hubs(self._centres, self._outer)  # (8, 4)
+        self._balls: dict[tuple[float, float, bytes], tuple] = {}  # kernel arguments per margin
+        self._self_balls = _self_balls(sph, self._terms)
 
-    def _squared_limits(self, margin: float, slack: float) -> tuple[np.ndarray, np.ndarray]:
-        """(8, W) squared centre-box distances beyond which every outer ball is farther than
-        ``margin + slack``, and within which an inner ball is within ``margin - slack`` (-1: never)."""
-        key = (margin, slack)
-        if key not in self._limits:
+    def _box_balls(self, margin: float, slack: float, half: np.ndarray) -> tuple:
+        """The box kernels' ``balls`` for ``margin`` and ``slack`` (m): squared centre-box distances
+        beyond which every outer ball is farther than ``margin + slack``, and within which an inner
+        ball is within ``margin - slack`` (-1: never); made once per margin."""
+        key = (margin, slack, half.tobytes())
+        if key not in self._balls:
             far = self._outer + (margin + slack)
             near = self._inner + (margin - slack)
-            self._limits[key] = (far * far, np.where(near >= 0.0, near * near, -1.0))
-        return self._limits[key]
+            near2 = np.where(near >= 0.0, near * near, -1.0)
+            balls = (self._terms, self._centres, far * far, near2, half, self._hubs, margin + slack)
+            self._balls[key] = balls
+        return self._balls[key]
 
     def frames(self, thetas: np.ndarray, base: np.ndarray) -> np.ndarray:
         """(8, N, 4, 4) frames of links 0..7 at ``thetas`` (N, 7); ``base`` (4, 4): the robot base."""
@@ -93,16 +90,7 @@ class SphereBounds:
     def self_apart(self, theta: np.ndarray) -> bool:
         """Whether every non-adjacent link pair but the two wrist pairs is surely apart (no self
         contact) at ``theta`` (7,), by the outer balls."""
-        link, centre, radius = self._self_balls
-        return sphere_kernels.balls_apart(
-            np.asarray(theta, dtype=np.float64),
-            self._terms,
-            link,
-            centre,
-            radius,
-            self._self_pairs,
-            SELF_SLACK,
-        )
+        return sphere_kernels.balls_apart(np.asarray(theta, dtype=np.float64), self._self_balls, SELF_SLACK)
 
     def lowest_ball(self, theta: np.ndarray) -> float:
         """Lowest z (m) of the outer balls of every link but the base at ``theta`` (7,): above 0 the
@@ -131,17 +119,57 @@ class SphereBounds:
     ) -> np.ndarray:
         """(N,) verdicts of ``thetas`` (N, 7) against the box of :meth:`box_frame` ``frame``, of half
         extents ``half`` (3,) (default: the obstacle's)."""
-        far, near = self._squared_limits(margin, slack)
         th = np.ascontiguousarray(thetas, dtype=np.float64).reshape(-1, len(JOINTS))
-        half = self.half if half is None else half
-        return sphere_kernels.box_verdicts(th, frame, (self._terms, self._centres, far, near, half))
+        balls = self._box_balls(margin, slack, self.half if half is None else half)
+        return sphere_kernels.box_verdicts(th, frame, balls)
 
     def yaw_box_verdicts(
         self, theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, margin: float, slack: float = 0.0
     ) -> np.ndarray:
         """(B,) verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
         each rotated by ``yaw`` (B,) rad about world z."""
-        far, near = self._squared_limits(margin, slack)
         theta, box_xyz = np.asarray(theta, dtype=np.float64), np.ascontiguousarray(box_xyz, dtype=np.float64)
-        balls = (self._terms, self._centres, far, near, self.half)
+        balls = self._box_balls(margin, slack, self.half)
         return sphere_kernels.yaw_box_verdicts(theta, box_xyz, np.asarray(yaw, dtype=np.float64), balls)
+
+
+def _hubs(centres: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(G, 4) per group of balls ``centres`` (G, W, 3), ``radius`` (G, W): a centre (the mean) and
+    a radius holding every ball, plus ``HUB_SAFETY`` for the float error of the kernels' tests."""
+    mid = centres.mean(axis=1)  # (G, 3)
+    reach = np.linalg.norm(centres - mid[:, None], axis=-1) + radius
+    return np.column_stack([mid, reach.max(axis=1) + sphere_kernels.HUB_SAFETY])
+
+
+def _self_balls(sph, terms: np.ndarray) -> tuple:
+    """The ``balls`` of :func:`~neuroplan.sim.sphere_kernels.balls_apart` for ``sph``
+    (:class:`~neuroplan.sim.collision_check.RobotSpheres`): every ball pair PyBullet would check
+    but those across the wrist, grouped by body pair, with a hub per body."""
+    # The magnet's balls form their own body (child of the flange); PyBullet skips parent-child
+    # pairs, and the two pairs across the wrist are left to neuroplan.sim.wrist.
+    body = sph.link.copy()
+    body[-TOOL_SPHERES:] = N_FRAMES
+    i, j = np.triu_indices(len(body), k=1)  # body[i] <= body[j]: balls are listed link by link
+    keep = [b - a >= 2 and (a, b) not in WRIST_BODIES for a, b in zip(body[i], body[j], strict=True)]
+    pairs = np.column_stack([i, j])[keep]
+    pairs = pairs[np.lexsort((body[pairs[:, 1]], body[pairs[:, 0]]))]  # grouped by body pair, stably
+    key = body[pairs[:, 0]] * (N_FRAMES + 1) + body[pairs[:, 1]]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    ends = np.r_[starts[1:], len(pairs)]
+    groups = np.column_stack([starts, ends, body[pairs[starts, 0]], body[pairs[starts, 1]]])
+    n_bodies = N_FRAMES + 1
+    hubs = np.empty((n_bodies, 4))
+    for b in range(n_bodies):
+        rows = np.flatnonzero(body == b)
+        hubs[b] = _hubs(sph.centre[rows][None], sph.radius[rows][None])[0]
+    hub_link = np.minimum(np.arange(n_bodies), N_FRAMES - 1)  # the magnet's balls sit in the flange frame
+    return (
+        terms,
+        sph.link.astype(np.int64),
+        np.ascontiguousarray(sph.centre),
+        sph.radius.copy(),
+        np.ascontiguousarray(pairs, dtype=np.int64),
+        np.ascontiguousarray(groups, dtype=np.int64),
+        hub_link.astype(np.int64),
+        np.ascontiguousarray(hubs),
+    )

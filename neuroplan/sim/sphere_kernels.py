@@ -11,7 +11,11 @@ Layouts (W spheres per link, padded; L = 8 link frames, base .. flange):
   terms[i, 2]``, row-major 4x4;
 - ``centres`` (L, W, 3): sphere centres in their link frames;
 - ``far2``, ``near2`` (L, W): squared centre-box distances beyond which the outer ball is surely
-  farther than the margin, and within which the inner ball is surely inside it (-1: never).
+  farther than the margin, and within which the inner ball is surely inside it (-1: never);
+- ``hubs`` (L, 4): per link a ball (centre in the link frame, radius) holding all its outer balls,
+  ``reach`` the margin plus slack. A link whose hub is farther than ``reach`` from the box is
+  skipped whole: each of its balls would leave the verdict as it is (hub radius >= ball offset +
+  outer radius, plus ``HUB_SAFETY`` for the rounding), so the verdicts are the ball-by-ball loop's.
 
 Compiled once per machine (``cache=True`` keeps the machine code beside this file).
 """
@@ -24,6 +28,7 @@ import numba
 import numpy as np
 
 SURELY_FAR, UNKNOWN, SURELY_NEAR = 1, 0, -1
+HUB_SAFETY = 1e-9  # m added to every hub radius: far above the float error of its distances
 
 
 @numba.njit(cache=True)
@@ -87,10 +92,29 @@ def _verdict(d2: np.ndarray, far2: np.ndarray, near2: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
+def _box_d2(p0: float, p1: float, p2: float, half: np.ndarray) -> float:
+    """Squared distance of a point given in box coordinates to the box of half extents ``half``."""
+    e0, e1, e2 = abs(p0) - half[0], abs(p1) - half[1], abs(p2) - half[2]
+    return max(e0, 0.0) ** 2 + max(e1, 0.0) ** 2 + max(e2, 0.0) ** 2
+
+
+@numba.njit(cache=True)
+def _frame_d2(f: np.ndarray, link: int, c: np.ndarray, half: np.ndarray) -> float:
+    """Squared box distance of the point ``c`` (3,) given in frame ``f[link]``, f being box-based."""
+    return _box_d2(_in_frame(f, link, c, 0), _in_frame(f, link, c, 1), _in_frame(f, link, c, 2), half)
+
+
+@numba.njit(cache=True)
+def _hub_clear(d2: float, radius: float, reach: float) -> bool:
+    """Whether a hub of ``radius`` at squared box distance ``d2`` is farther than ``reach``."""
+    return d2 > 0.0 and math.sqrt(d2) - radius > reach
+
+
+@numba.njit(cache=True)
 def box_verdicts(thetas: np.ndarray, frame: np.ndarray, balls: tuple) -> np.ndarray:
     """(N,) int8 verdicts of ``thetas`` (N, 7) against the box whose world-to-box transform is
-    ``frame`` (4, 4); ``balls``: (terms, centres, far2, near2, half extents (3,))."""
-    terms, centres, far2, near2, half = balls
+    ``frame`` (4, 4); ``balls``: (terms, centres, far2, near2, half extents (3,), hubs, reach)."""
+    terms, centres, far2, near2, half, hubs, reach = balls
     n_links, width = centres.shape[0], centres.shape[1]
     out = np.empty(thetas.shape[0], dtype=np.int8)
     f = np.empty((n_links, 4, 4))
@@ -98,12 +122,10 @@ def box_verdicts(thetas: np.ndarray, frame: np.ndarray, balls: tuple) -> np.ndar
     for n in range(thetas.shape[0]):
         link_frames(thetas[n], frame, terms, f)
         for link in range(n_links):
+            skip = _hub_clear(_frame_d2(f, link, hubs[link], half), hubs[link, 3], reach)
             for w in range(width):
-                d2[link, w] = 0.0
-                for a in range(3):
-                    e = abs(_in_frame(f, link, centres[link, w], a)) - half[a]
-                    if e > 0.0:
-                        d2[link, w] += e * e
+                # A skipped link's balls are all beyond far2: infinity leaves the verdict as it is.
+                d2[link, w] = np.inf if skip else _frame_d2(f, link, centres[link, w], half)
         out[n] = _verdict(d2, far2, near2)
     return out
 
@@ -112,30 +134,34 @@ def box_verdicts(thetas: np.ndarray, frame: np.ndarray, balls: tuple) -> np.ndar
 def yaw_box_verdicts(theta: np.ndarray, box_xyz: np.ndarray, yaw: np.ndarray, balls: tuple) -> np.ndarray:
     """(B,) int8 verdicts of one configuration ``theta`` (7,) against B boxes at ``box_xyz`` (B, 3),
     each rotated by ``yaw`` (B,) rad about world z; ``balls`` as for :func:`box_verdicts`."""
-    terms, centres, far2, near2, half = balls
+    terms, centres, far2, near2, half, hubs, reach = balls
     n_links, width = centres.shape[0], centres.shape[1]
     f = np.empty((n_links, 4, 4))
     link_frames(theta, np.eye(4), terms, f)
-    world = np.empty((n_links, width, 3))
+    world = np.empty((n_links, width + 1, 3))  # the link's balls, then its hub
     for link in range(n_links):
-        for w in range(width):
+        for w in range(width + 1):
+            c = centres[link, w] if w < width else hubs[link]
             for a in range(3):
-                world[link, w, a] = _in_frame(f, link, centres[link, w], a)
+                world[link, w, a] = _in_frame(f, link, c, a)
     out = np.empty(box_xyz.shape[0], dtype=np.int8)
     d2 = np.empty((n_links, width))
     for k in range(box_xyz.shape[0]):
         c, s = math.cos(yaw[k]), math.sin(yaw[k])
         for link in range(n_links):
+            skip = _hub_clear(_yaw_d2(world[link, width], box_xyz[k], c, s, half), hubs[link, 3], reach)
             for w in range(width):
-                dx = world[link, w, 0] - box_xyz[k, 0]
-                dy = world[link, w, 1] - box_xyz[k, 1]
-                # Box-frame coordinates R^T (p - xyz) of the yaw rotation.
-                ex = abs(c * dx + s * dy) - half[0]
-                ey = abs(c * dy - s * dx) - half[1]
-                ez = abs(world[link, w, 2] - box_xyz[k, 2]) - half[2]
-                d2[link, w] = max(ex, 0.0) ** 2 + max(ey, 0.0) ** 2 + max(ez, 0.0) ** 2
+                d2[link, w] = np.inf if skip else _yaw_d2(world[link, w], box_xyz[k], c, s, half)
         out[k] = _verdict(d2, far2, near2)
     return out
+
+
+@numba.njit(cache=True)
+def _yaw_d2(p: np.ndarray, xyz: np.ndarray, c: float, s: float, half: np.ndarray) -> float:
+    """Squared distance of the world point ``p`` (3,) to the box at ``xyz`` (3,) rotated by the yaw
+    of cosine ``c`` and sine ``s``: box coordinates R^T (p - xyz)."""
+    dx, dy = p[0] - xyz[0], p[1] - xyz[1]
+    return _box_d2(c * dx + s * dy, c * dy - s * dx, p[2] - xyz[2], half)
 
 
 @numba.njit(cache=True)
@@ -165,29 +191,39 @@ def lowest_ball(theta: np.ndarray, terms: np.ndarray, centres: np.ndarray, outer
 
 
 @numba.njit(cache=True)
-def balls_apart(
-    theta: np.ndarray,
-    terms: np.ndarray,
-    link: np.ndarray,
-    centres: np.ndarray,
-    radius: np.ndarray,
-    pairs: np.ndarray,
-    slack: float,
-) -> bool:
-    """Whether every ball pair ``pairs`` (P, 2) is more than ``slack`` (m) apart at ``theta`` (7,);
-    balls: ``link`` (S,) frame index, ``centres`` (S, 3) in that frame, ``radius`` (S,)."""
+def balls_apart(theta: np.ndarray, balls: tuple, slack: float) -> bool:
+    """Whether every ball pair of ``balls`` is more than ``slack`` (m) apart at ``theta`` (7,).
+
+    ``balls``: (terms, ``link`` (S,) frame index, ``centres`` (S, 3) in that frame, ``radius`` (S,),
+    ``pairs`` (P, 2) sorted by body pair, ``groups`` (G, 4) rows (first pair, end pair, body a,
+    body b), ``hub_link`` (H,) frame of each body, ``hubs`` (H, 4) a ball per body holding its
+    balls). A body pair whose hubs are more than ``slack`` apart is skipped whole: its ball pairs
+    are then apart too, so the answer is the pair-by-pair loop's.
+    """
+    terms, link, centres, radius, pairs, groups, hub_link, hubs = balls
     f = np.empty((terms.shape[0] + 1, 4, 4))
     link_frames(theta, np.eye(4), terms, f)
     world = np.empty((link.shape[0], 3))
     for s in range(link.shape[0]):
         for a in range(3):
             world[s, a] = _in_frame(f, link[s], centres[s], a)
-    for k in range(pairs.shape[0]):
-        i, j = pairs[k, 0], pairs[k, 1]
-        d2 = 0.0
+    hub = np.empty((hubs.shape[0], 3))
+    for b in range(hubs.shape[0]):
         for a in range(3):
-            d2 += (world[i, a] - world[j, a]) ** 2
-        reach = radius[i] + radius[j] + slack
-        if d2 <= reach * reach:
-            return False
+            hub[b, a] = _in_frame(f, hub_link[b], hubs[b], a)
+    for g in range(groups.shape[0]):
+        first, end, body_a, body_b = groups[g, 0], groups[g, 1], groups[g, 2], groups[g, 3]
+        if _d2(hub[body_a], hub[body_b]) > (hubs[body_a, 3] + hubs[body_b, 3] + slack) ** 2:
+            continue
+        for k in range(first, end):
+            i, j = pairs[k, 0], pairs[k, 1]
+            reach = radius[i] + radius[j] + slack
+            if _d2(world[i], world[j]) <= reach * reach:
+                return False
     return True
+
+
+@numba.njit(cache=True)
+def _d2(p: np.ndarray, q: np.ndarray) -> float:
+    """Squared distance of two points (3,)."""
+    return (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2

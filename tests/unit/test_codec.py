@@ -141,3 +141,18 @@ def test_ef_R_uses_magnet_down_reference() -> None:
     # the yaw-only cube uses w >= 0
     g = encode_state(**{**p, "g_R": np.array([0, 0, 0.6, -0.8])})[STATE["g_R"].slice]
     np.testing.assert_allclose(g, [0, 0, -0.6, 0.8])
+
+
+def test_encode_state_packs_by_head_and_rejects_a_wrong_size() -> None:
+    p = _parts(np.random.default_rng(1))
+    s = encode_state(**p)
+    for head in codec.STATE_HEADS:  # each value lands in its head's slots, whatever its input type
+        if not head.is_quaternion:
+            assert (
+                s[head.slice].tolist() == np.atleast_1d(np.asarray(p[head.name], dtype=np.float64)).tolist()
+            )
+    assert (
+        encode_state(**{k: tuple(np.atleast_1d(v)) if k != "mgt" else v for k, v in p.items()}) == s
+    ).all()
+    with pytest.raises(ValueError, match="ef_xyz has 2 values, not 3"):
+        encode_state(**{**p, "ef_xyz": np.zeros(2)})

@@ -20,7 +20,7 @@ from neuroplan.sim.sampling import (
     reach_down_ik,
     yaw_quat,
 )
-from neuroplan.sim.sphere_bounds import SphereBounds
+from neuroplan.sim.sphere_bounds import SELF_SLACK, SphereBounds
 
 CFG = SceneConfig()
 ROOM = np.array([0.0, 0.0, 0.0, 1.0])
@@ -144,3 +144,40 @@ def test_a_far_cube_verdict_is_pybullets_answer(world: QueryWorld) -> None:
     dist = np.array([world.cube_distance(t, START_CUBE_CLEARANCE) for t in thetas])
     assert (dist[far] >= START_CUBE_CLEARANCE).all()
     assert far.sum() >= 50 and (dist < START_CUBE_CLEARANCE).sum() >= 50  # both sides exercised
+
+
+def _without_hubs(balls: tuple, radius_at: int) -> tuple:
+    """``balls`` with every hub radius infinite: no link (or body pair) is ever skipped."""
+    hubs = balls[radius_at].copy()
+    hubs[:, 3] = np.inf
+    return (*balls[:radius_at], hubs, *balls[radius_at + 1 :])
+
+
+def test_hub_skips_give_the_ball_by_ball_verdicts() -> None:
+    """A link (or body pair) is skipped only when its hub proves every ball of it beyond the
+    threshold: with and without the skips every verdict is the same, near the box and far."""
+    from neuroplan.sim import sphere_kernels as k
+
+    bounds = SphereBounds(CFG)
+    rng = np.random.default_rng(5)
+    thetas = rng.uniform(-2.0, 2.0, (400, 7))
+    xyz = np.column_stack(
+        [rng.uniform(0.2, 0.7, 400), rng.uniform(-0.4, 0.4, 400), rng.uniform(0.05, 0.5, 400)]
+    )
+    yaw = rng.uniform(-np.pi, np.pi, 400)
+    for margin, slack in ((0.0, 0.0), (CFG.clearance, 1e-4)):
+        balls = bounds._box_balls(margin, slack, bounds.half)
+        plain = _without_hubs(balls, 5)
+        frame = bounds.box_frame(xyz[0], yaw_quat(yaw[0]))
+        fast = k.box_verdicts(thetas, frame, balls)
+        assert (fast == k.box_verdicts(thetas, frame, plain)).all()
+        assert len(set(fast.tolist())) == 3  # all three verdicts occur
+        for theta in thetas[:40]:
+            assert (
+                k.yaw_box_verdicts(theta, xyz, yaw, balls) == k.yaw_box_verdicts(theta, xyz, yaw, plain)
+            ).all()
+    folded = rng.uniform(-2.9, 2.9, (4000, 7))  # ~1 in 80 has two balls of a pair overlapping
+    apart = [bounds.self_apart(t) for t in folded]
+    plain = _without_hubs(bounds._self_balls, 7)
+    assert apart == [k.balls_apart(t, plain, SELF_SLACK) for t in folded]
+    assert 0 < sum(apart) < len(apart)
