@@ -25,6 +25,7 @@ import functools
 import json
 import logging
 import math
+import re
 import time
 import urllib.error
 import urllib.parse
@@ -71,12 +72,22 @@ def flatten_params(params: Mapping[str, Any], prefix: str = "") -> dict[str, str
                 out[name] = "{}"
             continue
         text = json.dumps(to_dict(value), default=str) if isinstance(value, (list, tuple)) else str(value)
-        out[_clip(name, MAX_KEY_LENGTH)] = _clip(text, MAX_PARAM_LENGTH)
+        out[_key(name)] = _clip(text, MAX_PARAM_LENGTH)
     return out
 
 
 def _clip(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+# What MLflow accepts in a param, metric or tag name; a batch with any other character is rejected
+# whole (e.g. the unscreened row "TM1+hybrid"), so such characters become "_".
+_NOT_IN_KEY = re.compile(r"[^A-Za-z0-9_\-. /:]")
+
+
+def _key(name: object) -> str:
+    """``name`` as an MLflow key: characters MLflow rejects replaced by "_", clipped to its length."""
+    return _clip(_NOT_IN_KEY.sub("_", str(name)), MAX_KEY_LENGTH)
 
 
 class Run:
@@ -129,7 +140,7 @@ class Run:
             if not math.isfinite(v):
                 skipped.append(key)
                 continue
-            items.append(Metric(_clip(str(key), MAX_KEY_LENGTH), v, now, int(step or 0)))
+            items.append(Metric(_key(key), v, now, int(step or 0)))
         if skipped:
             log.debug("tracking: skipped non-finite metrics %s", ", ".join(map(str, skipped)))
         for i in range(0, len(items), _METRICS_PER_BATCH):
@@ -143,11 +154,7 @@ class Run:
             return
         from mlflow.entities import RunTag
 
-        items = [
-            RunTag(_clip(str(k), MAX_KEY_LENGTH), _clip(str(v), MAX_TAG_LENGTH))
-            for k, v in tags.items()
-            if v is not None
-        ]
+        items = [RunTag(_key(k), _clip(str(v), MAX_TAG_LENGTH)) for k, v in tags.items() if v is not None]
         for i in range(0, len(items), _PARAMS_PER_BATCH):
             self._safe("set_tags", self._client.log_batch, self.run_id, tags=items[i : i + _PARAMS_PER_BATCH])
 

@@ -13,6 +13,8 @@ BULLET_MESH_MARGIN = 0.001
 COVER_SAFETY = 0.0005
 # Flange face of link 7 in its URDF frame (max z of ``meshes/link_7.stl`` is 0.04502 m).
 FLANGE_FACE_Z = 0.045
+FLANGE_LINK = 6  # pybullet link index of lbr_iiwa_link_7
+MAGNET_LINK = 7  # the fixed magnet link the world adds after it
 
 
 def tool_offset(cfg: SceneConfig) -> float:

@@ -23,12 +23,13 @@ import numpy as np
 from neuroplan.config import SceneConfig
 from neuroplan.sim import sphere_kernels
 from neuroplan.sim.collision_check import N_FRAMES, TOOL_SPHERES, quat_rows, robot_spheres
-from neuroplan.sim.geometry import rpy_matrix, tool_offset
+from neuroplan.sim.geometry import FLANGE_LINK, MAGNET_LINK, rpy_matrix, tool_offset
 from neuroplan.sim.iiwa_geometry import JOINTS
 
-# Ball bodies (link frames 0..7, the magnet 8) of the pairs across the wrist: their balls always
-# overlap, so neuroplan.sim.wrist decides them.
-WRIST_BODIES = {(5, 7), (6, 8)}
+# PyBullet link pairs across the short wrist link: their balls always overlap, so neuroplan.sim.wrist
+# decides them. Relative poses from joints 5 and 6 (links 4, 6), from joint 6 (link 5, the magnet).
+WRIST_PAIRS = ((4, FLANGE_LINK), (5, MAGNET_LINK))
+WRIST_BODIES = {(a + 1, b + 1) for a, b in WRIST_PAIRS}  # ball bodies: link index + 1 (0: the base)
 SELF_SLACK = 5e-4  # m between outer balls: beyond Bullet's GJK tolerance and breaking threshold
 
 

@@ -22,11 +22,11 @@ import pybullet_data
 
 from neuroplan.config import SceneConfig
 from neuroplan.sim.geometry import FLANGE_FACE_Z as FLANGE_FACE_Z  # re-exported
+from neuroplan.sim.geometry import FLANGE_LINK as FLANGE_LINK
+from neuroplan.sim.geometry import MAGNET_LINK as MAGNET_LINK
 from neuroplan.sim.geometry import tool_offset
 
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
-FLANGE_LINK = 6  # pybullet link index of lbr_iiwa_link_7
-MAGNET_LINK = 7  # the fixed magnet link added below
 REST_CUBE_XY = (0.6, 0.0)  # m: where the cube rests before a setup places it (in reach, facing +x)
 CUBE_MASS = 0.1  # kg; light enough that the constraint holds it without sagging
 MAGNET_MASS = 0.1

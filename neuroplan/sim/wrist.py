@@ -26,10 +26,10 @@ import pybullet as pb
 from neuroplan.config import SceneConfig
 from neuroplan.sim.collision_check import TOOL_SPHERES, robot_spheres
 from neuroplan.sim.iiwa_geometry import JOINTS
-from neuroplan.sim.world import ARM_JOINTS, FLANGE_LINK, MAGNET_LINK, build_robot_only
+from neuroplan.sim.sphere_bounds import WRIST_PAIRS
+from neuroplan.sim.world import ARM_JOINTS, FLANGE_LINK, build_robot_only
 
-PAIR_A = (4, FLANGE_LINK)  # PyBullet link indices; relative pose from joints 5 and 6
-PAIR_B = (5, MAGNET_LINK)  # relative pose from joint 6
+PAIR_A, PAIR_B = WRIST_PAIRS  # PyBullet link indices; relative poses from joints 5 and 6, from joint 6
 CELLS_A = (128, 128)  # joint 5 x joint 6
 CELLS_B = 512  # joint 6
 SLACK = 5e-4  # m: beyond Bullet's GJK tolerance and its contact breaking threshold

@@ -45,6 +45,7 @@ def test_start_run_logs_params_metrics_tags_artifacts(store: Path, tmp_path: Pat
         run.log_params({"tm": {"lr": 1e-3}, "variant": {"n_gru": 1}})
         for epoch in range(3):
             run.log_metrics({"loss": 1.0 / (epoch + 1), "bad": float("nan"), "worse": math.inf}, step=epoch)
+        run.log_metrics({"TM1+hybrid/success": 0.5})  # "+" is not a valid MLflow name character
         run.set_tags({"extra": "yes", "skipped": None})
         run.log_artifact(art)
         run.log_artifact(tmp_path / "missing.png")  # a warning, not an error
@@ -56,6 +57,7 @@ def test_start_run_logs_params_metrics_tags_artifacts(store: Path, tmp_path: Pat
     assert got.data.params == {"tm.lr": "0.001", "variant.n_gru": "1"}
     assert got.data.metrics["loss"] == pytest.approx(1 / 3)
     assert "bad" not in got.data.metrics and "worse" not in got.data.metrics
+    assert got.data.metrics["TM1_hybrid/success"] == 0.5  # the whole batch would fail unmended
     history = client.get_metric_history(run_id, "loss")
     assert [m.step for m in history] == [0, 1, 2]
     tags = got.data.tags
