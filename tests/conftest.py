@@ -1,4 +1,4 @@
-"""Shared fixtures: where the project and its console scripts live."""
+"""Shared fixtures: where the project and its console scripts live; the two test groups."""
 
 from __future__ import annotations
 
@@ -24,3 +24,13 @@ def neuroplan_exe() -> str:
     if not exe.exists():
         pytest.skip(f"{exe} not installed (pip install -e .)")
     return str(exe)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Two groups for ``pytest -n 2 --dist loadgroup`` (``make test``): the integration tests, which
+    share one tiny-profile ``dvc repro`` (minutes, mostly single-threaded process start-up), and the
+    unit tests, which share the tiny datasets. Each group runs whole in one worker, so no session
+    fixture is built twice, and the unit tests run beside the repro instead of after it."""
+    for item in items:
+        group = "integration" if "integration" in item.path.parts else "unit"
+        item.add_marker(pytest.mark.xdist_group(group))
