@@ -27,10 +27,10 @@ def neuroplan_exe() -> str:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Two groups for ``pytest -n 2 --dist loadgroup`` (``make test``): the integration tests, which
-    share one tiny-profile ``dvc repro`` (minutes, mostly single-threaded process start-up), and the
-    unit tests, which share the tiny datasets. Each group runs whole in one worker, so no session
-    fixture is built twice, and the unit tests run beside the repro instead of after it."""
+    """Two groups for ``pytest -n 2 --dist loadgroup`` (``make test``): the tests on the tiny-profile
+    project, which share one ``dvc repro`` (minutes, mostly single-threaded process start-up), and
+    all others, which share the tiny datasets. Each group runs whole in one worker, so no session
+    fixture is built twice, and the other tests run beside the repro instead of after it."""
     for item in items:
-        group = "integration" if "integration" in item.path.parts else "unit"
+        group = "pipeline" if "tiny_project" in getattr(item, "fixturenames", ()) else "rest"
         item.add_marker(pytest.mark.xdist_group(group))
