@@ -29,6 +29,8 @@ repro: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	# Bytecode once (the environment may set PYTHONDONTWRITEBYTECODE): the tests start many processes.
+	$(BIN)/python -m compileall -q neuroplan stages
 	$(BIN)/pytest -q -n 2 --dist loadgroup
 
 lint: $(STAMP)

@@ -3,8 +3,10 @@
 Prints the cumulative time of the generator's parts (setup sampling, the episode start with its
 contact search and back-off, the simulator step, ...) as seconds and as a share of the shard, the
 calls and own (C) time of each PyBullet function per transition, and the rate with and without the
-profiler. cProfile adds overhead to every Python call, so the shares
-are a guide, and the unprofiled rate is the figure to compare with ``benchmarks/datagen.py``.
+profiler. cProfile adds overhead to every Python call, so its shares are a guide; the timers
+table (each part wrapped in a clock, ~0.3 us per call, one more unprofiled run) gives the parts'
+microseconds per transition, and the unprofiled rate is the figure to compare with
+``benchmarks/datagen.py``.
 
 Run: ``.venv/bin/python benchmarks/datagen_profile.py [--transitions 3000] [--steps-per-setup 1]``
 """
@@ -13,8 +15,11 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import functools
+import importlib
 import pstats
 import time
+from collections import Counter
 
 import numpy as np
 from rich.console import Console
@@ -43,6 +48,51 @@ def _job(n: int, steps: int) -> TransitionJob:
     data = DataConfig()
     mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
     return TransitionJob(SceneConfig(), n, n, steps, mixed, data.magnet_fraction)
+
+
+# Where the timers find each part of PARTS: a module (functions looked up at call time) or a class.
+PART_OWNERS = {
+    "sample_setup": "neuroplan.sim",
+    "_sample_goal": "neuroplan.sim.sampling",
+    "_sample_start": "neuroplan.sim.sampling",
+    "_sample_obstacle": "neuroplan.sim.sampling",
+    "load_setup": "neuroplan.sim.scene:Scene",
+    "_episode_start": "neuroplan.data.transitions",
+    "_contact_start": "neuroplan.data.transitions",
+    "_back_off": "neuroplan.data.transitions",
+    "step": "neuroplan.sim.scene:Scene",
+    "state": "neuroplan.sim.scene:Scene",
+    "transitions_table": "neuroplan.data.schema",
+}
+
+
+def _timed_parts(job: TransitionJob) -> tuple[Counter, Counter, float]:
+    """(seconds, calls) per part name and the total seconds of one run with every part of PARTS
+    wrapped in a perf_counter timer; the originals are put back afterwards."""
+    seconds, calls = Counter(), Counter()
+    saved = []
+    for name, where in PART_OWNERS.items():
+        module, _, cls = where.partition(":")
+        owner = getattr(importlib.import_module(module), cls) if cls else importlib.import_module(module)
+        original = getattr(owner, name)
+
+        def timed(*a, _f=original, _name=name, **k):
+            t = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                seconds[_name] += time.perf_counter() - t
+                calls[_name] += 1
+
+        saved.append((owner, name, original))
+        setattr(owner, name, functools.wraps(original)(timed))
+    try:
+        start = time.perf_counter()
+        generate_transition_shard(job, 0, np.random.SeedSequence(1))
+        return seconds, calls, time.perf_counter() - start
+    finally:
+        for owner, name, original in saved:
+            setattr(owner, name, original)
 
 
 def _cumulative(stats: pstats.Stats) -> dict[str, float]:
@@ -99,6 +149,14 @@ def main() -> None:
     total = sum(own for *_, own in rows)
     calls.add_row("all PyBullet calls", f"{sum(k for _, k, _ in rows) / n:.1f}", f"{total / n * 1e6:.0f}")
     console.print(calls)
+    seconds, counts, total_s = _timed_parts(job)
+    timers = Table(title=f"timers, per transition ({n / total_s:,.0f} transitions/s with the timers)")
+    for col in ("part", "us", "calls", "share"):
+        timers.add_column(col, justify="left" if col == "part" else "right")
+    for label, name in PARTS:
+        sec = seconds[name]
+        timers.add_row(label, f"{sec / n * 1e6:.0f}", f"{counts[name] / n:.2f}", f"{sec / total_s:.0%}")
+    console.print(timers)
     console.print(
         f"rate: {args.transitions / plain:,.0f} transitions/s unprofiled, "
         f"{args.transitions / profiled:,.0f} under cProfile"
