@@ -22,6 +22,8 @@ install: $(STAMP)
 repro: $(STAMP)
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/neuroplan profile $(PROFILE); fi
 	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
+	# Bytecode once (the environment may set PYTHONDONTWRITEBYTECODE): every stage is a new process.
+	$(BIN)/python -m compileall -q neuroplan stages
 	# `neuroplan repro` checks the tracking store first (seconds), then runs `dvc repro` with the venv
 	# first on PATH (stage commands call `python`).
 	$(BIN)/neuroplan repro --executor $(EXECUTOR)
