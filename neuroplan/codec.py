@@ -122,8 +122,8 @@ def encode_state(
     o_R: np.ndarray | None,
 ) -> np.ndarray:
     """Pack named components into a (29,) float64 state; ``o_xyz=None`` means no obstacle."""
-    # Plain floats per head, joined in STATE_HEADS order into one array: ~4x faster than slice
-    # assignments, with the same doubles (float64 arithmetic either way).
+    # Plain floats per head, joined in STATE_HEADS order into one array: 4.6 us against 6.8 us for
+    # slice assignments, with the same doubles (float64 arithmetic either way).
     parts = {
         "theta": np.asarray(theta, dtype=np.float64).reshape(STATE["theta"].size).tolist(),
         "mgt": [float(mgt)],

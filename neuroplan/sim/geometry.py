@@ -34,5 +34,5 @@ def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
 
 def clamp(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
     """``np.clip(x, lo, hi)`` of ``x`` (..., 7): the same doubles (NaN included) without its Python
-    wrapper (~5 us of a 6 us call; the generators clip several times per transition)."""
+    wrapper (0.65 us against 1.5 us on a 7-vector; the generators clip several times a transition)."""
     return np.minimum(np.maximum(x, lo), hi)

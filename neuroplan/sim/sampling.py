@@ -106,7 +106,7 @@ def goal_configuration(scene: Scene, goal_xyz: np.ndarray) -> np.ndarray | None:
 
 def _surely_on_target(scene: Scene, theta_goal: np.ndarray, target: np.ndarray, goal_xyz: np.ndarray) -> bool:
     """Whether the compiled FK passes :func:`goal_configuration`'s three checks by more than its own
-    error (~2e-7): then PyBullet's FK passes them too. Plain floats: ~3 us against ~25 us in numpy."""
+    error (~2e-7): then PyBullet's FK passes them too. Plain floats: 5.5 us a call, 12 us with arrays."""
     frame = scene._ee_estimate(theta_goal).tolist()
     ee = [frame[0][3], frame[1][3], frame[2][3]]
     down = quat_rows(*down_quat(float(theta_goal[0])).tolist())
