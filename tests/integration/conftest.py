@@ -1,16 +1,29 @@
-"""Session fixture: one tiny-profile project with a finished ``dvc repro``, shared by the pipeline
-tests and the fault-injection tests (the first repro is the expensive part, ~3 min on 2 cores)."""
+"""Session fixtures: one tiny-profile project with a finished ``dvc repro``, shared by the pipeline
+tests and the fault-injection tests (the first repro is the expensive part, ~4 min on 2 cores), and
+the pipeline tests' follow-up repros, run on a clone beside the fault tests."""
 
 from __future__ import annotations
 
 import shutil
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
-from dvc_project import BIN, TinyProject, make_tiny_project
+from dvc_project import BIN, Followups, TinyProject, make_tiny_project, run_followups
+
+FOLLOWUPS = "pipeline_followups"
 
 
 @pytest.fixture(scope="session")
-def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> TinyProject:
+def _background() -> Iterator[ThreadPoolExecutor]:
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="followups") as pool:
+        yield pool
+
+
+@pytest.fixture(scope="session")
+def tiny_project(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory, _background: ThreadPoolExecutor
+) -> TinyProject:
     if shutil.which("git") is None:
         pytest.skip("git is not installed")
     if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
@@ -18,4 +31,16 @@ def tiny_project(tmp_path_factory: pytest.TempPathFactory) -> TinyProject:
     p = make_tiny_project(tmp_path_factory.mktemp("pipeline"))
     if p.first.returncode != 0:
         pytest.fail(f"first dvc repro failed (exit {p.first.returncode}):\n{p.first.output[-6000:]}")
+    # The follow-ups are single-threaded stage processes, like the fault tests that come first in
+    # this worker: started now, they use the core the other test group has finished with.
+    if any(FOLLOWUPS in item.fixturenames for item in request.session.items):
+        p.followups = _background.submit(run_followups, p, tmp_path_factory.mktemp("followups"))
     return p
+
+
+@pytest.fixture(scope="session")
+def pipeline_followups(tiny_project: TinyProject, tmp_path_factory: pytest.TempPathFactory) -> Followups:
+    started: Future | None = tiny_project.followups
+    if started is None:
+        return run_followups(tiny_project, tmp_path_factory.mktemp("followups"))
+    return started.result()

@@ -1,8 +1,9 @@
 """End-to-end: a real ``dvc repro`` of the tiny profile in a throw-away copy of the project.
 
-The session fixture ``tiny_project`` (tests/integration/conftest.py) runs the first full repro; the
-module fixture here adds the two more the checks need -- a second run that must be a no-op, and a run
-after adding a TM7 variant in params.yaml only -- and the tests read what they left behind.
+The session fixture ``tiny_project`` (tests/integration/conftest.py) runs the first full repro; its
+follow-ups (``pipeline_followups``, on a clone of that project, beside the fault tests) add the two
+more the checks need -- a second run that must be a no-op, and a run after adding a TM7 variant in
+params.yaml only -- and the tests read what they left behind in the clone.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from dvc_project import BIN, Repro, TinyProject
+from dvc_project import BIN, Followups, Repro
 
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
 DATA_STAGES = (
@@ -52,15 +53,10 @@ def _fail(what: str, r: Repro) -> None:
 
 
 @pytest.fixture(scope="module")
-def project(tiny_project: TinyProject) -> Project:
-    p = Project(tiny_project.dir, tiny_project.env, tiny_project.tracking_uri, tiny_project.first)
-    p.second = tiny_project.dvc("repro")
-    p.status_after_second = tiny_project.status()
-
-    params = yaml.safe_load((p.dir / "params.yaml").read_text())
-    params["variants"]["TM7"] = {**params["variants"]["TM1"], "d_gru": params["variants"]["TM1"]["d_gru"] + 8}
-    (p.dir / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    p.tm7 = tiny_project.dvc("repro")
+def project(pipeline_followups: Followups) -> Project:
+    f = pipeline_followups
+    c = f.project
+    p = Project(c.dir, c.env, c.tracking_uri, c.first, f.second, f.status_after_second, f.tm7)
     print(
         f"\ndvc repro timings: first {p.first.seconds:.0f} s, second {p.second.seconds:.0f} s, "
         f"TM7 {p.tm7.seconds:.0f} s"
