@@ -55,11 +55,11 @@ def sample_near_box(checker: SphereChecker, rng: np.random.Generator, n: int) ->
 
 def pybullet_distances(world: QueryWorld, cases: NearBoxCases) -> np.ndarray:
     """(N,) PyBullet robot-box distance (m) of each case (negative = penetration, inf beyond range)."""
-    w = world.world
     out = np.full(len(cases.thetas), np.inf)
     far = np.array([100.0, 100.0, 0.0])  # the cube is out of the way; only the box matters
     for i, (theta, xyz, quat) in enumerate(zip(cases.thetas, cases.box_xyz, cases.box_quat, strict=True)):
         world.place(far, np.array([0.0, 0.0, 0.0, 1.0]), xyz, quat)
+        w = world.world  # after the placement: PyBullet gets placed poses when the world is read
         world.set_theta(theta)
         pts = pb.getClosestPoints(w.robot, w.obstacle, TRUTH_RANGE, physicsClientId=w.cid)
         out[i] = min((pt[8] for pt in pts), default=np.inf)

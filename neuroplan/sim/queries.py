@@ -77,22 +77,23 @@ class QueryWorld:
 
     def __init__(self, cfg: SceneConfig) -> None:
         self.cfg = cfg
-        self.world = build_world(cfg, pb.DIRECT, dynamic=False)
-        self.lower, self.upper = self.world.lower, self.world.upper
+        self._world = build_world(cfg, pb.DIRECT, dynamic=False)
+        self.lower, self.upper = self._world.lower, self._world.upper
         self.has_obstacle = False
         self.bounds = SphereBounds(cfg)
         self._box: tuple[np.ndarray, np.ndarray] | None = None  # placed obstacle pose
         self._box_frame: np.ndarray | None = None  # its (4, 4) inverse, made on first use
         self._theta_key: bytes | None = None  # the joints last set (bytes of the float64 array)
         self._cube_half = np.full(3, cfg.cube_size / 2.0)
-        xyz, quat = pb.getBasePositionAndOrientation(self.world.cube, physicsClientId=self.world.cid)
+        xyz, quat = pb.getBasePositionAndOrientation(self._world.cube, physicsClientId=self._world.cid)
         self._cube = (np.array(xyz), np.array(quat))  # its placed pose
         self._cube_frame: np.ndarray | None = None
+        self._stale = False  # placed poses (self._cube, self._box) not yet given to PyBullet
         self._self_cid, self._self_robot = build_robot_only(cfg)  # for self_contact alone
         self._wrist = wrist_certificate(cfg)
 
     def close(self) -> None:
-        pb.disconnect(physicsClientId=self.world.cid)
+        pb.disconnect(physicsClientId=self._world.cid)
         pb.disconnect(physicsClientId=self._self_cid)
 
     def place(
@@ -102,18 +103,32 @@ class QueryWorld:
         obs_xyz: np.ndarray | None,
         obs_quat: np.ndarray | None,
     ) -> None:
-        """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy."""
-        place(self.world, goal_xyz, goal_quat, obs_xyz, obs_quat)
+        """Cube pose (3,)+(4,) and obstacle pose (or None) of the query copy.
+
+        PyBullet gets them from the next query that reads poses (:attr:`world`): sampling places a
+        cube for every goal draw and restores the loaded setup just before the next one is loaded,
+        and most of those placements are never asked about. A query's answer depends only on the
+        poses at query time, so the answers are the same as with every placement made at once.
+        Code that calls PyBullet itself reads :attr:`world` after placing, not before.
+        """
         self._note_obstacle(obs_xyz, obs_quat)
         self._cube = (np.array(goal_xyz, dtype=np.float64), np.array(goal_quat, dtype=np.float64))
         self._cube_frame = None
+        self._stale = True
 
     def move_obstacle(self, obs_xyz: np.ndarray, obs_quat: np.ndarray) -> None:
-        """Obstacle pose (3,)+(4,) of the query copy; the cube stays where it is."""
-        pb.resetBasePositionAndOrientation(
-            self.world.obstacle, obs_xyz, obs_quat, physicsClientId=self.world.cid
-        )
+        """Obstacle pose (3,)+(4,) of the query copy; the cube stays where it is (lazily, as ``place``)."""
         self._note_obstacle(obs_xyz, obs_quat)
+        self._stale = True
+
+    @property
+    def world(self) -> World:
+        """The query copy's PyBullet bodies, with the placed poses applied."""
+        if self._stale:
+            box = (None, None) if self._box is None else self._box
+            place(self._world, *self._cube, *box)
+            self._stale = False
+        return self._world
 
     def _note_obstacle(self, obs_xyz: np.ndarray | None, obs_quat: np.ndarray | None) -> None:
         self.has_obstacle = obs_xyz is not None
@@ -146,13 +161,13 @@ class QueryWorld:
         # distance); resetting to the very same joints would change nothing, and costs ~10 us.
         if key == self._theta_key:
             return
-        w = self.world
+        w = self._world
         pb.resetJointStatesMultiDof(w.robot, ARM_JOINTS, theta.reshape(-1, 1).tolist(), physicsClientId=w.cid)
         self._theta_key = key
 
     def axis_points(self, theta: np.ndarray) -> np.ndarray:
         """(M, 3) points along the robot's link-frame chain at ``theta`` (7,), all inside the robot."""
-        w = self.world
+        w = self._world
         self.set_theta(theta)
         states = pb.getLinkStates(
             w.robot, range(MAGNET_LINK + 1), computeForwardKinematics=1, physicsClientId=w.cid
@@ -165,7 +180,7 @@ class QueryWorld:
     def fk(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """EE point (3,) and flange quaternion xyzw (4,, w >= 0) at ``theta`` (7,)."""
         self.set_theta(theta)
-        w = self.world
+        w = self._world
         ls = pb.getLinkState(w.robot, MAGNET_LINK, computeForwardKinematics=1, physicsClientId=w.cid)
         return np.array(ls[4], dtype=np.float64), canonical_quat(ls[5])
 
@@ -173,7 +188,7 @@ class QueryWorld:
         self, xyz: np.ndarray, quat: np.ndarray | None, seed: np.ndarray, tol: float, rot_tol: float
     ) -> np.ndarray | None:
         """IK of the magnet link frame (= EE point) from ``seed`` (7,), verified by FK; None if off."""
-        w = self.world
+        w = self._world
         kwargs = {
             "lowerLimits": self.lower.tolist(),
             "upperLimits": self.upper.tolist(),
@@ -233,8 +248,6 @@ class QueryWorld:
     def collision_free(self, theta: np.ndarray, clearance: float | None = None) -> bool:
         """Obstacle distance > ``clearance`` (default: the scene's), no robot link (base excepted) on
         the table, no self contact."""
-        w = self.world
-        cid, robot = w.cid, w.robot
         theta = np.asarray(theta, dtype=np.float64)
         if self.has_obstacle:  # the box first: the likeliest rejection; the balls settle most
             margin = self.cfg.clearance if clearance is None else clearance
@@ -245,6 +258,8 @@ class QueryWorld:
             # Surely off the table: only self contact is left, and the robot-only client answers it
             # without the cube's and the table's manifolds.
             return not self.self_contact(theta)
+        w = self.world  # with the placed poses: the contact search sees the cube and the box too
+        cid, robot = w.cid, w.robot
         self.set_theta(theta)
         pb.performCollisionDetection(physicsClientId=cid)
         for pt in pb.getContactPoints(bodyA=robot, physicsClientId=cid):

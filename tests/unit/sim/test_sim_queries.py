@@ -9,7 +9,7 @@ import pytest
 import neuroplan.sim.sampling as sampling
 from neuroplan.config import SceneConfig
 from neuroplan.sim import Scene, sample_setup
-from neuroplan.sim.queries import yaw_box_distance
+from neuroplan.sim.queries import QueryWorld, yaw_box_distance
 from neuroplan.sim.sampling import GOAL_HOVER, down_quat, goal_configuration, reach_down_ik
 from neuroplan.sim.world import tool_offset
 
@@ -124,3 +124,35 @@ def test_goal_configuration_hovers_above_the_cube(scene: Scene) -> None:
     theta = goal_configuration(scene, goal)
     ee, _ = scene.fk(theta)
     assert np.allclose(ee, goal + np.array([0.0, 0.0, CFG.cube_size / 2 + GOAL_HOVER]), atol=1e-6)
+
+
+def test_placements_never_queried_leave_every_answer_as_one_placement_does() -> None:
+    """QueryWorld.place is applied lazily: after several placements with no query between them, the
+    answers (and the poses PyBullet holds) are those of a fresh copy placed once with the last."""
+    rng = np.random.default_rng(4)
+    with Scene(CFG) as sampler:
+        setups = [sample_setup(sampler, rng, with_obstacle=True) for _ in range(4)]
+    lazy, fresh = QueryWorld(CFG), QueryWorld(CFG)
+    try:
+        for s in setups[:-1]:
+            lazy.place(s.goal_xyz, s.goal_quat, None, None)
+            lazy.move_obstacle(s.obstacle_xyz, s.obstacle_quat)
+        last = setups[-1]
+        lazy.place(last.goal_xyz, last.goal_quat, last.obstacle_xyz, last.obstacle_quat)
+        fresh.place(last.goal_xyz, last.goal_quat, last.obstacle_xyz, last.obstacle_quat)
+        for body in ("cube", "obstacle"):
+            held = [
+                pb.getBasePositionAndOrientation(getattr(w.world, body), physicsClientId=w.world.cid)
+                for w in (lazy, fresh)
+            ]
+            assert held[0] == held[1]
+        thetas = [last.theta0, last.theta_goal, *(rng.uniform(lazy.lower, lazy.upper) for _ in range(30))]
+        for theta in thetas:
+            assert lazy.penetrates(theta) == fresh.penetrates(theta)
+            assert lazy.obstacle_distance(theta) == fresh.obstacle_distance(theta)
+            assert lazy.cube_distance(theta, 0.05) == fresh.cube_distance(theta, 0.05)
+            assert lazy.collision_free(theta) == fresh.collision_free(theta)
+        assert lazy.box_cube_distance(0.5) == fresh.box_cube_distance(0.5) < 0.5
+    finally:
+        lazy.close()
+        fresh.close()
