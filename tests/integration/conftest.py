@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
-from dvc_project import BIN, Followups, TinyProject, make_tiny_project, run_followups
+from dvc_project import BIN, Followups, TinyProject, clone_project, make_tiny_project, run_followups
 
 FOLLOWUPS = "pipeline_followups"
 
@@ -32,9 +32,11 @@ def tiny_project(
     if p.first.returncode != 0:
         pytest.fail(f"first dvc repro failed (exit {p.first.returncode}):\n{p.first.output[-6000:]}")
     # The follow-ups are single-threaded stage processes, like the fault tests that come first in
-    # this worker: started now, they use the core the other test group has finished with.
+    # this worker: started now, they use the core the other test group has finished with. The clone
+    # is made here, before any fault test touches the original.
     if any(FOLLOWUPS in item.fixturenames for item in request.session.items):
-        p.followups = _background.submit(run_followups, p, tmp_path_factory.mktemp("followups"))
+        clone = clone_project(p, tmp_path_factory.mktemp("followups"))
+        p.followups = _background.submit(run_followups, clone)
     return p
 
 
@@ -42,5 +44,5 @@ def tiny_project(
 def pipeline_followups(tiny_project: TinyProject, tmp_path_factory: pytest.TempPathFactory) -> Followups:
     started: Future | None = tiny_project.followups
     if started is None:
-        return run_followups(tiny_project, tmp_path_factory.mktemp("followups"))
+        return run_followups(clone_project(tiny_project, tmp_path_factory.mktemp("followups")))
     return started.result()

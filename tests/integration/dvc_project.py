@@ -159,10 +159,10 @@ class Followups:
     tm7: Repro  # `dvc repro` after adding a TM7 variant to params.yaml only
 
 
-def run_followups(p: TinyProject, root: Path) -> Followups:
-    """A second repro, ``dvc status``, then TM7 (TM1 with a wider GRU) and a repro, on a clone of ``p``
-    under ``root``: the fault tests can meanwhile use ``p`` itself on the other core."""
-    c = clone_project(p, root)
+def run_followups(c: TinyProject) -> Followups:
+    """A second repro, ``dvc status``, then TM7 (TM1 with a wider GRU) and a repro, in the clone ``c``
+    (:func:`clone_project`, made before anything else touches the original): the fault tests can
+    meanwhile use the original on the other core."""
     second = c.dvc("repro")
     status = c.status()
     params = yaml.safe_load((c.dir / "params.yaml").read_text())
