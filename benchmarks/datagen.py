@@ -10,18 +10,22 @@ of the paper-scale datasets on ``--workers`` cores.
 on P workers, so the per-core rate includes the slowdown of sharing the machine; P = 1 measures
 one worker alone (the extrapolation then assumes linear scaling). Rates leave out the executor's
 start-up (a local Ray instance: seconds, once per stage), which is shown apart.
-``--executor local ray`` measures each executor (:mod:`neuroplan.executor`; Ray: a local instance
-of P CPUs, or ``RAY_ADDRESS``'s cluster) on the same shards, one row each.
+``--repeat N`` runs each measurement N times and shows the median (and the range): this
+machine's speed drifts by several per cent within minutes. ``--executor local ray`` measures each
+executor (:mod:`neuroplan.executor`; Ray: a local instance of P CPUs, or ``RAY_ADDRESS``'s cluster)
+on the same shards, one row each.
 
 Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectories 40]
-[--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2] [--checker spheres]
+[--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2] [--repeat 5] [--checker spheres]
 [--candidates 4]``; the last two set the expert's ``planner.checker`` / ``planner.candidates``.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -97,6 +101,33 @@ def _warm_up() -> float:
     return time.perf_counter() - start
 
 
+Key = tuple[str, str, int]  # (dataset, executor, workers)
+
+
+def _measure(args: argparse.Namespace) -> tuple[dict[Key, list[float]], dict[Key, float], dict[Key, str]]:
+    """Per-worker rates of every run, executor start-up seconds (the last run's; paid once per
+    stage) and, for trajectory sets, the expert's rejections, per measurement. The ``--repeat``
+    runs of a measurement follow each other, each into a fresh folder (the same shards)."""
+    runs: dict[Key, list[float]] = {}
+    starts: dict[Key, float] = {}
+    rejected: dict[Key, str] = {}
+    with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
+        for procs in args.processes:
+            for name, job in _jobs(args, procs).items():
+                fn = (
+                    generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
+                )
+                plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
+                for executor, k in itertools.product(args.executor, range(args.repeat)):
+                    key = (name, executor, procs)
+                    out = Path(tmp) / f"{name}-{executor}-{procs}-{k}"
+                    starts[key], seconds = _timed(plan, out, procs, executor)
+                    runs.setdefault(key, []).append(job.n_total / (seconds * procs))
+                    if isinstance(job, TrajectoryJob):
+                        rejected[key] = _rejections(out)
+    return runs, starts, rejected
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -117,28 +148,18 @@ def main() -> None:
     parser.add_argument(
         "--only", nargs="+", choices=sorted(PAPER), default=sorted(PAPER), help="datasets to measure"
     )
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="runs of each measurement; the table shows their median"
+    )
     args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error("--repeat must be at least 1")
     print(f"warm-up (once per process): {_warm_up():.1f} s")
-    rates: dict[tuple[str, str, int], float] = {}  # (dataset, executor, P) -> per-worker rate
-    starts: dict[tuple[str, str, int], float] = {}  # executor start-up, s (paid once per stage)
-    rejected: dict[tuple[str, str, int], str] = {}  # trajectory sets: the expert's rejections
-    with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
-        for procs in args.processes:
-            for name, job in _jobs(args, procs).items():
-                fn = (
-                    generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
-                )
-                plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
-                for executor in args.executor:
-                    key = (name, executor, procs)
-                    starts[key], seconds = _timed(
-                        plan, Path(tmp) / f"{name}-{executor}-{procs}", procs, executor
-                    )
-                    rates[key] = job.n_total / (seconds * procs)
-                    if isinstance(job, TrajectoryJob):
-                        rejected[key] = _rejections(Path(tmp) / f"{name}-{executor}-{procs}")
-    console = Console(width=150)
+    runs, starts, rejected = _measure(args)
+    rates = {key: statistics.median(r) for key, r in runs.items()}
+    console = Console(width=170)
     table = Table(title=f"dataset generation (os.cpu_count()={os.cpu_count()})")
+    spread = ("per-worker range",) if args.repeat > 1 else ()
     for col in (
         "dataset",
         "style",
@@ -146,6 +167,7 @@ def main() -> None:
         "workers",
         "start",
         "per worker",
+        *spread,
         "all workers",
         "paper size",
     ):
@@ -161,9 +183,11 @@ def main() -> None:
     wall = {key: PAPER[key[0]] / (rate * args.workers) for key, rate in rates.items()}
     for (name, executor, procs), rate in rates.items():
         unit = "traj/s" if name in ("d3", "tm_test") else "trans/s"
+        r = runs[(name, executor, procs)]
+        ranged = (f"{min(r):.1f}-{max(r):.1f} ({len(r)} runs)",) if spread else ()
         table.add_row(
             name, styles[name], executor, str(procs), f"{starts[(name, executor, procs)]:.1f} s",
-            f"{rate:.1f} {unit}", f"{rate * procs:.1f} {unit}",
+            f"{rate:.1f} {unit}", *ranged, f"{rate * procs:.1f} {unit}",
             f"{PAPER[name]:,}", f"{wall[(name, executor, procs)] / 60:.1f} min",
         )  # fmt: skip
     console.print(table)
