@@ -7,7 +7,7 @@ PROFILE ?=
 EXECUTOR ?= local
 STAMP := $(VENV)/.installed
 
-.PHONY: install repro test lint format bench ablations clean-venv
+.PHONY: install bytecode repro test lint format bench ablations clean-venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -19,20 +19,21 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-repro: $(STAMP)
+# Bytecode once (the environment may set PYTHONDONTWRITEBYTECODE): every stage and many tests are
+# new processes, which would otherwise each compile the package from source.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q neuroplan stages
+
+repro: bytecode
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/neuroplan profile $(PROFILE); fi
 	@if [ ! -d .dvc ]; then $(BIN)/dvc init --quiet $$( [ -d .git ] || echo --no-scm ); fi
-	# Bytecode once (the environment may set PYTHONDONTWRITEBYTECODE): every stage is a new process.
-	$(BIN)/python -m compileall -q neuroplan stages
 	# `neuroplan repro` checks the tracking store first (seconds), then runs `dvc repro` with the venv
 	# first on PATH (stage commands call `python`).
 	$(BIN)/neuroplan repro --executor $(EXECUTOR)
 
-test: $(STAMP)
+test: bytecode
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	# Bytecode once (the environment may set PYTHONDONTWRITEBYTECODE): the tests start many processes.
-	$(BIN)/python -m compileall -q neuroplan stages
 	$(BIN)/pytest -q -n 2 --dist loadgroup
 
 lint: $(STAMP)
