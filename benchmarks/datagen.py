@@ -8,8 +8,11 @@ of the paper-scale datasets on ``--workers`` cores.
 
 ``--processes P [P ...]`` runs P shards (each ``--transitions`` / ``--trajectories`` long) at once
 on P workers, so the per-core rate includes the slowdown of sharing the machine; P = 1 measures
-one worker alone (the extrapolation then assumes linear scaling). Rates leave out the executor's
-start-up (a local Ray instance: seconds, once per stage), which is shown apart.
+one worker alone (the extrapolation then assumes linear scaling). "per worker" is a worker's steady
+rate: each worker runs a small warm-up shard before its timed shard, so the rate leaves out the
+start-up that a stage pays once -- the executor's (a local Ray instance) and the workers' (spawn,
+imports, the compiled kernels' first loads): seconds, shown apart. "incl. start-up" is the
+wall-clock rate of the whole run (rows / (wall seconds x P)), what a run of this size sees.
 ``--repeat N`` runs each measurement N times and shows the median (and the range): this
 machine's speed drifts by several per cent within minutes. ``--executor local ray`` measures each
 executor (:mod:`neuroplan.executor`; Ray: a local instance of P CPUs, or ``RAY_ADDRESS``'s cluster)
@@ -23,12 +26,15 @@ Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectori
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import os
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 from rich.console import Console
@@ -46,9 +52,48 @@ GROUPS = {"transitions": ("d1", "d2"), "trajectories": ("d3", "tm_test")}
 TARGET_S = {"transitions": 15 * 60, "trajectories": 30 * 60}
 
 
-def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> tuple[float, float]:
-    """(start, run) seconds: starting ``executor`` with ``processes`` workers (a local Ray
-    instance; the process pool starts inside the run), then making every shard of ``plan``."""
+WORKER_SECONDS = "bench_worker_seconds"  # the stats key of a shard's own seconds (this benchmark's)
+WARM_UP_ROWS = {"transitions": 50, "trajectories": 2}  # rows of a warm-up shard
+_warmed: set[str] = set()  # the shard functions this process has warmed up (a spawned worker: none)
+
+
+@dataclasses.dataclass(frozen=True)
+class Steady:
+    """Shard function ``fn`` run in a warm process; the stats get the seconds of the shard alone.
+
+    Before a process's first shard of ``fn`` it makes a small one of the same job (the compiled
+    sphere kernels, the first wrist cells, pyarrow's pandas import, OMPL), off the clock, as every
+    pipeline worker pays that once per stage. A Ray task, whose function arrives by value, warms up
+    on every call; still off the clock.
+    """
+
+    fn: Callable[..., tuple[Any, dict]]
+    warm_up_rows: int
+
+    def __call__(self, job: Any, index: int, seed: np.random.SeedSequence) -> tuple[Any, dict]:
+        if self.fn.__name__ not in _warmed:
+            small = dataclasses.replace(job, n_total=self.warm_up_rows, shard_size=self.warm_up_rows)
+            self.fn(small, 0, np.random.SeedSequence(0))
+            _warmed.add(self.fn.__name__)
+        start = time.perf_counter()
+        table, stats = self.fn(job, index, seed)
+        return table, {**stats, WORKER_SECONDS: time.perf_counter() - start}
+
+
+class Run(NamedTuple):
+    """One run of a measurement: rates per worker (rows/s) and start-up seconds."""
+
+    steady: float  # rows / seconds, summed over the workers' timed shards
+    walled: float  # rows / (wall seconds x workers): start-ups included
+    executor_start: float  # starting the executor (a local Ray instance)
+    worker_start: float  # the run's wall seconds beyond its slowest shard: spawn, imports, warm-up
+
+
+def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> Run:
+    """Start ``executor`` with ``processes`` workers, then make every shard of ``plan`` (a
+    :class:`Steady` function) into ``out``."""
+    from neuroplan.data.schema import part_metadata
+
     if executor == "ray":
         import ray
 
@@ -57,7 +102,11 @@ def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> tuple[f
     pool = make_executor(executor, processes, os.environ.get("RAY_ADDRESS"))
     started = time.perf_counter()
     run_shards(plan, out, show_progress=False, executor=pool)
-    return started - start, time.perf_counter() - started
+    wall = time.perf_counter() - started
+    parts = sorted(out.glob("part-*.parquet"))
+    seconds = [part_metadata(part)["stats"][WORKER_SECONDS] for part in parts]
+    rows = plan.job.n_total
+    return Run(rows / sum(seconds), rows / (wall * processes), started - start, wall - max(seconds))
 
 
 def _rejections(out: Path) -> str:
@@ -88,44 +137,28 @@ def _jobs(args: argparse.Namespace, procs: int) -> dict[str, TransitionJob | Tra
     return {name: job for name, job in jobs.items() if name in args.only}
 
 
-def _warm_up() -> float:
-    """Seconds to load the compiled sphere kernels and the first wrist cells in this process (a
-    small D2 shard): one worker runs its shards here, and every pipeline worker pays this once,
-    so it stays out of the first dataset's rate."""
-    data = DataConfig()
-    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
-    start = time.perf_counter()
-    generate_transition_shard(
-        TransitionJob(SceneConfig(), 50, 50, 1, mixed, data.magnet_fraction), 0, np.random.SeedSequence(0)
-    )
-    return time.perf_counter() - start
-
-
 Key = tuple[str, str, int]  # (dataset, executor, workers)
 
 
-def _measure(args: argparse.Namespace) -> tuple[dict[Key, list[float]], dict[Key, float], dict[Key, str]]:
-    """Per-worker rates of every run, executor start-up seconds (the last run's; paid once per
-    stage) and, for trajectory sets, the expert's rejections, per measurement. The ``--repeat``
-    runs of a measurement follow each other, each into a fresh folder (the same shards)."""
-    runs: dict[Key, list[float]] = {}
-    starts: dict[Key, float] = {}
+def _measure(args: argparse.Namespace) -> tuple[dict[Key, list[Run]], dict[Key, str]]:
+    """Every run of every measurement and, for trajectory sets, the expert's rejections. The
+    ``--repeat`` runs of a measurement follow each other, each into a fresh folder (the same shards)."""
+    runs: dict[Key, list[Run]] = {}
     rejected: dict[Key, str] = {}
     with tempfile.TemporaryDirectory(prefix="neuroplan_datagen_") as tmp:
         for procs in args.processes:
             for name, job in _jobs(args, procs).items():
-                fn = (
-                    generate_trajectory_shard if isinstance(job, TrajectoryJob) else generate_transition_shard
-                )
-                plan = ShardPlan(name, fn, job, job.n_shards, f"bench-{name}", args.seed)
+                kind = "trajectories" if isinstance(job, TrajectoryJob) else "transitions"
+                fn = generate_trajectory_shard if kind == "trajectories" else generate_transition_shard
+                steady = Steady(fn, WARM_UP_ROWS[kind])
+                plan = ShardPlan(name, steady, job, job.n_shards, f"bench-{name}", args.seed)
                 for executor, k in itertools.product(args.executor, range(args.repeat)):
                     key = (name, executor, procs)
                     out = Path(tmp) / f"{name}-{executor}-{procs}-{k}"
-                    starts[key], seconds = _timed(plan, out, procs, executor)
-                    runs.setdefault(key, []).append(job.n_total / (seconds * procs))
-                    if isinstance(job, TrajectoryJob):
+                    runs.setdefault(key, []).append(_timed(plan, out, procs, executor))
+                    if kind == "trajectories":
                         rejected[key] = _rejections(out)
-    return runs, starts, rejected
+    return runs, rejected
 
 
 def main() -> None:
@@ -154,10 +187,9 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeat < 1:
         parser.error("--repeat must be at least 1")
-    print(f"warm-up (once per process): {_warm_up():.1f} s")
-    runs, starts, rejected = _measure(args)
-    rates = {key: statistics.median(r) for key, r in runs.items()}
-    console = Console(width=170)
+    runs, rejected = _measure(args)
+    median = {key: Run(*map(statistics.median, zip(*r, strict=True))) for key, r in runs.items()}
+    console = Console(width=190)
     table = Table(title=f"dataset generation (os.cpu_count()={os.cpu_count()})")
     spread = ("per-worker range",) if args.repeat > 1 else ()
     for col in (
@@ -165,9 +197,10 @@ def main() -> None:
         "style",
         "executor",
         "workers",
-        "start",
+        "start: executor + workers",
         "per worker",
         *spread,
+        "incl. start-up",
         "all workers",
         "paper size",
     ):
@@ -180,14 +213,18 @@ def main() -> None:
         "d3": "expert, 9:1",
         "tm_test": "expert, 1:1",
     }
-    wall = {key: PAPER[key[0]] / (rate * args.workers) for key, rate in rates.items()}
-    for (name, executor, procs), rate in rates.items():
+    # Paper scale: the steady rate on every core, plus the start-ups, paid once per stage.
+    wall = {
+        key: PAPER[key[0]] / (m.steady * args.workers) + m.executor_start + m.worker_start
+        for key, m in median.items()
+    }
+    for (name, executor, procs), m in median.items():
         unit = "traj/s" if name in ("d3", "tm_test") else "trans/s"
-        r = runs[(name, executor, procs)]
+        r = [run.steady for run in runs[(name, executor, procs)]]
         ranged = (f"{min(r):.1f}-{max(r):.1f} ({len(r)} runs)",) if spread else ()
         table.add_row(
-            name, styles[name], executor, str(procs), f"{starts[(name, executor, procs)]:.1f} s",
-            f"{rate:.1f} {unit}", *ranged, f"{rate * procs:.1f} {unit}",
+            name, styles[name], executor, str(procs), f"{m.executor_start:.1f} + {m.worker_start:.1f} s",
+            f"{m.steady:.1f} {unit}", *ranged, f"{m.walled:.1f} {unit}", f"{m.steady * procs:.1f} {unit}",
             f"{PAPER[name]:,}", f"{wall[(name, executor, procs)] / 60:.1f} min",
         )  # fmt: skip
     console.print(table)

@@ -268,7 +268,7 @@ def generate_transition_shard(
             target = open_cats[int(rng.integers(len(open_cats)))]
             setup = sample_setup(scene, rng, with_obstacle=target != NO_OBSTACLE)
             setup_id = index * SETUP_ID_STRIDE + episodes
-            scene.load_setup(setup)
+            scene.place_setup(setup)
             start = _episode_start(scene, rng, setup, target, job)
             if start is None:
                 contact_fail += 1

@@ -145,6 +145,12 @@ class Scene:
     # ------------------------------------------------------------------ setup
     def load_setup(self, setup: Setup) -> np.ndarray:
         """Place cube and obstacle (or none), robot at ``theta0``, magnet off; return the (29,) state."""
+        self.place_setup(setup)
+        return self.state()
+
+    def place_setup(self, setup: Setup) -> None:
+        """:meth:`load_setup` without reading the state back, for a caller that moves the robot next
+        (a D2 transition would read it and throw it away: ~14 us, 1.5 % of the transition)."""
         sim = self._sim
         self._release()
         self._magnet_on = False
@@ -163,7 +169,6 @@ class Scene:
         # keeps state across joint resets, and skipping this one moved a D2 cube by 1e-6 m (once
         # in 60,000 transitions).
         self.reset_robot(setup.theta0)
-        return self.state()
 
     def _set_query_scene(
         self,

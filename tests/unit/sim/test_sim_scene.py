@@ -51,6 +51,17 @@ def test_same_seed_same_setup_and_rollout_bit_for_bit(scene: Scene, box_setup: S
     assert np.array_equal(_rollout(scene, box_setup, seed=3), reference)
 
 
+def test_place_setup_leaves_the_scene_as_load_setup_does(scene: Scene, box_setup: Setup) -> None:
+    reference = _rollout(scene, box_setup, seed=6)
+    scene.step(np.full(7, 0.05), 1)  # some history: the magnet on, the robot moved
+    scene.place_setup(box_setup)
+    assert np.array_equal(scene.state(), reference[0])
+    rng = np.random.default_rng(6)
+    for k in range(1, len(reference)):
+        dtheta = rng.uniform(-0.08, 0.08, 7) + 0.1 * (box_setup.theta_goal - scene.theta)
+        assert np.array_equal(scene.step(dtheta, int(rng.integers(-1, 2))).state, reference[k]), k
+
+
 def test_queries_leave_the_simulation_untouched(scene: Scene, box_setup: Setup) -> None:
     rng = np.random.default_rng(5)
     actions = [(rng.uniform(-0.06, 0.06, 7), int(rng.integers(-1, 2))) for _ in range(10)]
