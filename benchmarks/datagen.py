@@ -54,7 +54,9 @@ TARGET_S = {"transitions": 15 * 60, "trajectories": 30 * 60}
 
 WORKER_SECONDS = "bench_worker_seconds"  # the stats key of a shard's own seconds (this benchmark's)
 WARM_UP_ROWS = {"transitions": 50, "trajectories": 2}  # rows of a warm-up shard
-_warmed: set[str] = set()  # the shard functions this process has warmed up (a spawned worker: none)
+# Shard function name -> the process that warmed it up. A spawned worker starts with none; a Ray
+# task gets the driver's copy (its function travels by value), hence the pid.
+_warmed: dict[str, int] = {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,18 +65,17 @@ class Steady:
 
     Before a process's first shard of ``fn`` it makes a small one of the same job (the compiled
     sphere kernels, the first wrist cells, pyarrow's pandas import, OMPL), off the clock, as every
-    pipeline worker pays that once per stage. A Ray task, whose function arrives by value, warms up
-    on every call; still off the clock.
+    pipeline worker pays that once per stage.
     """
 
     fn: Callable[..., tuple[Any, dict]]
     warm_up_rows: int
 
     def __call__(self, job: Any, index: int, seed: np.random.SeedSequence) -> tuple[Any, dict]:
-        if self.fn.__name__ not in _warmed:
+        if _warmed.get(self.fn.__name__) != os.getpid():
             small = dataclasses.replace(job, n_total=self.warm_up_rows, shard_size=self.warm_up_rows)
             self.fn(small, 0, np.random.SeedSequence(0))
-            _warmed.add(self.fn.__name__)
+            _warmed[self.fn.__name__] = os.getpid()
         start = time.perf_counter()
         table, stats = self.fn(job, index, seed)
         return table, {**stats, WORKER_SECONDS: time.perf_counter() - start}

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 
 LossKind = Literal["mse", "bce", "chordal"]
+Num = TypeVar("Num")  # a float, or an array or tensor (elementwise arithmetic)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,19 @@ def _unit_quat(q, ref: tuple[float, float, float, float]) -> list[float]:
     if (x * ref[0] + y * ref[1] + z * ref[2] + w * ref[3]) < 0:
         inv = -inv
     return [x * inv, y * inv, z * inv, w * inv]
+
+
+def rotation_rows(x: Num, y: Num, z: Num, w: Num) -> tuple[tuple[Num, Num, Num], ...]:
+    """The three rows of the rotation matrix of the unit quaternion ``(x, y, z, w)``.
+
+    Written once for every caller: plain floats, or numpy arrays / torch tensors of one shape
+    (the formula is elementwise, so each entry has that shape).
+    """
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
 
 
 def canonical_quat(q: np.ndarray, ref: tuple[float, float, float, float] = W_UP) -> np.ndarray:

@@ -39,6 +39,7 @@ from neuroplan.codec import (
     THETA_LOWER,
     THETA_UPPER,
     has_obstacle,
+    rotation_rows,
 )
 from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 
@@ -68,12 +69,7 @@ def soft_bound(x: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, margin: floa
 
 def quat_matrix_t(q: torch.Tensor) -> torch.Tensor:
     """Unit quaternions (..., 4) xyzw -> rotation matrices (..., 3, 3)."""
-    x, y, z, w = q.unbind(-1)
-    rows = (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
+    rows = rotation_rows(*q.unbind(-1))
     return torch.stack([torch.stack(r, dim=-1) for r in rows], dim=-2)
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from neuroplan.codec import THETA_LOWER, THETA_UPPER
+from neuroplan.codec import THETA_LOWER, THETA_UPPER, rotation_rows
 from neuroplan.config import SceneConfig
 from neuroplan.sim.geometry import BULLET_MESH_MARGIN, COVER_SAFETY, FLANGE_FACE_Z, rpy_matrix
 from neuroplan.sim.iiwa_geometry import JOINTS, SPHERES
@@ -90,25 +90,15 @@ def quat_matrix(q: np.ndarray) -> np.ndarray:
     if q.ndim == 1:
         return np.array(quat_rows(*q.tolist()))
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
+    rows = rotation_rows(*np.moveaxis(q, -1, 0))
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def quat_rows(x: float, y: float, z: float, w: float) -> list[list[float]]:
-    """The 3 rows of the rotation matrix of one quaternion xyzw (normalised here) as plain floats,
-    same formula as the batch: one box pose per placement costs ~10x less than the array path."""
+def quat_rows(x: float, y: float, z: float, w: float) -> tuple[tuple[float, ...], ...]:
+    """The 3 rows of the rotation matrix of one quaternion xyzw (normalised here) as plain floats:
+    one box pose per placement costs ~10x less than the array path."""
     n = (x * x + y * y + z * z + w * w) ** 0.5
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
+    return rotation_rows(x / n, y / n, z / n, w / n)
 
 
 JointPlan = tuple[list[tuple[int, np.float32]], tuple[int, float], tuple[int, float], tuple[int, float]]
