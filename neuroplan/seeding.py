@@ -26,4 +26,11 @@ def derive_seed(base: int, *keys: int | str) -> int:
     return int(seed_sequence(base, *keys).generate_state(1, dtype=np.uint32)[0])
 
 
-__all__ = ["derive_seed", "seed_sequence"]
+def uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """``rng.uniform(low, high)`` for one float: the same double from the same stream (numpy computes
+    ``low + (high - low) * U`` with ``U = rng.random()``), at a third of the cost (~0.4 against
+    ~1.2 us; the generators draw millions)."""
+    return low + (high - low) * rng.random()
+
+
+__all__ = ["derive_seed", "seed_sequence", "uniform"]

@@ -21,6 +21,7 @@ from neuroplan.codec import STATE, encode_action
 from neuroplan.config import SceneConfig
 from neuroplan.data.tables import COLLIDING, NO_OBSTACLE, NON_COLLIDING
 from neuroplan.errors import NeuroplanError
+from neuroplan.seeding import uniform
 from neuroplan.sim.geometry import clamp
 
 CATEGORIES = (NO_OBSTACLE, NON_COLLIDING, COLLIDING)
@@ -76,12 +77,12 @@ def _random_action(
     if rng.random() < 0.5:
         step = clamp(target - theta, -dq_max, dq_max) + rng.normal(0, 0.2 * dq_max, 7)
     else:
-        step = rng.uniform(-1, 1, 7) * dq_max * rng.uniform(0.2, 1.0)
+        step = rng.uniform(-1, 1, 7) * dq_max * uniform(rng, 0.2, 1.0)
     return clamp(step, -dq_max, dq_max)
 
 
 def _near_line(scene, rng: np.random.Generator, setup, noise: float) -> np.ndarray:
-    alpha = rng.uniform(0, 1)
+    alpha = rng.random()  # = rng.uniform(0, 1), the same double
     theta = (1 - alpha) * setup.theta0 + alpha * setup.theta_goal + rng.normal(0, noise, 7)
     return clamp(theta, scene.lower, scene.upper)
 
@@ -237,7 +238,7 @@ def _episode_action(scene, rng, step: int, magnet: bool, direction, theta, setup
         elif scene.magnet_on and rng.random() < MAGNET_OFF_P:
             dmgt = -1
     elif direction is not None:
-        push = direction * dq * rng.uniform(*PUSH_SPEED) + rng.normal(0, PUSH_NOISE * dq, 7)
+        push = direction * dq * uniform(rng, *PUSH_SPEED) + rng.normal(0, PUSH_NOISE * dq, 7)
         dtheta = clamp(push, -dq, dq)
     else:
         dtheta = _random_action(rng, theta, setup.theta_goal, dq)

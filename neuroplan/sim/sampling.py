@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from neuroplan.errors import NeuroplanError
+from neuroplan.seeding import uniform
 from neuroplan.sim.collision_check import quat_rows
 from neuroplan.sim.queries import quat_angle
 from neuroplan.sim.scene import Scene, Setup
@@ -122,9 +123,9 @@ def _surely_on_target(scene: Scene, theta_goal: np.ndarray, target: np.ndarray, 
 def _sample_goal(scene: Scene, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Cube pose and theta_goal above it, or None if IK fails."""
     cfg = scene.cfg
-    radius = rng.uniform(cfg.goal_radius[0], cfg.goal_radius[1])
-    azimuth = rng.uniform(-cfg.goal_azimuth, cfg.goal_azimuth)
-    yaw = rng.uniform(-np.pi, np.pi)
+    radius = uniform(rng, cfg.goal_radius[0], cfg.goal_radius[1])
+    azimuth = uniform(rng, -cfg.goal_azimuth, cfg.goal_azimuth)
+    yaw = uniform(rng, -np.pi, np.pi)
     goal_xyz = np.array([radius * np.cos(azimuth), radius * np.sin(azimuth), cfg.cube_size / 2.0])
     theta_goal = goal_configuration(scene, goal_xyz)
     if theta_goal is None:
