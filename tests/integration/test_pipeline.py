@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, fields
 
 import pytest
 import yaml
-from dvc_project import BIN, Followups, Repro
+from dvc_project import BIN, Followups, Repro, TinyProject
 
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
 DATA_STAGES = (
@@ -33,19 +31,12 @@ pytestmark = pytest.mark.slow
 
 
 @dataclass
-class Project:
-    dir: Path
-    env: dict[str, str]
-    tracking_uri: str
-    first: Repro
+class Project(TinyProject):
+    """The clone of the finished tiny project, with what its follow-up repros gave."""
+
     second: Repro | None = None
     status_after_second: str = ""
     tm7: Repro | None = None
-
-    def run(self, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            list(args), cwd=self.dir, env=self.env, capture_output=True, text=True, timeout=timeout
-        )
 
 
 def _fail(what: str, r: Repro) -> None:
@@ -55,8 +46,8 @@ def _fail(what: str, r: Repro) -> None:
 @pytest.fixture(scope="module")
 def project(pipeline_followups: Followups) -> Project:
     f = pipeline_followups
-    c = f.project
-    p = Project(c.dir, c.env, c.tracking_uri, c.first, f.second, f.status_after_second, f.tm7)
+    clone = {field.name: getattr(f.project, field.name) for field in fields(TinyProject)}
+    p = Project(**clone, second=f.second, status_after_second=f.status_after_second, tm7=f.tm7)
     print(
         f"\ndvc repro timings: first {p.first.seconds:.0f} s, second {p.second.seconds:.0f} s, "
         f"TM7 {p.tm7.seconds:.0f} s"
