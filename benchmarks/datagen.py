@@ -11,7 +11,9 @@ on P workers, so the per-core rate includes the slowdown of sharing the machine;
 one worker alone (the extrapolation then assumes linear scaling). "per worker" is a worker's steady
 rate: each worker runs a small warm-up shard before its timed shard, so the rate leaves out the
 start-up that a stage pays once -- the executor's (a local Ray instance) and the workers' (spawn,
-imports, the compiled kernels' first loads): seconds, shown apart. "incl. start-up" is the
+imports, the compiled kernels' first loads; with the last shard's write, the run's wall time beyond
+its slowest shard): seconds, shown apart. P = 1 on the local executor runs in this process, warm
+after its first run. "incl. start-up" is the
 wall-clock rate of the whole run (rows / (wall seconds x P)), what a run of this size sees.
 ``--repeat N`` runs each measurement N times and shows the median (and the range): this
 machine's speed drifts by several per cent within minutes. ``--executor local ray`` measures each
@@ -87,7 +89,7 @@ class Run(NamedTuple):
     steady: float  # rows / seconds, summed over the workers' timed shards
     walled: float  # rows / (wall seconds x workers): start-ups included
     executor_start: float  # starting the executor (a local Ray instance)
-    worker_start: float  # the run's wall seconds beyond its slowest shard: spawn, imports, warm-up
+    worker_start: float  # wall seconds beyond the slowest shard: spawn, imports, warm-up, last write
 
 
 def _timed(plan: ShardPlan, out: Path, processes: int, executor: str) -> Run:
