@@ -42,6 +42,7 @@ stages:
       - neuroplan/pipeline/data_stages.py
       - neuroplan/pipeline/entry.py
       - neuroplan/planning
+      - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
@@ -102,6 +103,7 @@ stages:
       - neuroplan/pipeline/data_stages.py
       - neuroplan/pipeline/entry.py
       - neuroplan/planning
+      - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
@@ -316,6 +318,7 @@ stages:
       - neuroplan/planning/interpolation.py
       - neuroplan/planning/rrt.py
       - neuroplan/planning/smoothing.py
+      - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
@@ -834,6 +837,7 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/timing_stage.py
       - neuroplan/planning
+      - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
       - neuroplan/sim/geometry.py
