@@ -150,13 +150,13 @@ def clone_project(p: TinyProject, root: Path) -> TinyProject:
 
 
 @dataclass
-class Followups:
-    """What test_pipeline.py checks after the first repro, run on a clone (:func:`run_followups`)."""
+class Followups(TinyProject):
+    """The clone of the finished project, with what test_pipeline.py checks after the first repro
+    (:func:`run_followups`)."""
 
-    project: TinyProject
-    second: Repro  # a second `dvc repro`: must run nothing
-    status_after_second: str
-    tm7: Repro  # `dvc repro` after adding a TM7 variant to params.yaml only
+    second: Repro | None = None  # a second `dvc repro`: must run nothing
+    status_after_second: str = ""
+    tm7: Repro | None = None  # `dvc repro` after adding a TM7 variant to params.yaml only
 
 
 def run_followups(c: TinyProject) -> Followups:
@@ -169,4 +169,6 @@ def run_followups(c: TinyProject) -> Followups:
     tm1 = params["variants"]["TM1"]
     params["variants"]["TM7"] = {**tm1, "d_gru": tm1["d_gru"] + 8}
     (c.dir / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    return Followups(c, second, status, c.dvc("repro"))
+    tm7 = c.dvc("repro")
+    done = {"second": second, "status_after_second": status, "tm7": tm7}
+    return Followups(c.dir, c.env, c.tracking_uri, c.first, **done)

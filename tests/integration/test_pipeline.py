@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass, fields
 
 import pytest
 import yaml
-from dvc_project import BIN, Followups, Repro, TinyProject
+from dvc_project import BIN, Followups, Repro
 
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
 DATA_STAGES = (
@@ -30,24 +29,13 @@ DATA_STAGES = (
 pytestmark = pytest.mark.slow
 
 
-@dataclass
-class Project(TinyProject):
-    """The clone of the finished tiny project, with what its follow-up repros gave."""
-
-    second: Repro | None = None
-    status_after_second: str = ""
-    tm7: Repro | None = None
-
-
 def _fail(what: str, r: Repro) -> None:
     pytest.fail(f"{what} failed (exit {r.returncode}) after {r.seconds:.0f} s:\n{r.output[-6000:]}")
 
 
 @pytest.fixture(scope="module")
-def project(pipeline_followups: Followups) -> Project:
-    f = pipeline_followups
-    clone = {field.name: getattr(f.project, field.name) for field in fields(TinyProject)}
-    p = Project(**clone, second=f.second, status_after_second=f.status_after_second, tm7=f.tm7)
+def project(pipeline_followups: Followups) -> Followups:
+    p = pipeline_followups
     print(
         f"\ndvc repro timings: first {p.first.seconds:.0f} s, second {p.second.seconds:.0f} s, "
         f"TM7 {p.tm7.seconds:.0f} s"
@@ -58,7 +46,7 @@ def project(pipeline_followups: Followups) -> Project:
 # ---------------------------------------------------------------- first repro
 
 
-def test_first_repro_runs_every_stage(project: Project) -> None:
+def test_first_repro_runs_every_stage(project: Followups) -> None:
     ran = set(project.first.ran)
     expected = {
         *DATA_STAGES,
@@ -76,7 +64,7 @@ def test_first_repro_runs_every_stage(project: Project) -> None:
     assert "Traceback" not in project.first.output
 
 
-def test_every_stage_output_exists(project: Project) -> None:
+def test_every_stage_output_exists(project: Followups) -> None:
     d = project.dir
     expected = [
         *(f"data/transitions/{n}/meta.json" for n in ("d1", "d2", "test")),
@@ -117,7 +105,7 @@ def test_every_stage_output_exists(project: Project) -> None:
     assert list((d / "data/transitions/d1").glob("part-*.parquet"))
 
 
-def test_metrics_files_hold_numbers(project: Project) -> None:
+def test_metrics_files_hold_numbers(project: Followups) -> None:
     d = project.dir / "reports/metrics"
     signal = json.loads((d / "fm_signal.json").read_text())
     lines = signal["lines"]
@@ -162,7 +150,7 @@ def _sections(md: str) -> dict[str, list[list[str]]]:
     return {parts[i].strip().lower(): _table_rows(parts[i + 1]) for i in range(1, len(parts) - 1, 2)}
 
 
-def test_table2_has_every_paper_row(project: Project) -> None:
+def test_table2_has_every_paper_row(project: Followups) -> None:
     sections = _sections((project.dir / "reports/tables/table2_sim.md").read_text())
     assert set(sections) == {"no obstacle", "obstacle", "obstacle (unscreened)"}, list(sections)
     unscreened = {(r[0], r[1].lower().rstrip(".")) for r in sections.pop("obstacle (unscreened)")[1:]}
@@ -180,7 +168,7 @@ def test_table2_has_every_paper_row(project: Project) -> None:
         assert "(paper " in " ".join(cells[("TM5", "cfg")])
 
 
-def test_table1_has_three_categories(project: Project) -> None:
+def test_table1_has_three_categories(project: Followups) -> None:
     rows = _table_rows((project.dir / "reports/tables/table1_fm_im.md").read_text())
     header, body = rows[0], rows[1:]
     assert [r[0].lower() for r in body] == ["no obstacle", "colliding", "non-colliding"]
@@ -189,7 +177,7 @@ def test_table1_has_three_categories(project: Project) -> None:
     assert _table_rows((project.dir / "reports/fm_im/table.md").read_text())
 
 
-def test_report_readme_contains_both_tables(project: Project) -> None:
+def test_report_readme_contains_both_tables(project: Followups) -> None:
     readme = (project.dir / "reports/README.md").read_text()
     t1 = (project.dir / "reports/tables/table1_fm_im.md").read_text()
     t2 = (project.dir / "reports/tables/table2_sim.md").read_text()
@@ -204,14 +192,14 @@ def test_report_readme_contains_both_tables(project: Project) -> None:
     assert len(rows) >= len(VARIANTS) and all(line in readme for line in rows)
 
 
-def test_dvc_metrics_show(project: Project) -> None:
+def test_dvc_metrics_show(project: Followups) -> None:
     out = project.run(str(BIN / "dvc"), "metrics", "show")
     assert out.returncode == 0, out.stderr
     for name in ("reports/metrics/fm.json", "reports/metrics/eval/TM1.json"):
         assert name in out.stdout, out.stdout[:2000]
 
 
-def test_mlflow_runs_are_tagged(project: Project) -> None:
+def test_mlflow_runs_are_tagged(project: Followups) -> None:
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=project.tracking_uri)
@@ -237,7 +225,7 @@ def test_mlflow_runs_are_tagged(project: Project) -> None:
 # ---------------------------------------------------------------- second repro: nothing to do
 
 
-def test_second_repro_is_a_no_op(project: Project) -> None:
+def test_second_repro_is_a_no_op(project: Followups) -> None:
     r = project.second
     assert r is not None
     if r.returncode != 0:
@@ -251,7 +239,7 @@ def test_second_repro_is_a_no_op(project: Project) -> None:
 # ---------------------------------------------------------------- a TM7 variant added in params.yaml only
 
 
-def test_new_variant_trains_without_rerunning_data(project: Project) -> None:
+def test_new_variant_trains_without_rerunning_data(project: Followups) -> None:
     r = project.tm7
     assert r is not None
     if r.returncode != 0:
@@ -269,7 +257,7 @@ def test_new_variant_trains_without_rerunning_data(project: Project) -> None:
 # ---------------------------------------------------------------- ablations on the tiny project
 
 
-def test_ablations_train_evaluate_and_reach_the_report(project: Project) -> None:
+def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> None:
     settings = {
         "episodes": 2,
         "settings": {
