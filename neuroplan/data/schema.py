@@ -53,9 +53,32 @@ TRAJECTORY_SCHEMA = pa.schema(
 )
 
 
+def _column(values: np.ndarray | list, dtype: type) -> pa.Array:
+    """(N,) Arrow array of ``values`` as numpy ``dtype``, built on the numpy buffer (bools as bits).
+
+    ``pa.array`` gives the same array but first imports pandas, to ask whether the input is a
+    pandas object: 0.3 s in every freshly spawned shard worker.
+    """
+    arr = np.ascontiguousarray(values, dtype=dtype).reshape(-1)
+    data = np.packbits(arr, bitorder="little") if arr.dtype == np.bool_ else arr
+    return pa.Array.from_buffers(pa.from_numpy_dtype(arr.dtype), len(arr), [None, pa.py_buffer(data)])
+
+
 def _fixed(arr: np.ndarray, n: int) -> pa.FixedSizeListArray:
-    arr = np.ascontiguousarray(arr, dtype=np.float64).reshape(-1)
-    return pa.FixedSizeListArray.from_arrays(pa.array(arr, pa.float64()), n)
+    """(N,) ``fixed_size_list<float64>[n]`` array of the rows of ``arr`` (N, n)."""
+    return pa.FixedSizeListArray.from_arrays(_column(arr, np.float64), n)
+
+
+def _ragged(rows: list[np.ndarray], n: int) -> pa.ListArray:
+    """(N,) ``list<fixed_size_list<float64>[n]>`` array; row ``i`` holds ``rows[i]`` (L_i, n)."""
+    mats = [np.asarray(r, dtype=np.float64) for r in rows]
+    mats = [m.reshape(0, n) if m.size == 0 else m for m in mats]  # an empty row may come as (0,)
+    wrong = [m.shape for m in mats if m.shape[1:] != (n,)]
+    if wrong:
+        raise ValueError(f"each row must hold vectors of {n} values; got an array of shape {wrong[0]}")
+    offsets = np.cumsum([0, *(len(m) for m in mats)], dtype=np.int32)
+    values = np.concatenate(mats) if mats else np.empty((0, n))
+    return pa.ListArray.from_arrays(_column(offsets, np.int32), _fixed(values, n))
 
 
 def _write_table(path: Path, table: pa.Table, metadata: dict) -> Path:
@@ -73,16 +96,16 @@ def _write_table(path: Path, table: pa.Table, metadata: dict) -> Path:
 def transitions_table(t: dict[str, np.ndarray]) -> pa.Table:
     """Arrow table from column arrays (keys as in TRANSITION_SCHEMA)."""
     cols = [
-        pa.array(np.asarray(t["setup_id"], np.int64)),
-        pa.array(np.asarray(t["step"], np.int32)),
-        pa.array(np.asarray(t["category"], np.int8)),
+        _column(t["setup_id"], np.int64),
+        _column(t["step"], np.int32),
+        _column(t["category"], np.int8),
         _fixed(t["s"], STATE_DIM),
         _fixed(t["a"], ACTION_DIM),
         _fixed(t["a_real"], 7),
         _fixed(t["s_next"], STATE_DIM),
-        pa.array(np.asarray(t["collided"], bool)),
-        pa.array(np.asarray(t["table_contact"], bool)),
-        pa.array(np.asarray(t["self_collision"], bool)),
+        _column(t["collided"], np.bool_),
+        _column(t["table_contact"], np.bool_),
+        _column(t["self_collision"], np.bool_),
     ]
     return pa.Table.from_arrays(cols, schema=TRANSITION_SCHEMA)
 
@@ -90,15 +113,13 @@ def transitions_table(t: dict[str, np.ndarray]) -> pa.Table:
 def trajectories_table(rows: list[dict]) -> pa.Table:
     """Arrow table from trajectory dicts (traj_id, has_obstacle, theta_goal, states (L,29),
     actions (L-1,8))."""
-    states = pa.array([r["states"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("states").type)
-    actions = pa.array([r["actions"].tolist() for r in rows], TRAJECTORY_SCHEMA.field("actions").type)
     cols = [
-        pa.array([r["traj_id"] for r in rows], pa.int64()),
-        pa.array([bool(r["has_obstacle"]) for r in rows], pa.bool_()),
-        pa.array([len(r["states"]) for r in rows], pa.int32()),
+        _column([r["traj_id"] for r in rows], np.int64),
+        _column([bool(r["has_obstacle"]) for r in rows], np.bool_),
+        _column([len(r["states"]) for r in rows], np.int32),
         _fixed(np.array([r["theta_goal"] for r in rows]).reshape(-1, 7), 7),
-        states,
-        actions,
+        _ragged([r["states"] for r in rows], STATE_DIM),
+        _ragged([r["actions"] for r in rows], ACTION_DIM),
     ]
     return pa.Table.from_arrays(cols, schema=TRAJECTORY_SCHEMA)
 

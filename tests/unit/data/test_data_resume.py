@@ -179,7 +179,8 @@ from pathlib import Path
 from neuroplan.config import SceneConfig
 from neuroplan.data.shards import ShardPlan, run_shards
 from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
-job = TransitionJob(SceneConfig(), 4000, 1000, 1, category_fractions(0.9, 0.8), 0.05)
+# Shards of ~5 s on a fast core (1,500 transitions/s): the kill lands well inside the first one.
+job = TransitionJob(SceneConfig(), 16000, 8000, 1, category_fractions(0.9, 0.8), 0.05)
 plan = ShardPlan("d2", generate_transition_shard, job, job.n_shards, "orphans", 7)
 run_shards(plan, Path({out!r}), workers=2, show_progress=False)
 """
@@ -196,7 +197,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: signal.Sign
             assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
             assert time.monotonic() < deadline, "no worker pool within 60 s"
             time.sleep(0.05)
-        time.sleep(2.0)  # the workers are now inside their first shard (~2-4 s each)
+        time.sleep(2.0)  # the workers are now inside their first shard (5-10 s each)
         os.kill(proc.pid, sig)
     finally:
         proc.wait(30)
