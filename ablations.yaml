@@ -184,3 +184,13 @@ settings:
     variant: TM1
     params: {variants: {TM1: {rectify_epochs: 160}}}
     group: parameterisation (TM1)
+  # Run-to-run spread of a rectified d_gru-256 TM: the pipeline's TM2 went from c 49.0 to 76.5 %
+  # between two CPUs on the same data (docs/EXPERIMENTS.md); two more training seeds on one machine.
+  tm2_seed1:
+    variant: TM2
+    params: {tm: {seed: 1}}
+    group: TM2 spread (default data)
+  tm2_seed2:
+    variant: TM2
+    params: {tm: {seed: 2}}
+    group: TM2 spread (default data)
