@@ -21,8 +21,9 @@ from collections.abc import Iterator
 from rich.console import Console
 from rich.table import Table
 
+from neuroplan.reporting.obstacle_input import RATES, rate_se  # collision and reach, % of episodes
+
 EVAL_DIR = "reports/metrics/eval"
-RATES = ("c", "m")  # collision and reach, % of episodes
 
 
 def _files(rev: str) -> list[str]:
@@ -53,11 +54,6 @@ def _cells(metrics: dict, stem: str) -> Iterator[tuple[str, str, str, dict]]:
                 yield planner, mode, setup, cell
 
 
-def _se(p_percent: float, n: int) -> float:
-    p = p_percent / 100.0
-    return 100.0 * math.sqrt(p * (1.0 - p) / n) if n else float("nan")
-
-
 def _z(a: float, b: float, se: float) -> str:
     if a == b:
         return "0"
@@ -84,12 +80,8 @@ def compare(rev_a: str, rev_b: str, setup: str | None, mode: str | None) -> Tabl
             row = [planner, mode_b, setup_b, str(n)]
             for rate in RATES:
                 a, b = float(before[rate]), float(cell[rate])
-                se = math.hypot(_se(a, int(before["episodes"])), _se(b, n))
-                row += [
-                    f"{a:.1f} ± {_se(a, int(before['episodes'])):.1f}",
-                    f"{b:.1f} ± {_se(b, n):.1f}",
-                    _z(a, b, se),
-                ]
+                se_a, se_b = rate_se(a, int(before["episodes"])), rate_se(b, n)
+                row += [f"{a:.1f} ± {se_a:.1f}", f"{b:.1f} ± {se_b:.1f}", _z(a, b, math.hypot(se_a, se_b))]
             table.add_row(*row)
     return table
 

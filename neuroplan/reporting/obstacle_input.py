@@ -14,7 +14,7 @@ LABELS = {"true": "true box", "swapped": "another episode's box", "none": "no bo
 RATES = ("c", "m")
 
 
-def _se(rate: float, n: int) -> float:
+def rate_se(rate: float, n: int) -> float:
     """Standard error (points) of a rate of ``rate`` % over ``n`` episodes."""
     p = rate / 100.0
     return 100.0 * math.sqrt(p * (1.0 - p) / n) if n else float("nan")
@@ -29,7 +29,7 @@ def obstacle_input_frame(metrics: dict[str, dict]) -> pd.DataFrame:
             n = int(vals["episodes"])
             row = {"variant": variant, "condition": condition, "episodes": n}
             for rate in RATES:
-                row |= {rate: float(vals[rate]), f"{rate}_se": _se(float(vals[rate]), n)}
+                row |= {rate: float(vals[rate]), f"{rate}_se": rate_se(float(vals[rate]), n)}
             rows.append(row)
     return pd.DataFrame(rows)
 
