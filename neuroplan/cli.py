@@ -284,7 +284,8 @@ def ablate(
 
     from neuroplan.config import load_params, params_hash
     from neuroplan.errors import ConfigError
-    from neuroplan.pipeline.ablation import d3_sources, load_ablations, run_ablation
+    from neuroplan.pipeline.ablation import data_sources, ensure_data, load_ablations
+    from neuroplan.pipeline.ablation_run import run_ablation
     from neuroplan.pipeline.context import StageContext
 
     def run() -> None:
@@ -297,19 +298,19 @@ def ablate(
                 f"ablation {unknown[0]!r}: not in {settings}; defined: {', '.join(spec.settings)}"
             )
         chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
-        sources = d3_sources(
-            base, list(spec.settings.values()), Path("data/trajectories/d3"), Path("data/ablations")
-        )
+        if skip_done:
+            chosen = [s for s in chosen if not (out / f"{s.name}.json").is_file()]
+        sources, plans = data_sources(base, chosen, d3, tm_test, Path("data/ablations"))
         ctx = StageContext(
             p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd(), params_hash(p), device=device
         )
         ctx.preflight()
+        for plan in plans:
+            ensure_data(plan, ctx)
         for s in chosen:
-            if skip_done and (out / f"{s.name}.json").is_file():
-                continue
-            d3_dir, generate = sources[s.name]
-            r = run_ablation(s, base, d3_dir, generate, tm_test, models, spec.episodes, out, ctx)
+            r = run_ablation(s, base, sources[s.name], models, spec.episodes, out, ctx)
+            spread = f", seeds {r['seeds']}: SD c {r['c_sd']:.1f}" if len(r["seeds"]) > 1 else ""
             typer.echo(f"{s.name}: c {r['c']:.1f} ± {r['c_se']:.1f} %, m {r['m']:.1f} ± {r['m_se']:.1f} % "
-                       f"({r['episodes']} obstacle episodes, D3 {r['d3_trajectories']})")  # fmt: skip
+                       f"({r['episodes']} obstacle episodes, D3 {r['d3_trajectories']}{spread})")  # fmt: skip
 
     _guard(run)

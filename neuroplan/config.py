@@ -54,6 +54,13 @@ class SceneConfig:
     obstacle_size: list = _f([0.10, 0.30, 0.20], "obstacle box full extents x,y,z (m), constant")
     obstacle_drop: float = _f(0.07, "obstacle centre below the start-EE/goal midpoint (m)", ge=0, le=0.5)
     obstacle_jitter: float = _f(0.05, "uniform jitter of the obstacle centre per axis (m)", ge=0, le=0.3)
+    # Where the box goes (neuroplan/sim/sampling.py, PLACEMENTS): "midpoint" is the paper's rule
+    # (obstacle_drop below the start-EE/goal midpoint, +-obstacle_jitter); "anywhere" puts it on the
+    # straight joint line's EE path at a random fraction of the way, spread across, below and above it,
+    # so that start and goal do not tell where it is (docs/DECISIONS.md, "Scene families").
+    obstacle_placement: Literal["midpoint", "anywhere"] = _f(
+        "midpoint", "obstacle placement rule (the scene family)"
+    )
     goal_radius: list = _f([0.45, 0.75], "goal cube distance from the base, min/max (m)")
     goal_azimuth: float = _f(1.2, "max |azimuth| of the goal cube around +x (rad)", ge=0, le=3.14)
     start_ee_height: list = _f([0.35, 0.75], "start end-effector height range (m)")

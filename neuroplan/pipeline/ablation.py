@@ -1,36 +1,35 @@
-"""Ablations: one TM trained from scratch per setting, executed on the fixed obstacle episodes.
+"""Ablations: settings of one TM trained from scratch, and the data each needs.
 
 A settings file (``ablations.yaml``) lists named settings; each is the params file overridden by its
-``params:`` (any section: ``planner``, ``tm``, ``variants``...), one variant whose phases are trained
-(in memory, no DVC stage), an optional ``d3_limit`` (train on the first n trajectories of its D3) and
-a ``group`` for the learning-curve figure. A setting whose scene, data or planner differ from the
-pipeline's gets its own D3, generated once into ``data/ablations/d3-<hash>`` (resumable shards; a
-shard is a pure function of its index, so the first n trajectories of a larger D3 *are* the D3 of
-size n). Every setting is evaluated on the same episodes: the pipeline's TM test set, Cfg mode,
-``episodes`` obstacle setups drawn with ``eval.seed``. The result, with its standard errors, goes to
-``<out>/<name>.json`` and to MLflow; the report tabulates the folder.
+``params:`` (any section: ``scene``, ``planner``, ``tm``, ``variants``...), one variant whose phases
+are trained (in memory, no DVC stage), an optional ``d3_limit`` (train on the first n trajectories of
+its D3), ``seeds`` (one training per ``tm.seed``; default: the params' own), ``test`` (the scene
+families, ``scene.obstacle_placement``, whose TM test sets it is evaluated on; default: its own) and
+a ``group`` for the learning-curve figure. Data is generated once per *data key* (scene, data and
+planner without the sizes) into ``data/ablations/<key>/{d3,tm_test}`` (resumable shards; a shard is
+a pure function of its index, so the first n trajectories of a larger D3 *are* the D3 of size n).
+The pipeline's own D3 and TM test set serve every setting whose key is the pipeline's. A test set
+depends only on the family: every setting evaluated on family f meets the same episodes (the
+pipeline's params with that placement), whatever its own planner or data. Training and evaluation
+are in :mod:`neuroplan.pipeline.ablation_run`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-from neuroplan.artifacts import write_json
-from neuroplan.config import TM_PHASES, Params, params_from_dict, params_hash, to_dict
-from neuroplan.data.schema import read_theta_goal, read_trajectories
-from neuroplan.data.tables import Trajectories
+from neuroplan.config import Params, SceneConfig, params_from_dict, params_hash
 from neuroplan.errors import ConfigError
-from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
-_SETTING_KEYS = {"variant", "params", "d3_limit", "group"}
+_SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test"}
 
 
 @dataclass(frozen=True)
@@ -42,6 +41,8 @@ class AblationSetting:
     params: dict = field(default_factory=dict)  # nested overrides of params.yaml
     d3_limit: int | None = None  # first n trajectories of the setting's D3
     group: str = ""  # settings of one group form a learning curve over d3_limit
+    seeds: tuple[int, ...] = ()  # tm.seed of each training; () = the params' own
+    test: tuple[str, ...] = ()  # scene families evaluated on; () = the setting's own
 
 
 @dataclass(frozen=True)
@@ -67,12 +68,31 @@ def load_ablations(path: Path) -> AblationFile:
         if limit is not None and (not isinstance(limit, int) or limit < 2):
             raise ConfigError(f"{path}: settings.{name}.d3_limit: an integer >= 2, got {limit!r}")
         settings[str(name)] = AblationSetting(
-            str(name), str(body["variant"]), body.get("params") or {}, limit, str(body.get("group", ""))
-        )
+            str(name), str(body["variant"]), body.get("params") or {}, limit, str(body.get("group", "")),
+            _int_list(path, name, "seeds", body.get("seeds", [])),
+            _family_list(path, name, body.get("test", [])),
+        )  # fmt: skip
     episodes = raw.get("episodes", 200)
     if not isinstance(episodes, int) or episodes < 1:
         raise ConfigError(f"{path}: episodes: a positive integer, got {episodes!r}")
     return AblationFile(settings, episodes)
+
+
+def _int_list(path: Path, name: str, key: str, value) -> tuple[int, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, int) and v >= 0 for v in value):
+        raise ConfigError(f"{path}: settings.{name}.{key}: a list of integers >= 0, got {value!r}")
+    if len(set(value)) != len(value):
+        raise ConfigError(f"{path}: settings.{name}.{key}: {value!r} repeats a value")
+    return tuple(value)
+
+
+def _family_list(path: Path, name: str, value) -> tuple[str, ...]:
+    families = typing.get_args(SceneConfig.__annotations__["obstacle_placement"])
+    if not isinstance(value, list) or not all(v in families for v in value) or len(set(value)) != len(value):
+        raise ConfigError(
+            f"{path}: settings.{name}.test: distinct families of {list(families)}, got {value!r}"
+        )
+    return tuple(value)
 
 
 def _merge(base: dict, override: dict) -> dict:
@@ -98,151 +118,87 @@ def _data_key(p: Params) -> str:
     return params_hash(p.scene, data, p.planner)
 
 
-def d3_sources(base: dict, settings: list[AblationSetting], d3_default: Path, root: Path) -> dict:
-    """{setting name: (D3 folder, trajectories to generate or 0 = the pipeline's own D3)}.
+def with_family(p: Params, family: str) -> Params:
+    """``p`` with the scene family (obstacle placement) ``family``."""
+    return dataclasses.replace(p, scene=dataclasses.replace(p.scene, obstacle_placement=family))
 
-    The pipeline's D3 serves every setting with the pipeline's scene/data/planner that needs no more
-    trajectories than it holds; the others share one folder per data key, sized for the largest.
-    """
+
+@dataclass(frozen=True)
+class SettingData:
+    """Where one setting's data lives: its D3 and the TM test set of each family it is tested on."""
+
+    d3: Path
+    tests: dict[str, Path]  # family -> TM test set folder
+    train_family: str
+
+
+@dataclass(frozen=True)
+class DataPlan:
+    """Data to generate once for a data key: ``d3`` and ``tm_test`` trajectories with ``params``."""
+
+    folder: Path
+    params: Params
+    d3: int
+    tm_test: int
+
+
+def data_sources(
+    base: dict, settings: list[AblationSetting], d3_default: Path, tm_test_default: Path, root: Path
+) -> tuple[dict[str, SettingData], list[DataPlan]]:
+    """Each setting's data, and what to generate for it (nothing for the pipeline's own data key)."""
     pipeline = params_from_dict(base, "params")
-    need: dict[str, int] = {}
+    home = _data_key(pipeline)
+    need: dict[str, list] = {}  # key -> [params, d3 trajectories, test trajectories]
+
+    def plan(q: Params, d3: int, test: int) -> Path:
+        key = _data_key(q)
+        entry = need.setdefault(key, [q, 0, 0])
+        entry[1], entry[2] = max(entry[1], d3), max(entry[2], test)
+        return root / key
+
     out = {}
     for s in settings:
         p = setting_params(base, s)
         n = s.d3_limit or p.data.d3_trajectories
-        if _data_key(p) == _data_key(pipeline) and n <= pipeline.data.d3_trajectories:
-            out[s.name] = (Path(d3_default), 0)
-            continue
-        key = _data_key(p)
-        need[key] = max(need.get(key, 0), n)
-        out[s.name] = (root / f"d3-{key}", key)
-    return {k: (d, need[key] if key else 0) for k, (d, key) in out.items()}
+        own = _data_key(p) == home and n <= pipeline.data.d3_trajectories
+        d3 = Path(d3_default) if own else plan(p, n, 0) / "d3"
+        tests = {}
+        for family in s.test or (p.scene.obstacle_placement,):
+            q = with_family(pipeline, family)
+            n_test = q.data.tm_test_trajectories
+            tests[family] = Path(tm_test_default) if _data_key(q) == home else plan(q, 0, n_test) / "tm_test"
+        out[s.name] = SettingData(d3, tests, p.scene.obstacle_placement)
+    plans = [DataPlan(root / key, q, d3, test) for key, (q, d3, test) in need.items()]
+    return out, plans
 
 
-def ensure_d3(p: Params, folder: Path, n: int, ctx: StageContext) -> Path:
-    """Generate (or resume) ``n`` D3 trajectories with ``p``'s scene/data/planner into ``folder/d3``."""
+def ensure_data(plan: DataPlan, ctx: StageContext) -> None:
+    """Generate (or resume) ``plan``'s D3 and TM test set into ``plan.folder/{d3,tm_test}``.
+
+    Whole shards (at least one of each): the first n of a larger D3 are then the same trajectories.
+    """
     from neuroplan.pipeline.data_stages import generate_trajectories
 
-    size = p.data.shard_trajectories
-    n = math.ceil(n / size) * size  # whole shards: the first n of a larger D3 are then the same
-    data = dataclasses.replace(p.data, d3_trajectories=n, tm_test_trajectories=size)
-    outs = {"d3": folder / "d3", "tm_test": folder / "unused_tm_test"}
-    generate_trajectories(
-        p.scene, data, p.planner, outs, folder / "metrics.json", ctx, folder / "runtime.json"
+    p, size = plan.params, plan.params.data.shard_trajectories
+    data = dataclasses.replace(
+        p.data,
+        d3_trajectories=max(1, math.ceil(plan.d3 / size)) * size,
+        tm_test_trajectories=max(2, plan.tm_test),
     )
-    return outs["d3"]
-
-
-def train_setting(p: Params, variant: str, d3: Trajectories, models_dir: Path, ctx: StageContext, emit):
-    """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries."""
-    from neuroplan.models.checkpoint import load_checkpoint
-    from neuroplan.training.tm import new_tm, train_tm_phase
-
-    v = p.variants[variant]
-    fm = im = None
-    if v.rectify_epochs > 0:
-        fm = load_checkpoint(models_dir / "fm" / CHECKPOINT, "fm")
-        im = load_checkpoint(models_dir / "im" / CHECKPOINT, "im")
-    model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
-    for phase in TM_PHASES:
-        epochs = v.phase_epochs(phase)
-        if epochs == 0:
-            continue
-        summaries[phase] = train_tm_phase(
-            phase, model, d3, fm, im, p.tm, v, epochs, None, emit, None,
-            step_offset=offset, progress=ctx.show_progress, device=ctx.device,
-        )  # fmt: skip
-        offset += epochs
-    return model, summaries
-
-
-def obstacle_rates(model, test: Trajectories, theta_goal: np.ndarray, p: Params, episodes: int) -> dict:
-    """Cfg-mode execution of ``model``'s plans on ``episodes`` fixed obstacle test setups: c%, m%
-    with their standard errors ``100 sqrt(p (1 - p) / n)``, and the joint-limit violation rate."""
-    from neuroplan.codec import STATE, THETA_LOWER, THETA_UPPER
-    from neuroplan.evaluation.execution import execute
-    from neuroplan.models.tm_inference import plan
-    from neuroplan.pipeline.eval_stages import select_episodes
-    from neuroplan.sim import Scene, Setup
-
-    idx = select_episodes(test, episodes, p.eval.seed)["obstacle"]
-    s0, sT = test.endpoints()
-    pred = plan(model, s0[idx], sT[idx])  # (n, T-1, 29)
-    th, ef = STATE["theta"].slice, STATE["ef_xyz"].slice
-    outside = ((pred[..., th] < THETA_LOWER) | (pred[..., th] > THETA_UPPER)).any(axis=(1, 2))
-    collided = success = 0
-    with Scene(p.scene) as scene:
-        for k, i in enumerate(idx):
-            setup = Setup.from_state(test.states[i][0], theta_goal[i])
-            ep = execute(scene, setup, pred[k][:, th], "cfg", p.eval, predicted_xyz=pred[k][:, ef])
-            collided, success = collided + ep.collided, success + ep.success
-    n = len(idx)
-
-    def rate(k: int) -> tuple[float, float]:
-        q = k / n
-        return 100 * q, 100 * math.sqrt(q * (1 - q) / n)
-
-    (c, c_se), (m, m_se) = rate(collided), rate(success)
-    return {
-        "episodes": n,
-        "c": c,
-        "c_se": c_se,
-        "m": m,
-        "m_se": m_se,
-        "limit_violation": float(outside.mean()),
-    }
-
-
-def run_ablation(
-    setting: AblationSetting,
-    base: dict,
-    d3_dir: Path,
-    generate: int,
-    tm_test: Path,
-    models_dir: Path,
-    episodes: int,
-    out_dir: Path,
-    ctx: StageContext,
-) -> dict:
-    """Train and evaluate one setting; writes ``out_dir/<name>.json`` and logs an MLflow run."""
-    from neuroplan.pipeline.history import History
-
-    p = setting_params(base, setting)
-    if generate:
-        d3_dir = ensure_d3(p, d3_dir, generate, ctx)
-    d3 = read_trajectories(d3_dir)
-    n = min(setting.d3_limit or len(d3), len(d3))
-    d3 = d3.subset(np.arange(n))
-    test = read_trajectories(tm_test)
-    with ctx.run(ABLATION_STAGE, variant=setting.name) as run:
-        run.set_tags({"ablation_group": setting.group, "ablation_variant": setting.variant})
-        run.log_params({"overrides": setting.params, "d3_trajectories": n, "variant": setting.variant})
-        history = History(run)
-        model, summaries = train_setting(p, setting.variant, d3, models_dir, ctx, history)
-        rates = obstacle_rates(model, test, read_theta_goal(tm_test), p, episodes)
-        result = {
-            "name": setting.name,
-            "group": setting.group,
-            "variant": setting.variant,
-            "overrides": setting.params,
-            "d3_trajectories": n,
-            **rates,
-            "phases": {
-                ph: {k: s[k] for k in ("epochs", "final_loss", "final_val_loss", "val_history")}
-                for ph, s in summaries.items()
-            },
-            "variant_config": to_dict(p.variants[setting.variant]),
-        }
-        write_json(Path(out_dir) / f"{setting.name}.json", result)
-        run.log_metrics({f"ablation/{k}": float(v) for k, v in rates.items()})
-    return result
+    outs = {"d3": plan.folder / "d3", "tm_test": plan.folder / "tm_test"}
+    generate_trajectories(
+        p.scene, data, p.planner, outs, plan.folder / "metrics.json", ctx, plan.folder / "runtime.json"
+    )
 
 
 __all__ = [
     "AblationFile",
     "AblationSetting",
-    "d3_sources",
+    "DataPlan",
+    "SettingData",
+    "data_sources",
+    "ensure_data",
     "load_ablations",
-    "run_ablation",
     "setting_params",
+    "with_family",
 ]

@@ -42,6 +42,15 @@ PREFILTER_SLACK = 1e-4  # m: the sphere prefilter settles only boxes clearly off
 # m (and rad): the sphere model's FK (within ~2e-7 of PyBullet's) settles only clear-cut checks.
 FK_PREFILTER_SLACK = 1e-5
 SETUP_ATTEMPTS = 60
+# The "anywhere" family (docs/DECISIONS.md, "Scene families"): the box centre sits on the EE path of
+# the straight joint line at a uniform fraction ANYWHERE_ALONG of the way, then moves across that way
+# (horizontally, +-ANYWHERE_ACROSS), along it (+-ANYWHERE_ALONG_JITTER) and up or down
+# (ANYWHERE_VERTICAL, relative to the EE point). Start and goal leave its place open, and a box that
+# straddles the path's own height blocks the straight line in most setups.
+ANYWHERE_ALONG = (0.2, 0.8)
+ANYWHERE_ACROSS = 0.10  # m
+ANYWHERE_ALONG_JITTER = 0.05  # m
+ANYWHERE_VERTICAL = (-0.12, 0.12)  # m
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -178,15 +187,14 @@ def _sample_obstacle(
     theta0: np.ndarray,
     theta_goal: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Box pose near the start-EE/goal midpoint keeping start, goal and cube clear, or None."""
+    """Box pose by ``scene.cfg.obstacle_placement`` keeping start, goal and cube clear, or None."""
     cfg = scene.cfg
     half = np.asarray(cfg.obstacle_size, dtype=np.float64) / 2.0
-    centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
     # All draws at once, then the collision spheres of the arm at the goal (where ~9 in 10 draws hit
     # it) and at the start settle most draws without PyBullet: within clearance for sure (rejected)
     # or beyond it for sure (no query). The decisions are the same as querying every draw.
     n = OBSTACLE_ATTEMPTS
-    xyz = centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=(n, 3))
+    xyz = PLACEMENTS[cfg.obstacle_placement](scene, rng, start_ee, goal_xyz, theta0, theta_goal, n)
     xyz[:, 2] = np.maximum(xyz[:, 2], half[2])  # the box stands on (or floats above) the table
     yaw = rng.uniform(-np.pi, np.pi, size=n)
     goal_ok = scene._yaw_box_verdicts(theta_goal, xyz, yaw, cfg.clearance, PREFILTER_SLACK)
@@ -205,6 +213,51 @@ def _sample_obstacle(
         if scene._box_cube_distance(OBSTACLE_CUBE_MARGIN) >= OBSTACLE_CUBE_MARGIN:
             return xyz[k].copy(), quat
     return None
+
+
+def _midpoint_centres(
+    scene: Scene,
+    rng: np.random.Generator,
+    start_ee: np.ndarray,
+    goal_xyz: np.ndarray,
+    _theta0: np.ndarray,
+    _theta_goal: np.ndarray,
+    n: int,
+) -> np.ndarray:
+    """(n, 3) box centres: ``obstacle_drop`` below the start-EE/goal midpoint, +-``obstacle_jitter``
+    per axis (the paper's rule)."""
+    cfg = scene.cfg
+    centre = (start_ee + goal_xyz) / 2.0 - np.array([0.0, 0.0, cfg.obstacle_drop])
+    return centre + rng.uniform(-cfg.obstacle_jitter, cfg.obstacle_jitter, size=(n, 3))
+
+
+def _anywhere_centres(
+    scene: Scene,
+    rng: np.random.Generator,
+    start_ee: np.ndarray,
+    goal_xyz: np.ndarray,
+    theta0: np.ndarray,
+    theta_goal: np.ndarray,
+    n: int,
+) -> np.ndarray:
+    """(n, 3) box centres on and around the straight joint line's EE path (the ANYWHERE_* rule)."""
+    t = rng.uniform(ANYWHERE_ALONG[0], ANYWHERE_ALONG[1], size=n)
+    offset = rng.uniform(-1.0, 1.0, size=(n, 3))
+    on_path = np.array([scene._ee_estimate(theta0 + f * (theta_goal - theta0))[:3, 3] for f in t])
+    way = goal_xyz[:2] - start_ee[:2]
+    along = way / max(float(np.linalg.norm(way)), 1e-9)  # horizontal unit vector, start -> goal
+    across = np.array([-along[1], along[0]])
+    lo, hi = ANYWHERE_VERTICAL
+    centres = on_path.copy()
+    centres[:, :2] += np.outer(offset[:, 0] * ANYWHERE_ALONG_JITTER, along)
+    centres[:, :2] += np.outer(offset[:, 1] * ANYWHERE_ACROSS, across)
+    centres[:, 2] += (lo + hi) / 2.0 + offset[:, 2] * (hi - lo) / 2.0
+    return centres
+
+
+# Obstacle placement rules by SceneConfig.obstacle_placement: (scene, rng, start EE (3,), goal (3,),
+# theta0 (7,), theta_goal (7,), n) -> (n, 3) candidate box centres, drawn from rng in a fixed order.
+PLACEMENTS = {"midpoint": _midpoint_centres, "anywhere": _anywhere_centres}
 
 
 def sample_setup(scene: Scene, rng: np.random.Generator, with_obstacle: bool) -> Setup:

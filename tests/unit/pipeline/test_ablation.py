@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from neuroplan.errors import ConfigError
-from neuroplan.pipeline.ablation import AblationSetting, d3_sources, load_ablations, setting_params
+from neuroplan.pipeline.ablation import AblationSetting, data_sources, load_ablations, setting_params
 from neuroplan.reporting.ablations import flatten_overrides, plot_learning_curves, render_ablations
 
 
@@ -39,6 +39,9 @@ def test_the_committed_ablations_file_is_valid(project_root: Path, base: dict) -
         ({"settings": {"a": {"variant": "TM5", "d3_limit": 1}}}, "d3_limit"),
         ({"episodes": 0, "settings": {"a": {"variant": "TM5"}}}, "episodes"),
         ({"setting": {}}, "needs `settings:`"),
+        ({"settings": {"a": {"variant": "TM5", "seeds": [0, 0]}}}, "repeats"),
+        ({"settings": {"a": {"variant": "TM5", "seeds": "0"}}}, "seeds"),
+        ({"settings": {"a": {"variant": "TM5", "test": ["elsewhere"]}}}, "test"),
     ],
 )
 def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str) -> None:
@@ -53,8 +56,10 @@ def test_bad_override_names_the_setting(base: dict) -> None:
         setting_params(base, AblationSetting("x", "TM9"))
 
 
-def test_settings_share_a_d3_unless_the_data_differs(base: dict, tmp_path: Path) -> None:
+def test_settings_share_data_unless_it_differs(base: dict, tmp_path: Path) -> None:
     n_pipeline = base["data"]["d3_trajectories"]
+    n_test = base["data"]["tm_test_trajectories"]
+    anywhere = {"scene": {"obstacle_placement": "anywhere"}}
     settings = [
         AblationSetting("same", "TM5"),
         AblationSetting("small", "TM5", d3_limit=n_pipeline // 2),
@@ -62,12 +67,28 @@ def test_settings_share_a_d3_unless_the_data_differs(base: dict, tmp_path: Path)
         AblationSetting("bigger", "TM5", d3_limit=4 * n_pipeline),
         AblationSetting("margin", "TM5", {"planner": {"margin": 0.07}}),
         AblationSetting("tm_only", "TM5", {"tm": {"lr": 3e-4}}),
+        AblationSetting("cross", "TM5", test=("midpoint", "anywhere")),
+        AblationSetting("far", "TM5", anywhere, d3_limit=2 * n_pipeline),
+        AblationSetting("far_margin", "TM5", {**anywhere, "planner": {"margin": 0.07}}),
     ]
-    src = d3_sources(base, settings, tmp_path / "d3", tmp_path / "abl")
+    src, plans = data_sources(base, settings, tmp_path / "d3", tmp_path / "test", tmp_path / "abl")
+    for name in ("same", "small", "tm_only", "margin"):
+        assert src[name].tests == {"midpoint": tmp_path / "test"}, name  # the pipeline's own test set
     for name in ("same", "small", "tm_only"):
-        assert src[name] == (tmp_path / "d3", 0), name  # the pipeline's own D3
-    assert src["big"] == src["bigger"] == (src["big"][0], 4 * n_pipeline)  # one folder, sized for both
-    assert src["margin"][0] != src["big"][0] and src["margin"][1] == n_pipeline
+        assert src[name].d3 == tmp_path / "d3", name  # the pipeline's own D3
+    assert src["big"].d3 == src["bigger"].d3 != src["margin"].d3
+    assert src["cross"].tests["midpoint"] == tmp_path / "test"
+    # A family's test set depends on the family only: a setting's own planner does not change it.
+    assert (
+        src["cross"].tests["anywhere"] == src["far"].tests["anywhere"] == src["far_margin"].tests["anywhere"]
+    )
+    assert (src["far"].train_family, src["same"].train_family) == ("anywhere", "midpoint")
+    sizes = {p.folder: (p.d3, p.tm_test) for p in plans}
+    assert sizes[src["big"].d3.parent] == (4 * n_pipeline, 0)  # one folder, sized for both
+    assert sizes[src["margin"].d3.parent] == (n_pipeline, 0)
+    assert sizes[src["far"].d3.parent] == (2 * n_pipeline, n_test)  # its D3 and the family's test set
+    assert src["far_margin"].d3.parent != src["far"].d3.parent
+    assert len(plans) == 4
 
 
 def test_table_and_learning_curve(tmp_path: Path) -> None:

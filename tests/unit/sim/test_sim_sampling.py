@@ -107,3 +107,40 @@ def test_a_goal_settled_by_the_compiled_fk_passes_pybullets_checks(scene: Scene)
         assert quat_angle(q, down_quat(theta[0])) <= GOAL_ROT_TOL
         assert np.linalg.norm(ee - goal) <= CFG.magnet_radius
     assert settled >= 50
+
+
+def test_anywhere_family_is_valid_unpredictable_and_blocks_the_straight_line() -> None:
+    """The "anywhere" rule: boxes clear start, goal and cube like the paper's, sit on the straight
+    joint line's way (so the line collides in most setups), and their height is spread around the
+    path's instead of a fixed drop below the start/goal midpoint."""
+    import dataclasses
+
+    cfg = dataclasses.replace(CFG, obstacle_placement="anywhere")
+    rng = np.random.default_rng(26)
+    blocked, dz = 0, []
+    with Scene(cfg) as sc:
+        for _ in range(30):
+            setup = sample_setup(sc, rng, with_obstacle=True)
+            _check_common(sc, setup)  # loads it; start and goal clear of the box by the clearance
+            assert sc.obstacle_distance(setup.theta0) > cfg.clearance
+            assert sc.obstacle_distance(setup.theta_goal) > cfg.clearance
+            line = setup.theta0 + np.linspace(0, 1, 50)[:, None] * (setup.theta_goal - setup.theta0)
+            blocked += any(sc.penetrates(th) for th in line)
+            midpoint = (sc.fk(setup.theta0)[0] + setup.goal_xyz) / 2
+            dz.append(setup.obstacle_xyz[2] - midpoint[2])
+    assert blocked >= 20  # most setups (measured: 98 % of 150)
+    assert np.std(dz) > 3 * CFG.obstacle_jitter / np.sqrt(3)  # far wider than midpoint's +-jitter
+    assert min(dz) < -CFG.obstacle_drop < max(dz)
+
+
+def test_midpoint_family_is_todays_rule() -> None:
+    """The default family draws what the paper's rule always drew: a box within +-jitter of the
+    point obstacle_drop below the start-EE/goal midpoint (or standing on the table)."""
+    rng = np.random.default_rng(3)
+    with Scene(CFG) as sc:
+        for _ in range(10):
+            setup = sample_setup(sc, rng, with_obstacle=True)
+            centre = (sc.fk(setup.theta0)[0] + setup.goal_xyz) / 2 - [0, 0, CFG.obstacle_drop]
+            off = setup.obstacle_xyz - centre
+            assert np.all(np.abs(off[:2]) <= CFG.obstacle_jitter + 1e-12)
+            assert off[2] <= CFG.obstacle_jitter + 1e-12
