@@ -181,9 +181,10 @@ class TMConfig:
     eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
     eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
     val_fraction: float = _f(0.1, "share of D3 trajectories held out for the validation loss", gt=0, le=0.5)
-    obstacle_input: Literal["quat", "matrix"] = _f(
+    obstacle_input: Literal["quat", "matrix", "line"] = _f(
         "quat",
-        "obstacle orientation as the TM sees it: the state's quaternion only, or + its rotation matrix",
+        "how the TM sees the box: the state's centre + quaternion only, + its rotation matrix, or + "
+        "points of the start->goal EE segment in the box's frame (models/tm.py)",
     )
     output: Literal["residual", "plain"] = _f(
         "residual",

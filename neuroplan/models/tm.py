@@ -46,7 +46,11 @@ from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer
 _BLEND_HEADS = ("theta", "ef_xyz", "ef_R")
 _COPY_HEADS = ("g_xyz", "g_R", "o_xyz", "o_R")
 CONFIG_KEYS = ("n_gru", "d_gru", "d_shared", "n_timesteps", "obstacle_matrix", "plain_output")
-_O_XYZ, _O_R = STATE["o_xyz"].slice, STATE["o_R"].slice
+# Later constructor arguments, stored only when set: a checkpoint without them is one built with 0,
+# and every earlier model's checkpoint keeps its bytes.
+OPTIONAL_KEYS = ("obstacle_line",)
+_O_XYZ, _O_R, _EF = STATE["o_xyz"].slice, STATE["o_R"].slice, STATE["ef_xyz"].slice
+LINE_POINTS = 8  # tm.obstacle_input "line": points on the start -> goal EE segment seen from the box
 _RESIDUAL_INIT_SCALE = 1e-3  # residual heads start at the blend / copy (a smooth, evenly spaced path)
 _MGT_INIT_BIAS = -3.0  # sigmoid(-3) ~ 0.05: magnet off along the path
 LIMIT_MARGIN = 0.05  # rad: theta is the prediction itself this far inside the joint limits
@@ -84,6 +88,24 @@ def obstacle_matrix_features(s0: torch.Tensor) -> torch.Tensor:
     return torch.where(has_obstacle(s0)[:, None], R, torch.zeros_like(R))
 
 
+def obstacle_line_features(s0: torch.Tensor, sT: torch.Tensor, points: int) -> torch.Tensor:
+    """(B, 29) x 2 -> (B, 3 * points): where the way runs past the box, in the box's own frame.
+
+    ``points`` points ``p_k`` spaced evenly (at (k + 1/2) / points) on the segment from the start EE
+    to the goal EE, each as ``|R^T (p_k - c)|`` per box axis (c, R: the box's centre and rotation).
+    The absolute value makes the features the same for the box's symmetric poses (a box turned
+    by 180 degrees about an axis is the same box), and a point lies inside the box exactly when all
+    three are below the (constant) half-extents: a threshold a first layer can learn. Zero without
+    a box. The centre + rotation encodings give the box's pose; this one gives its pose *relative to
+    the query*, which is what a detour depends on.
+    """
+    frac = (torch.arange(points, dtype=s0.dtype, device=s0.device) + 0.5) / points  # (K,)
+    p = s0[:, None, _EF] + frac[None, :, None] * (sT[:, None, _EF] - s0[:, None, _EF])  # (B, K, 3)
+    R = quat_matrix_t(_normalise_quat(s0[:, _O_R]))  # (B, 3, 3), columns: the box axes
+    local = torch.einsum("bij,bki->bkj", R, p - s0[:, None, _O_XYZ]).abs().flatten(1)  # (B, 3K)
+    return torch.where(has_obstacle(s0)[:, None], local, torch.zeros_like(local))
+
+
 def _normalise_quat(q: torch.Tensor) -> torch.Tensor:
     """(..., 4) -> unit quaternions; eps keeps a zero vector from producing NaN."""
     return q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
@@ -100,12 +122,14 @@ class TrajectoryModel(nn.Module):
         n_timesteps: int,
         obstacle_matrix: int = 0,
         plain_output: int = 0,
+        obstacle_line: int = 0,
     ) -> None:
         super().__init__()
         self.n_gru, self.d_gru, self.d_shared, self.n_timesteps = n_gru, d_gru, d_shared, n_timesteps
         self.obstacle_matrix = int(obstacle_matrix)  # 1: the box's rotation matrix is an extra input
         self.plain_output = int(plain_output)  # 1: theta / ef heads predict values, not a residual
-        in_dim = 2 * STATE_DIM + 9 * self.obstacle_matrix  # 58 (+ 9)
+        self.obstacle_line = int(obstacle_line)  # K > 0: obstacle_line_features with K points
+        in_dim = 2 * STATE_DIM + 9 * self.obstacle_matrix + 3 * self.obstacle_line  # 58 (+ 9) (+ 3K)
         # Input normalisation from training statistics; buffers so they travel in the state dict.
         self.in_norm = Normalizer(in_dim)
         self.gru = nn.GRU(in_dim, d_gru, num_layers=n_gru, batch_first=True)
@@ -125,30 +149,34 @@ class TrajectoryModel(nn.Module):
 
     def config(self) -> dict[str, int]:
         """Constructor arguments (stored in the checkpoint)."""
-        return {k: getattr(self, k) for k in CONFIG_KEYS}
+        return {k: getattr(self, k) for k in CONFIG_KEYS} | {
+            k: getattr(self, k) for k in OPTIONAL_KEYS if getattr(self, k)
+        }
 
     @classmethod
     def from_config(cls, cfg: dict) -> TrajectoryModel:
         """Rebuild from :meth:`config`'s dict (checkpoint builder); extra keys are ignored."""
         # Older checkpoints lack the later keys; 0 is what they were built with.
-        return cls(**{k: int(cfg.get(k, 0)) for k in CONFIG_KEYS})
+        return cls(**{k: int(cfg.get(k, 0)) for k in (*CONFIG_KEYS, *OPTIONAL_KEYS)})
 
     @torch.no_grad()
     def set_normalisation(self, s0: np.ndarray | torch.Tensor, sT: np.ndarray | torch.Tensor) -> None:
         """Store input statistics from the training queries ``s0``, ``sT`` (N, 29) (floored std)."""
         s0_t, sT_t = (torch.as_tensor(np.asarray(s, dtype=np.float64)) for s in (s0, sT))
-        self.in_norm.fit(self._inputs(s0_t, sT_t).numpy(), INPUT_STD_FLOOR)  # (N, 58 [+ 9])
+        self.in_norm.fit(self._inputs(s0_t, sT_t).numpy(), INPUT_STD_FLOOR)  # (N, in)
 
     def _inputs(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
-        """(B, 29) x 2 -> (B, 58 [+ 9]) un-normalised model input."""
+        """(B, 29) x 2 -> (B, 58 [+ 9] [+ 3K]) un-normalised model input."""
         parts = [s0, sT] + ([obstacle_matrix_features(s0)] if self.obstacle_matrix else [])
+        if self.obstacle_line:
+            parts.append(obstacle_line_features(s0, sT, self.obstacle_line))
         return torch.cat(parts, dim=-1)
 
     def forward(self, s0: torch.Tensor, sT: torch.Tensor) -> torch.Tensor:
         """``s0``, ``sT`` (B, 29) -> raw trajectory (B, T-1, 29)."""
         s0 = s0.to(self.in_norm.mean)
         sT = sT.to(self.in_norm.mean)
-        x = self.in_norm(self._inputs(s0, sT))  # (B, 58 [+ 9])
+        x = self.in_norm(self._inputs(s0, sT))  # (B, in)
         x = x.unsqueeze(1).expand(-1, self.n_timesteps, -1)  # (B, T-1, in), same input every step
         h, _ = self.gru(x)  # (B, T-1, d_gru)
         z = torch.tanh(self.shared(h))  # (B, T-1, d_shared)

@@ -14,13 +14,16 @@ import torch
 
 from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.checkpoint import load_checkpoint, save_checkpoint
-from neuroplan.models.tm import TrajectoryModel
+from neuroplan.models.tm import LINE_POINTS, TrajectoryModel
 
 TM_KIND = "tm"
 
 
 def tm_model_config(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
     """The constructor arguments of a variant's TM (what its checkpoint must match)."""
+    line = (
+        {"obstacle_line": LINE_POINTS} if tm_cfg.obstacle_input == "line" else {}
+    )  # models/tm.py OPTIONAL_KEYS
     return {
         "n_gru": variant.n_gru,
         "d_gru": variant.d_gru,
@@ -28,6 +31,7 @@ def tm_model_config(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
         "n_timesteps": tm_cfg.n_timesteps,
         "obstacle_matrix": int(tm_cfg.obstacle_input == "matrix"),
         "plain_output": int(tm_cfg.output == "plain"),
+        **line,
     }
 
 

@@ -138,3 +138,29 @@ def test_plain_output_predicts_theta_itself_inside_the_limits_and_round_trips(tm
         VariantConfig(n_gru=1, d_gru=8),
     )
     torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
+
+
+def test_obstacle_line_features_see_the_way_from_the_box_and_round_trip(tmp_path) -> None:
+    from neuroplan.models.tm import LINE_POINTS, obstacle_line_features
+
+    s0, sT = _queries(4)
+    ef, o_xyz, o_r = STATE["ef_xyz"].slice, STATE["o_xyz"].slice, STATE["o_R"].slice
+    s0[:, ef], sT[:, ef] = torch.tensor([0.0, -0.4, 0.5]), torch.tensor([0.0, 0.4, 0.5])
+    s0[2:, o_xyz] = torch.tensor([0.0, 0.0, 0.5])  # on the segment's midpoint
+    s0[2, o_r] = torch.tensor([0.0, 0.0, 0.0, 1.0])
+    s0[3, o_r] = torch.tensor([0.0, 0.0, 1.0, 0.0])  # the same box turned by 180 degrees about z
+    f = obstacle_line_features(s0, sT, LINE_POINTS).view(4, LINE_POINTS, 3)
+    assert torch.all(f[:2] == 0)  # no box: zeros
+    torch.testing.assert_close(f[2], f[3])  # a symmetric pose of the box: the same features
+    y = torch.tensor([(k + 0.5) / LINE_POINTS * 0.8 - 0.4 for k in range(LINE_POINTS)])
+    torch.testing.assert_close(f[2, :, 1], y.abs())  # the way runs along the box's y axis, through it
+    assert torch.all(f[2, :, 0] == 0) and torch.all(f[2, :, 2] == 0)
+    torch.manual_seed(0)
+    model = TrajectoryModel(n_gru=1, d_gru=16, d_shared=8, n_timesteps=5, obstacle_line=LINE_POINTS)
+    model.set_normalisation(s0, sT)
+    cfg = TMConfig(n_timesteps=5, d_shared=8, obstacle_input="line")
+    variant = VariantConfig(n_gru=1, d_gru=16)
+    save_tm(tmp_path / "tm.pt", model)
+    back = load_tm(tmp_path / "tm.pt", cfg, variant)
+    torch.testing.assert_close(back(s0, sT), model(s0, sT))
+    assert "obstacle_line" not in _model().config()  # earlier models' checkpoints keep their bytes
