@@ -19,6 +19,7 @@ scene:
   - 0.2
   obstacle_drop: 0.07
   obstacle_jitter: 0.05
+  obstacle_placement: midpoint
   goal_radius:
   - 0.45
   - 0.75

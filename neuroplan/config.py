@@ -33,6 +33,10 @@ def _f(
     return field(default=default, metadata=meta)
 
 
+# The scene families (SceneConfig.obstacle_placement; rules in neuroplan/sim/sampling.py PLACEMENTS).
+OBSTACLE_PLACEMENTS = ("midpoint", "anywhere")
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     time_step: float = _f(1 / 240, "physics step (s)", gt=0, le=0.05)
@@ -58,7 +62,7 @@ class SceneConfig:
     # (obstacle_drop below the start-EE/goal midpoint, +-obstacle_jitter); "anywhere" puts it on the
     # straight joint line's EE path at a random fraction of the way, spread across, below and above it,
     # so that start and goal do not tell where it is (docs/DECISIONS.md, "Scene families").
-    obstacle_placement: Literal["midpoint", "anywhere"] = _f(
+    obstacle_placement: Literal[OBSTACLE_PLACEMENTS] = _f(
         "midpoint", "obstacle placement rule (the scene family)"
     )
     goal_radius: list = _f([0.45, 0.75], "goal cube distance from the base, min/max (m)")

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from neuroplan.config import Params, SceneConfig, params_from_dict, params_hash
+from neuroplan.config import OBSTACLE_PLACEMENTS, Params, params_from_dict, params_hash
 from neuroplan.errors import ConfigError
 from neuroplan.pipeline.context import StageContext
 
@@ -87,7 +86,7 @@ def _int_list(path: Path, name: str, key: str, value) -> tuple[int, ...]:
 
 
 def _family_list(path: Path, name: str, value) -> tuple[str, ...]:
-    families = typing.get_args(SceneConfig.__annotations__["obstacle_placement"])
+    families = OBSTACLE_PLACEMENTS
     if not isinstance(value, list) or not all(v in families for v in value) or len(set(value)) != len(value):
         raise ConfigError(
             f"{path}: settings.{name}.test: distinct families of {list(families)}, got {value!r}"
