@@ -7,9 +7,11 @@ vars:
       d1: data/transitions/d1
       d2: data/transitions/d2
       fmim_test: data/transitions/test
-      d3: data/trajectories/d3
-      tm_test: data/trajectories/tm_test
-      unscreened: data/trajectories/unscreened  # evaluation set, no planner screening
+      # Per scene family F (params `families`): D3, TM test and unscreened sets at <root>/F.
+      d3: data/d3
+      tm_test: data/tm_test
+      unscreened: data/unscreened  # evaluation sets, no planner screening
+      paper_family: midpoint  # the paper's box rule: Table 1's FM diagnosis and the timing table
       fm: data/models/fm
       im: data/models/im
       tm: data/tm
@@ -84,61 +86,64 @@ stages:
           persist: true
 
   trajectories:
-    cmd: python stages/trajectories.py --d3 ${paths.d3} --tm-test ${paths.tm_test}
-      --metrics ${paths.metrics}/trajectories.json --runtime ${paths.runtime}/trajectories.json
-    deps:
-      - neuroplan/artifacts.py
-      - neuroplan/codec.py
-      - neuroplan/config.py
-      - neuroplan/data/__init__.py
-      - neuroplan/data/schema.py
-      - neuroplan/data/shards.py
-      - neuroplan/data/tables.py
-      - neuroplan/data/trajectories.py
-      - neuroplan/data/transitions.py
-      - neuroplan/errors.py
-      - neuroplan/executor.py
-      - neuroplan/pipeline/__init__.py
-      - neuroplan/pipeline/context.py
-      - neuroplan/pipeline/data_stages.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/planning
-      - neuroplan/seeding.py
-      - neuroplan/sim/__init__.py
-      - neuroplan/sim/collision_check.py
-      - neuroplan/sim/geometry.py
-      - neuroplan/sim/iiwa_geometry.py
-      - neuroplan/sim/queries.py
-      - neuroplan/sim/render.py
-      - neuroplan/sim/sampling.py
-      - neuroplan/sim/scene.py
-      - neuroplan/sim/sphere_bounds.py
-      - neuroplan/sim/sphere_kernels.py
-      - neuroplan/sim/world.py
-      - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
-      - stages/trajectories.py
-    params:
-      - scene
-      - data.seed
-      - data.shard_trajectories
-      - data.d3_trajectories
-      - data.tm_test_trajectories
-      - data.obstacle_fraction
-      - data.max_states
-      - planner
-    outs:
-      - ${paths.d3}:
-          persist: true
-      - ${paths.tm_test}:
-          persist: true
-    metrics:
-      - ${paths.metrics}/trajectories.json:
-          cache: false
-          persist: true
-      - ${paths.runtime}/trajectories.json:
-          cache: false
-          persist: true
+    foreach: ${families}
+    do:
+      cmd: python stages/trajectories.py --family ${item} --d3 ${paths.d3}/${item}
+        --tm-test ${paths.tm_test}/${item} --metrics ${paths.metrics}/trajectories/${item}.json
+        --runtime ${paths.runtime}/trajectories/${item}.json
+      deps:
+        - neuroplan/artifacts.py
+        - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/shards.py
+        - neuroplan/data/tables.py
+        - neuroplan/data/trajectories.py
+        - neuroplan/data/transitions.py
+        - neuroplan/errors.py
+        - neuroplan/executor.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/data_stages.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/planning
+        - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
+        - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
+        - neuroplan/tracking.py
+        - stages/trajectories.py
+      params:
+        - scene
+        - data.seed
+        - data.shard_trajectories
+        - data.d3_trajectories
+        - data.tm_test_trajectories
+        - data.obstacle_fraction
+        - data.max_states
+        - planner
+      outs:
+        - ${paths.d3}/${item}:
+            persist: true
+        - ${paths.tm_test}/${item}:
+            persist: true
+      metrics:
+        - ${paths.metrics}/trajectories/${item}.json:
+            cache: false
+            persist: true
+        - ${paths.runtime}/trajectories/${item}.json:
+            cache: false
+            persist: true
 
   train_fm:
     cmd: python stages/train_model.py --kind fm --data ${paths.d1} --out ${paths.fm}
@@ -289,7 +294,7 @@ stages:
 
   diagnose_fm:
     cmd: python stages/diagnose_fm.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
-      --tm-test ${paths.tm_test} --metrics ${paths.metrics}/fm_signal.json
+      --tm-test ${paths.tm_test}/${paths.paper_family} --metrics ${paths.metrics}/fm_signal.json
     deps:
       - neuroplan/artifacts.py
       - neuroplan/codec.py
@@ -340,7 +345,7 @@ stages:
       - ${paths.fm}
       - ${paths.im}
       - ${paths.fmim_test}
-      - ${paths.tm_test}
+      - ${paths.tm_test}/${paths.paper_family}
     params:
       - scene
       - eval.episodes
@@ -355,8 +360,8 @@ stages:
   tm_supervised:
     foreach: ${variants}
     do:
-      cmd: python stages/train_tm.py --phase supervised --variant ${key} --d3 ${paths.d3}
-        --tm-test ${paths.tm_test} --init none
+      cmd: python stages/train_tm.py --phase supervised --variant ${key} --d3 ${paths.d3}/${item.family}
+        --tm-test ${paths.tm_test}/${item.family} --init none
         --out ${paths.tm}/${key}/supervised --history ${paths.plots}/tm/${key}_supervised.csv
       deps:
         - neuroplan/artifacts.py
@@ -382,8 +387,8 @@ stages:
         - neuroplan/tracking.py
         - neuroplan/training
         - stages/train_tm.py
-        - ${paths.d3}
-        - ${paths.tm_test}
+        - ${paths.d3}/${item.family}
+        - ${paths.tm_test}/${item.family}
       params:
         - tm.n_timesteps
         - tm.d_shared
@@ -416,8 +421,8 @@ stages:
   tm_priors:
     foreach: ${variants}
     do:
-      cmd: python stages/train_tm.py --phase priors --variant ${key} --d3 ${paths.d3}
-        --tm-test ${paths.tm_test} --init ${paths.tm}/${key}/supervised
+      cmd: python stages/train_tm.py --phase priors --variant ${key} --d3 ${paths.d3}/${item.family}
+        --tm-test ${paths.tm_test}/${item.family} --init ${paths.tm}/${key}/supervised
         --out ${paths.tm}/${key}/priors --history ${paths.plots}/tm/${key}_priors.csv
       deps:
         - neuroplan/artifacts.py
@@ -444,8 +449,8 @@ stages:
         - neuroplan/training
         - stages/train_tm.py
         - ${paths.tm}/${key}/supervised
-        - ${paths.d3}
-        - ${paths.tm_test}
+        - ${paths.d3}/${item.family}
+        - ${paths.tm_test}/${item.family}
       params:
         - tm.n_timesteps
         - tm.lr
@@ -476,8 +481,8 @@ stages:
   tm_rectify:
     foreach: ${variants}
     do:
-      cmd: python stages/train_tm.py --phase rectify --variant ${key} --d3 ${paths.d3}
-        --tm-test ${paths.tm_test} --fm ${paths.fm} --im ${paths.im} --init ${paths.tm}/${key}/priors
+      cmd: python stages/train_tm.py --phase rectify --variant ${key} --d3 ${paths.d3}/${item.family}
+        --tm-test ${paths.tm_test}/${item.family} --fm ${paths.fm} --im ${paths.im} --init ${paths.tm}/${key}/priors
         --out ${paths.tm}/${key}/final --history ${paths.plots}/tm/${key}_rectify.csv
       deps:
         - neuroplan/artifacts.py
@@ -506,8 +511,8 @@ stages:
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
         - ${paths.im}
-        - ${paths.d3}
-        - ${paths.tm_test}
+        - ${paths.d3}/${item.family}
+        - ${paths.tm_test}/${item.family}
       params:
         - tm
         - variants.${key}
@@ -524,7 +529,7 @@ stages:
     foreach: ${variants}
     do:
       cmd: python stages/evaluate_tm.py --variant ${key} --model ${paths.tm}/${key}/final
-        --tm-test ${paths.tm_test} --out ${paths.eval}/${key} --metrics ${paths.metrics}/eval/${key}.json
+        --tm-test ${paths.tm_test}/${item.family} --out ${paths.eval}/${key} --metrics ${paths.metrics}/eval/${key}.json
         --figure ${paths.figures}/trajectories_${key}.png
       deps:
         - neuroplan/artifacts.py
@@ -568,7 +573,7 @@ stages:
         - neuroplan/tracking.py
         - stages/evaluate_tm.py
         - ${paths.tm}/${key}/final
-        - ${paths.tm_test}
+        - ${paths.tm_test}/${item.family}
       params:
         - scene
         - planner
@@ -640,6 +645,7 @@ stages:
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
       params:
+        - families
         - scene
         - eval.episodes
         - eval.seed
@@ -651,109 +657,113 @@ stages:
             persist: true
 
   evaluate_baselines:
-    cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test} --out ${paths.eval}/baselines
-      --metrics ${paths.metrics}/eval/baselines.json
-    deps:
-      - neuroplan/artifacts.py
-      - neuroplan/codec.py
-      - neuroplan/config.py
-      - neuroplan/data/__init__.py
-      - neuroplan/data/schema.py
-      - neuroplan/data/tables.py
-      - neuroplan/data/trajectories.py
-      - neuroplan/errors.py
-      - neuroplan/evaluation/__init__.py
-      - neuroplan/evaluation/episodes.py
-      - neuroplan/evaluation/execution.py
-      - neuroplan/evaluation/geometric.py
-      - neuroplan/evaluation/hybrid.py
-      - neuroplan/evaluation/polyline.py
-      - neuroplan/evaluation/sim_metrics.py
-      - neuroplan/executor.py
-      - neuroplan/models
-      - neuroplan/names.py
-      - neuroplan/pipeline/__init__.py
-      - neuroplan/pipeline/context.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/eval_stages.py
-      - neuroplan/planning
-      - neuroplan/reporting/__init__.py
-      - neuroplan/reporting/trajectory_figures.py
-      - neuroplan/seeding.py
-      - neuroplan/sim/__init__.py
-      - neuroplan/sim/collision_check.py
-      - neuroplan/sim/geometry.py
-      - neuroplan/sim/iiwa_geometry.py
-      - neuroplan/sim/queries.py
-      - neuroplan/sim/render.py
-      - neuroplan/sim/sampling.py
-      - neuroplan/sim/scene.py
-      - neuroplan/sim/sphere_bounds.py
-      - neuroplan/sim/sphere_kernels.py
-      - neuroplan/sim/world.py
-      - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
-      - stages/evaluate_baselines.py
-      - ${paths.tm_test}
-    params:
-      - scene
-      - planner
-      - eval.episodes
-      - eval.seed
-      - eval.max_repeats
-      - eval.tol_cfg
-      - eval.tol_ee
-      - eval.ik_tol
-    outs:
-      - ${paths.eval}/baselines
-    metrics:
-      - ${paths.metrics}/eval/baselines.json:
-          cache: false
-          persist: true
+    foreach: ${families}
+    do:
+      cmd: python stages/evaluate_baselines.py --tm-test ${paths.tm_test}/${item}
+        --out ${paths.eval}/baselines/${item} --metrics ${paths.metrics}/eval/baselines/${item}.json
+      deps:
+        - neuroplan/artifacts.py
+        - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/data/trajectories.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/episodes.py
+        - neuroplan/evaluation/execution.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/hybrid.py
+        - neuroplan/evaluation/polyline.py
+        - neuroplan/evaluation/sim_metrics.py
+        - neuroplan/executor.py
+        - neuroplan/models
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/eval_stages.py
+        - neuroplan/planning
+        - neuroplan/reporting/__init__.py
+        - neuroplan/reporting/trajectory_figures.py
+        - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
+        - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
+        - neuroplan/tracking.py
+        - stages/evaluate_baselines.py
+        - ${paths.tm_test}/${item}
+      params:
+        - scene
+        - planner
+        - eval.episodes
+        - eval.seed
+        - eval.max_repeats
+        - eval.tol_cfg
+        - eval.tol_ee
+        - eval.ik_tol
+      outs:
+        - ${paths.eval}/baselines/${item}
+      metrics:
+        - ${paths.metrics}/eval/baselines/${item}.json:
+            cache: false
+            persist: true
 
   unscreened:
-    cmd: python stages/unscreened.py --out ${paths.unscreened}
-    deps:
-      - neuroplan/artifacts.py
-      - neuroplan/codec.py
-      - neuroplan/config.py
-      - neuroplan/data/__init__.py
-      - neuroplan/data/schema.py
-      - neuroplan/data/shards.py
-      - neuroplan/data/tables.py
-      - neuroplan/errors.py
-      - neuroplan/evaluation/__init__.py
-      - neuroplan/evaluation/unscreened.py
-      - neuroplan/executor.py
-      - neuroplan/pipeline/__init__.py
-      - neuroplan/pipeline/context.py
-      - neuroplan/pipeline/entry.py
-      - neuroplan/pipeline/unscreened_data.py
-      - neuroplan/seeding.py
-      - neuroplan/sim/__init__.py
-      - neuroplan/sim/collision_check.py
-      - neuroplan/sim/geometry.py
-      - neuroplan/sim/iiwa_geometry.py
-      - neuroplan/sim/queries.py
-      - neuroplan/sim/render.py
-      - neuroplan/sim/sampling.py
-      - neuroplan/sim/scene.py
-      - neuroplan/sim/sphere_bounds.py
-      - neuroplan/sim/sphere_kernels.py
-      - neuroplan/sim/world.py
-      - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
-      - stages/unscreened.py
-    params:
-      - scene
-      - data.seed
-      - eval.unscreened
-    outs:
-      - ${paths.unscreened}:
-          persist: true
+    foreach: ${families}
+    do:
+      cmd: python stages/unscreened.py --family ${item} --out ${paths.unscreened}/${item}
+      deps:
+        - neuroplan/artifacts.py
+        - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/shards.py
+        - neuroplan/data/tables.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/unscreened.py
+        - neuroplan/executor.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/unscreened_data.py
+        - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
+        - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
+        - neuroplan/tracking.py
+        - stages/unscreened.py
+      params:
+        - scene
+        - data.seed
+        - eval.unscreened
+      outs:
+        - ${paths.unscreened}/${item}:
+            persist: true
 
   evaluate_unscreened:
-    cmd: python stages/evaluate_unscreened.py --tm ${paths.tm} --unscreened ${paths.unscreened}
+    cmd: python stages/evaluate_unscreened.py --tm ${paths.tm} --unscreened ${paths.unscreened}/${paths.paper_family}
       --out ${paths.eval}/unscreened --metrics ${paths.metrics}/eval/unscreened.json
     deps:
       - neuroplan/artifacts.py
@@ -799,7 +809,7 @@ stages:
       - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
       - ${paths.tm}
-      - ${paths.unscreened}
+      - ${paths.unscreened}/${paths.paper_family}
     params:
       - scene
       - planner
@@ -817,7 +827,7 @@ stages:
           persist: true
 
   timing:
-    cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test} --out ${paths.metrics}/timing.csv
+    cmd: python stages/timing.py --tm ${paths.tm} --tm-test ${paths.tm_test}/${paths.paper_family} --out ${paths.metrics}/timing.csv
     deps:
       - neuroplan/artifacts.py
       - neuroplan/codec.py
@@ -853,7 +863,7 @@ stages:
       - neuroplan/tracking.py
       - stages/timing.py
       - ${paths.tm}
-      - ${paths.tm_test}
+      - ${paths.tm_test}/${paths.paper_family}
     params:
       - scene
       - planner

@@ -121,6 +121,7 @@ variants:
     rectify_epochs: 80
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM2:
     n_gru: 2
     d_gru: 256
@@ -129,6 +130,7 @@ variants:
     rectify_epochs: 80
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM3:
     n_gru: 2
     d_gru: 256
@@ -137,6 +139,7 @@ variants:
     rectify_epochs: 60
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM4:
     n_gru: 2
     d_gru: 256
@@ -145,6 +148,7 @@ variants:
     rectify_epochs: 60
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM5:
     n_gru: 2
     d_gru: 256
@@ -153,6 +157,7 @@ variants:
     rectify_epochs: 0
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM6:
     n_gru: 1
     d_gru: 64
@@ -161,6 +166,28 @@ variants:
     rectify_epochs: 160
     rectify_prior_scale: 0.0
     w_col: 5.0
+    family: midpoint
+  TM5A:
+    n_gru: 2
+    d_gru: 256
+    supervised_epochs: 80
+    prior_epochs: 0
+    rectify_epochs: 0
+    rectify_prior_scale: 0.0
+    w_col: 0.0
+    family: anywhere
+  TM6A:
+    n_gru: 1
+    d_gru: 64
+    supervised_epochs: 0
+    prior_epochs: 0
+    rectify_epochs: 160
+    rectify_prior_scale: 0.0
+    w_col: 5.0
+    family: anywhere
+families:
+- midpoint
+- anywhere
 eval:
   episodes: 200
   max_repeats: 20

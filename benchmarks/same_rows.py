@@ -2,7 +2,7 @@
 
 A shard's bytes include its job hash, which covers the data code, so any edit of that code changes
 every file; the rows must not change. For every dataset found in both folders (``transitions/d1``,
-``trajectories/d3``, ...) this compares the shards' tables with their metadata stripped, and prints
+``d3/midpoint``, ...) this compares the shards' tables with their metadata stripped, and prints
 the first differing row and column of each differing shard.
 
 Run: ``.venv/bin/python benchmarks/same_rows.py NEW_DATA_DIR OLD_DATA_DIR`` (e.g. ``data`` and a copy

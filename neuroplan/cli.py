@@ -208,9 +208,7 @@ def scene_render(
 
 @app.command()
 def inspect(
-    path: Path = typer.Argument(
-        ..., help="a dataset folder (data/transitions/d1, data/trajectories/d3, ...)"
-    ),
+    path: Path = typer.Argument(..., help="a dataset folder (data/transitions/d1, data/d3/midpoint, ...)"),
 ) -> None:
     """Summarise a dataset: counts per category, ratios, length histogram."""
     from neuroplan.data.summary import summarise
@@ -250,7 +248,7 @@ def plan(
 @app.command()
 def show(
     model: Path = typer.Option(..., "--model", help="trajectory-model checkpoint"),
-    dataset: Path = typer.Option(Path("data/trajectories/tm_test"), "--dataset"),
+    dataset: Path = typer.Option(Path("data/tm_test/midpoint"), "--dataset"),
     out: Path = typer.Option(Path("trajectories.png"), "--out"),
     n: int = typer.Option(8, "--n", help="trajectories per panel"),
     params: Path = PARAMS,
@@ -275,8 +273,10 @@ def ablate(
     out: Path = typer.Option(Path("reports/metrics/ablations"), "--out", help="one JSON per setting"),
     skip_done: bool = typer.Option(False, "--skip-done", help="keep settings whose JSON exists"),
     device: str = typer.Option(None, "--device", help="torch device (default: CUDA if available)"),
-    d3: Path = typer.Option(Path("data/trajectories/d3"), "--d3", help="the pipeline's D3"),
-    tm_test: Path = typer.Option(Path("data/trajectories/tm_test"), "--tm-test", help="evaluation setups"),
+    d3: Path = typer.Option(Path("data/d3"), "--d3", help="the pipeline's D3 sets, one folder per family"),
+    tm_test: Path = typer.Option(
+        Path("data/tm_test"), "--tm-test", help="the pipeline's TM test sets, per family"
+    ),
     models: Path = typer.Option(Path("data/models"), "--models", help="folder holding fm/ and im/"),
 ) -> None:
     """Train and evaluate ablation settings (docs/EXPERIMENTS.md); the report tabulates the results."""

@@ -35,6 +35,7 @@ def _f(
 
 # The scene families (SceneConfig.obstacle_placement; rules in neuroplan/sim/sampling.py PLACEMENTS).
 OBSTACLE_PLACEMENTS = ("midpoint", "anywhere")
+PAPER_FAMILY = "midpoint"  # the paper's box rule: its Table 2 is reproduced on this family
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,10 @@ class SceneConfig:
     # Position control does not follow straight joint-space segments exactly; below ~2 cm the executed
     # expert paths graze the box (docs/DECISIONS.md).
     clearance: float = _f(0.02, "min robot-obstacle distance counted as free in planning (m)", ge=0, le=0.1)
+
+    def for_family(self, family: str) -> SceneConfig:
+        """This scene with the obstacle placement rule ``family`` (the data of one scene family)."""
+        return dataclasses.replace(self, obstacle_placement=family)
 
 
 @dataclass(frozen=True)
@@ -211,6 +216,9 @@ class VariantConfig:
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
+    family: Literal[OBSTACLE_PLACEMENTS] = _f(
+        "midpoint", "scene family of its D3 and of its Table 2 episodes (one of `families`)"
+    )
 
     def phase_epochs(self, phase: str) -> int:
         """Epochs of ``phase`` (one of ``TM_PHASES``)."""
@@ -226,6 +234,9 @@ _DEFAULT_VARIANTS = {
     "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 20, "rectify_epochs": 60},
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
     "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0},
+    # The same regimes on the family whose box start and goal do not place (docs/EXPERIMENTS.md).
+    "TM5A": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80, "family": "anywhere"},
+    "TM6A": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0, "family": "anywhere"},
 }
 
 
@@ -259,6 +270,10 @@ class Params:
     im: IMConfig = _f(IMConfig(), "inverse model")
     tm: TMConfig = _f(TMConfig(), "trajectory model, shared by variants")
     variants: dict = _f(_DEFAULT_VARIANTS, "trajectory-model variants (name -> VariantConfig)")
+    families: tuple[Literal[OBSTACLE_PLACEMENTS], ...] = _f(
+        list(OBSTACLE_PLACEMENTS),
+        "scene families with their own D3, TM test and unscreened sets; every TM is tested on each",
+    )
     eval: EvalConfig = _f(EvalConfig(), "evaluation")
     tracking: TrackingConfig = _f(TrackingConfig(), "experiment tracking")
 
@@ -315,6 +330,11 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
         if not all(math.isfinite(v) for v in value):
             raise ConfigError(f"{path}: {value!r} holds a non-finite number")
         return tuple(float(v) if isinstance(v, float) else v for v in value)
+    if origin is tuple:  # tuple[X, ...]: a list of X
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        item = typing.get_args(tp)[0]
+        return tuple(_check_value(f"{path}[{k}]", v, item, {}) for k, v in enumerate(value))
     if tp is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{path}: expected a mapping, got {value!r}")
@@ -357,6 +377,14 @@ def _validate_params(p: Params) -> Params:
         variants[name] = v
     if not variants:
         raise ConfigError("variants: define at least one trajectory-model variant")
+    families = p.families
+    if not families or len(set(families)) != len(families) or set(families) - set(OBSTACLE_PLACEMENTS):
+        raise ConfigError(
+            f"families: distinct scene families of {list(OBSTACLE_PLACEMENTS)}, got {families!r}"
+        )
+    for name, v in variants.items():
+        if v.family not in families:
+            raise ConfigError(f"variants.{name}.family: {v.family!r} is not in families {families}")
     object.__setattr__(p, "variants", variants)
     for key, n in (("obstacle_size", 3), ("goal_radius", 2), ("start_ee_height", 2)):
         val = getattr(p.scene, key)

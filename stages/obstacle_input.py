@@ -1,4 +1,5 @@
-"""Stage: a TM's obstacle episodes planned with the true, another episode's and no box (Cfg mode)."""
+"""Stage: a TM's obstacle episodes of every scene family planned with the true, another episode's and
+no box (Cfg mode)."""
 
 import os
 
@@ -16,7 +17,7 @@ if __name__ == "__main__":
         ["model", "tm_test", "metrics"],
         ["scene", "eval"],
         lambda p, a, ctx: obstacle_input_stage(
-            a.variant, a.model, a.tm_test, p.scene, p.eval, a.metrics, ctx
+            a.variant, a.model, a.tm_test, p.families, p.scene, p.eval, a.metrics, ctx
         ),
         os.environ,
         extra=_variant,

@@ -3,6 +3,7 @@
 import os
 import platform
 
+from neuroplan.config import PAPER_FAMILY
 from neuroplan.pipeline.entry import stage_main
 from neuroplan.pipeline.report_stage import report_stage
 
@@ -21,6 +22,14 @@ if __name__ == "__main__":
         __doc__,
         ["metrics", "reference", "figures", "out"],
         ["eval"],
-        lambda p, a, ctx: report_stage(a.metrics, a.reference, a.figures, a.out, _notes(p, ctx)),
+        lambda p, a, ctx: report_stage(
+            a.metrics,
+            a.reference,
+            a.figures,
+            a.out,
+            _notes(p, ctx),
+            {name: v.family for name, v in p.variants.items()},
+            PAPER_FAMILY,
+        ),
         os.environ,
     )

@@ -1,8 +1,9 @@
-"""Stage: the unscreened evaluation set (obstacle setups from sample_setup, no planner in the loop)."""
+"""Stage: the unscreened evaluation set of one scene family (obstacle setups from sample_setup, no
+planner in the loop)."""
 
 import os
 
-from neuroplan.pipeline.entry import stage_main
+from neuroplan.pipeline.entry import family_option, stage_main
 from neuroplan.pipeline.unscreened_data import unscreened_stage
 
 if __name__ == "__main__":
@@ -10,6 +11,9 @@ if __name__ == "__main__":
         __doc__,
         ["out"],
         ["scene", "data", "eval"],
-        lambda p, a, ctx: unscreened_stage(p.scene, p.eval.unscreened, p.data.seed, a.out, ctx),
+        lambda p, a, ctx: unscreened_stage(
+            p.scene.for_family(a.family), p.eval.unscreened, p.data.seed, a.out, ctx
+        ),
         os.environ,
+        extra=family_option,
     )

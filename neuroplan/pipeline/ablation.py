@@ -119,7 +119,7 @@ def _data_key(p: Params) -> str:
 
 def with_family(p: Params, family: str) -> Params:
     """``p`` with the scene family (obstacle placement) ``family``."""
-    return dataclasses.replace(p, scene=dataclasses.replace(p.scene, obstacle_placement=family))
+    return dataclasses.replace(p, scene=p.scene.for_family(family))
 
 
 @dataclass(frozen=True)
@@ -142,11 +142,12 @@ class DataPlan:
 
 
 def data_sources(
-    base: dict, settings: list[AblationSetting], d3_default: Path, tm_test_default: Path, root: Path
+    base: dict, settings: list[AblationSetting], d3_root: Path, tm_test_root: Path, root: Path
 ) -> tuple[dict[str, SettingData], list[DataPlan]]:
-    """Each setting's data, and what to generate for it (nothing for the pipeline's own data key)."""
+    """Each setting's data, and what to generate for it: nothing where the pipeline's own data of a
+    family (``d3_root/<family>``, ``tm_test_root/<family>``) has the setting's data key."""
     pipeline = params_from_dict(base, "params")
-    home = _data_key(pipeline)
+    home = {_data_key(with_family(pipeline, f)): f for f in pipeline.families}
     need: dict[str, list] = {}  # key -> [params, d3 trajectories, test trajectories]
 
     def plan(q: Params, d3: int, test: int) -> Path:
@@ -159,13 +160,15 @@ def data_sources(
     for s in settings:
         p = setting_params(base, s)
         n = s.d3_limit or p.data.d3_trajectories
-        own = _data_key(p) == home and n <= pipeline.data.d3_trajectories
-        d3 = Path(d3_default) if own else plan(p, n, 0) / "d3"
+        own = home.get(_data_key(p)) if n <= pipeline.data.d3_trajectories else None
+        d3 = Path(d3_root) / own if own else plan(p, n, 0) / "d3"
         tests = {}
         for family in s.test or (p.scene.obstacle_placement,):
             q = with_family(pipeline, family)
-            n_test = q.data.tm_test_trajectories
-            tests[family] = Path(tm_test_default) if _data_key(q) == home else plan(q, 0, n_test) / "tm_test"
+            ours = home.get(_data_key(q))
+            tests[family] = (
+                Path(tm_test_root) / ours if ours else plan(q, 0, q.data.tm_test_trajectories) / "tm_test"
+            )
         out[s.name] = SettingData(d3, tests, p.scene.obstacle_placement)
     plans = [DataPlan(root / key, q, d3, test) for key, (q, d3, test) in need.items()]
     return out, plans

@@ -74,6 +74,13 @@ def stage_main(
     exit_on_user_error(run)
 
 
+def family_option(parser: argparse.ArgumentParser) -> None:
+    """``--family NAME``: the scene family (``scene.obstacle_placement``) whose data a stage makes."""
+    from neuroplan.config import OBSTACLE_PLACEMENTS
+
+    parser.add_argument("--family", choices=OBSTACLE_PLACEMENTS, required=True)
+
+
 def runtime_option(parser: argparse.ArgumentParser) -> None:
     """``--runtime PATH``: where a stage writes its run-time figures (seconds, rates, git commit).
 

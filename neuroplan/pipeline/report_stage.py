@@ -20,23 +20,34 @@ def _load_json(path: Path) -> dict:
         raise ArtifactError(f"{path}: corrupt JSON ({exc.msg}); rerun its stage") from None
 
 
-def table2_frame(eval_dir: Path) -> pd.DataFrame:
-    """Long frame (model, mode, setup, metric, value) from ``eval/<name>.json`` files."""
+def table2_frame(eval_dir: Path, family_of: dict[str, str], paper_family: str) -> pd.DataFrame:
+    """Long frame (family, model, mode, setup, metric, value) from the TMs' ``eval/<name>.json``
+    (each on its training family, ``family_of``), the baselines' ``eval/baselines/<family>.json`` and
+    ``eval/unscreened.json`` (every planner, on the paper's family)."""
     rows = []
-    for path in sorted(Path(eval_dir).glob("*.json")):
+    files = [(p, family_of.get(p.stem, paper_family)) for p in sorted(Path(eval_dir).glob("*.json"))]
+    files += [(p, p.stem) for p in sorted((Path(eval_dir) / "baselines").glob("*.json"))]
+    for path, family in files:
         data = _load_json(path)
-        models = {path.stem: data} if "sim" in data else data  # baselines.json holds several planners
+        models = {path.stem: data} if "sim" in data else data  # baselines hold several planners
         for key in [k for k in models if "hybrid" in models[k]]:  # a TM's "<name>+hybrid" row
             models[f"{key}+hybrid"] = models[key]["hybrid"]
         for model, m in models.items():
             for mode, per_setup in m["sim"].items():
                 for setup, vals in per_setup.items():
                     rows += [
-                        {"model": model, "mode": mode, "setup": setup, "metric": k, "value": v}
+                        {
+                            "family": family,
+                            "model": model,
+                            "mode": mode,
+                            "setup": setup,
+                            "metric": k,
+                            "value": v,
+                        }
                         for k, v in vals.items()
                         if k != "episodes"
                     ]
-    return pd.DataFrame(rows, columns=["model", "mode", "setup", "metric", "value"])
+    return pd.DataFrame(rows, columns=["family", "model", "mode", "setup", "metric", "value"])
 
 
 def geometric_frame(eval_dir: Path) -> pd.DataFrame:
@@ -74,20 +85,28 @@ def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
 
 
 def report_stage(
-    metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict
+    metrics_dir: Path,
+    reference_dir: Path,
+    figures_dir: Path,
+    out_dir: Path,
+    notes: dict,
+    family_of: dict[str, str],
+    paper_family: str,
 ) -> Path:
-    """Write the report; ``notes`` carries the run description (profile, counts, machine)."""
+    """Write the report; ``notes`` carries the run description (profile, counts, machine);
+    ``family_of``: each variant's training family; the paper's own Table 2 is ``paper_family``'s."""
     from neuroplan.reporting.report import write_report
 
     metrics_dir = Path(metrics_dir)
     timing_csv = metrics_dir / "timing.csv"
     timing = pd.read_csv(timing_csv) if timing_csv.is_file() else None
     data_counts = {}
-    for name in ("transitions", "trajectories"):
-        path = metrics_dir / f"{name}.json"
+    sources = [("", metrics_dir / "transitions.json")]
+    sources += [(f"{p.stem} ", p) for p in sorted((metrics_dir / "trajectories").glob("*.json"))]
+    for prefix, path in sources:
         if path.is_file():
             data_counts.update(
-                {k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()}
+                {prefix + k: v.get("transitions", v.get("trajectories")) for k, v in _load_json(path).items()}
             )
     ablations = ablation_frame(metrics_dir / "ablations")
     if ablations is not None:
@@ -106,10 +125,14 @@ def report_stage(
     if signal is not None and "data" in signal:
         scale[signal["data"]["fm"]["samples"]] = signal
     obstacle_input = {p.stem: _load_json(p) for p in sorted((metrics_dir / "obstacle_input").glob("*.json"))}
+    table2 = table2_frame(metrics_dir / "eval", family_of, paper_family)
+    others = {
+        f: d.drop(columns="family") for f, d in table2.groupby("family", sort=True) if f != paper_family
+    }
     return write_report(
         out_dir,
         table1_frame(metrics_dir / "fm_im.json"),
-        table2_frame(metrics_dir / "eval"),
+        table2[table2["family"] == paper_family].drop(columns="family"),
         timing,
         geometric_frame(metrics_dir / "eval"),
         figures,
@@ -119,4 +142,6 @@ def report_stage(
         signal,
         list(scale.values()),
         obstacle_input or None,
+        others,
+        family_of,
     )

@@ -1,5 +1,5 @@
 """Stage ``unscreened``: ``eval.unscreened`` obstacle setups from ``sample_setup`` with no planner in
-the loop (:mod:`neuroplan.evaluation.unscreened`), under ``data/trajectories/unscreened``."""
+the loop (:mod:`neuroplan.evaluation.unscreened`), under ``data/unscreened/<family>``."""
 
 from __future__ import annotations
 

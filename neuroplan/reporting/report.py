@@ -23,9 +23,10 @@ from typing import Any
 import pandas as pd
 
 from neuroplan.artifacts import write_text
+from neuroplan.config import PAPER_FAMILY
 from neuroplan.reporting.ablations import render_ablations
 from neuroplan.reporting.fm_signal import render_fm_scale, render_fm_signal
-from neuroplan.reporting.obstacle_input import render_obstacle_input
+from neuroplan.reporting.obstacle_input import render_family_matrix, render_obstacle_input
 from neuroplan.reporting.reference import MODELS, load_reference
 from neuroplan.reporting.tables import (
     EXPLOITATION_METRICS,
@@ -218,6 +219,8 @@ def write_report(
     fm_signal: dict | None = None,
     fm_scale: list[dict] | None = None,
     obstacle_input: dict[str, dict] | None = None,
+    table2_families: dict[str, pd.DataFrame] | None = None,
+    family_of: dict[str, str] | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -233,8 +236,11 @@ def write_report(
     ra = render_ablations(ablations) if ablations is not None else None
     rs = render_fm_signal(fm_signal) if fm_signal is not None else None
     rf = render_fm_scale(fm_scale) if fm_scale and len(fm_scale) > 1 else None
-    ro = render_obstacle_input(obstacle_input) if obstacle_input else None
-    for rendered in (r1, r2, rt, rg, ra, rs, rf, ro):
+    family_of = family_of or {}
+    ro = render_obstacle_input(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
+    rm = render_family_matrix(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
+    r_fam = {f: render_table2(d, None, family=f) for f, d in (table2_families or {}).items()}
+    for rendered in (r1, r2, rt, rg, ra, rs, rf, ro, rm, *r_fam.values()):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -287,6 +293,7 @@ def write_report(
             "" if table2 is not None else "Ours: not available in this run (paper values only).",
         ),
         "### Paper findings, checked on our numbers\n\n" + _claims_md(table2, paper2),
+        *(_family_section(f, r, table2_families[f]) for f, r in r_fam.items()),
         _section(
             "Does a TM use where the box is?",
             "Table 2's obstacle episodes planned again with a counterfactual box in the query while "
@@ -295,10 +302,18 @@ def write_report(
             "episode's box*: each query gets the box of the next chosen episode. A planner that "
             "avoids this box collides more with another's than with its own; one whose detour "
             "ignores the box's pose collides as rarely with either, and only *no box* shows that "
-            "it reacts to a box at all. The sampler puts every box near its own start-goal midpoint "
-            "(SPEC §2, as the original setup), so start and goal alone already say where a box "
-            "probably is.",
+            "it reacts to a box at all. On the paper's `midpoint` family every box sits near its "
+            "own start-goal midpoint, so start and goal alone already say where a box probably is; "
+            "on `anywhere` they do not (scene families: docs/DECISIONS.md). Every TM is tested on "
+            "every family's episodes.",
             ro,
+            "Not measured in this run.",
+        ),
+        _section(
+            "Train family × test family",
+            "The true-box rows above, one column per test family (Cfg mode, obstacle episodes, ± the "
+            "standard error): how a TM trained on one box rule does on the other.",
+            rm,
             "Not measured in this run.",
         ),
         _section(
@@ -330,6 +345,19 @@ def write_report(
         _caveats(notes),
     ]
     return write_text(out_dir / README_NAME, "\n".join(parts))
+
+
+def _family_section(family: str, rendered: Rendered, frame: pd.DataFrame) -> str:
+    """Table 2 of one non-paper scene family: its own variants and baselines, no paper column."""
+    return _section(
+        f"Table 2 on the `{family}` family",
+        f"The same evaluation on the `{family}` family's TM test set (scene.obstacle_placement; "
+        'docs/DECISIONS.md, "Scene families"): the variants trained on it and the baselines, which '
+        "show how often the straight joint line collides there. The paper has no such rows.",
+        rendered,
+        "",
+        "" if len(frame) else "Not evaluated in this run.",
+    )
 
 
 __all__ = ["README_NAME", "TABLES_DIR", "write_report"]

@@ -231,9 +231,10 @@ def render_table1(ours: pd.DataFrame | None, paper: pd.DataFrame) -> Rendered:
 # ----------------------------------------------------------------------------------------- Table 2
 
 
-def _table2_rows(ours: pd.DataFrame | None) -> list[tuple[str, str]]:
-    """(model, mode) rows: every paper row, then baselines/extra models in order of appearance."""
-    rows = [(m, mode) for m in MODELS for mode in MODES]
+def _table2_rows(ours: pd.DataFrame | None, paper_rows: bool = True) -> list[tuple[str, str]]:
+    """(model, mode) rows: every paper row (``paper_rows``), then baselines/extra models in order of
+    appearance."""
+    rows = [(m, mode) for m in MODELS for mode in MODES] if paper_rows else []
     if ours is not None:
         for m, mode in ours[["model", "mode"]].drop_duplicates().itertuples(index=False):
             if (str(m), str(mode)) not in rows:
@@ -267,9 +268,12 @@ def _table2_header() -> tuple[list[str], str]:
     return md, f"Model & Mode & {tex} \\\\"
 
 
-def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: dict) -> tuple[str, str, list]:
+def _table2_setup(
+    setup: str, rows: list[tuple[str, str]], ours: dict, paper: dict | None
+) -> tuple[str, str, list]:
     """One setup's sub-table: (markdown, latex, long rows of ours/paper values); the unscreened set
-    has no paper value and only the (model, mode) rows that ran on it."""
+    has no paper value and only the (model, mode) rows that ran on it; ``paper`` None: no paper
+    column at all (a scene family the paper did not evaluate)."""
     if setup == UNSCREENED:
         ran = {(k[0], k[1]) for k in ours if k[2] == UNSCREENED}
         rows = [r for r in rows if r in ran]
@@ -285,7 +289,11 @@ def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: di
         for metric in TABLE2_METRICS:
             key = (model, mode, setup, metric)
             o = ours.get(key, float("nan"))
-            p = paper.get(key, float("nan")) if model in MODELS and setup != UNSCREENED else None
+            p = (
+                paper.get(key, float("nan"))
+                if paper is not None and model in MODELS and setup != UNSCREENED
+                else None
+            )
             md.append(_md_cell(o, p, TABLE2_META[metric].fmt))
             tex.append(_tex_cell(o, p, TABLE2_META[metric].fmt))
             long_rows.append(
@@ -303,16 +311,20 @@ def _table2_setup(setup: str, rows: list[tuple[str, str]], ours: dict, paper: di
     return markdown, latex, long_rows
 
 
-def render_table2(ours: pd.DataFrame | None, paper: pd.DataFrame) -> Rendered:
-    """Paper Table 2 (simulator metrics), one sub-table per setup, ours beside the paper's."""
+def render_table2(
+    ours: pd.DataFrame | None, paper: pd.DataFrame | None, family: str | None = None
+) -> Rendered:
+    """Paper Table 2 (simulator metrics), one sub-table per setup, ours beside the paper's; with a
+    ``family`` (not the paper's box rule), its models' rows only and no paper column."""
     if ours is not None:
         _check_table2(ours)
-    rows, ours_map, paper_map = _table2_rows(ours), _value_map(ours), _value_map(paper)
+    rows, ours_map = _table2_rows(ours, paper_rows=family is None), _value_map(ours)
+    paper_map = _value_map(paper) if family is None else None
     setups = (*SETUPS, UNSCREENED) if any(k[2] == UNSCREENED for k in ours_map) else SETUPS
     parts = [_table2_setup(setup, rows, ours_map, paper_map) for setup in setups]
     return Rendered(
-        name="table2_sim",
-        title="Table 2 — simulator evaluation",
+        name="table2_sim" if family is None else f"table2_{family}",
+        title="Table 2 — simulator evaluation" + ("" if family is None else f", the `{family}` family"),
         markdown="\n".join(p[0] for p in parts),
         csv=_csv(pd.DataFrame([r for p in parts for r in p[2]])),
         latex="\n".join(p[1] for p in parts),

@@ -15,7 +15,9 @@ import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro
 
-VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
+# TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml)
+VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6", "TM5A")
+FAMILIES = ("midpoint", "anywhere")
 DATA_STAGES = (
     "transitions",
     "trajectories",
@@ -68,19 +70,18 @@ def test_every_stage_output_exists(project: Followups) -> None:
     d = project.dir
     expected = [
         *(f"data/transitions/{n}/meta.json" for n in ("d1", "d2", "test")),
-        *(f"data/trajectories/{n}/meta.json" for n in ("d3", "tm_test")),
+        *(f"data/{n}/{f}/meta.json" for n in ("d3", "tm_test", "unscreened") for f in FAMILIES),
         "data/models/fm/model.pt",
         "data/models/im/model.pt",
         *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
         *(f"reports/metrics/obstacle_input/{v}.json" for v in VARIANTS),
         *(f"reports/figures/trajectories_{v}.png" for v in VARIANTS),
-        "reports/metrics/eval/baselines.json",
+        *(f"reports/metrics/eval/baselines/{f}.json" for f in FAMILIES),
+        *(f"reports/metrics/trajectories/{f}.json" for f in FAMILIES),
         "reports/metrics/eval/unscreened.json",
-        "data/trajectories/unscreened/meta.json",
         "data/eval/unscreened/episodes.parquet",
         "reports/metrics/transitions.json",
-        "reports/metrics/trajectories.json",
         "reports/metrics/fm.json",
         "reports/metrics/im.json",
         "reports/metrics/fm_im.json",
@@ -121,11 +122,19 @@ def test_metrics_files_hold_numbers(project: Followups) -> None:
     assert tm1["geometric"]
     assert set(tm1["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
     counterfactual = json.loads((d / "obstacle_input/TM1.json").read_text())
-    assert set(counterfactual) == {"true", "swapped", "none"}
-    # The true box gives Table 2's obstacle Cfg episodes exactly (same plans, same simulator).
-    assert counterfactual["true"] == tm1["sim"]["cfg"]["obstacle"]
-    baselines = json.loads((d / "eval/baselines.json").read_text())
-    assert set(baselines) == {"rrt_connect", "interpolation"}
+    assert set(counterfactual) == set(FAMILIES)  # every TM is tested on every family
+    assert all(set(c) == {"true", "swapped", "none"} for c in counterfactual.values())
+    # The true box of its own family gives Table 2's obstacle Cfg episodes exactly (same plans, same
+    # simulator), for a midpoint-trained and an anywhere-trained TM alike.
+    assert counterfactual["midpoint"]["true"] == tm1["sim"]["cfg"]["obstacle"]
+    tm5a = json.loads((d / "eval/TM5A.json").read_text())
+    assert (
+        json.loads((d / "obstacle_input/TM5A.json").read_text())["anywhere"]["true"]
+        == tm5a["sim"]["cfg"]["obstacle"]
+    )
+    for family in FAMILIES:
+        baselines = json.loads((d / f"eval/baselines/{family}.json").read_text())
+        assert set(baselines) == {"rrt_connect", "interpolation"}
     unscreened = json.loads((d / "eval/unscreened.json").read_text())
     planners = {*VARIANTS, *(f"{v}+hybrid" for v in VARIANTS), "rrt_connect", "interpolation"}
     assert planners <= set(unscreened)  # every trained variant; a TM7 trained by another test may join

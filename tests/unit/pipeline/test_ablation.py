@@ -73,22 +73,27 @@ def test_settings_share_data_unless_it_differs(base: dict, tmp_path: Path) -> No
     ]
     src, plans = data_sources(base, settings, tmp_path / "d3", tmp_path / "test", tmp_path / "abl")
     for name in ("same", "small", "tm_only", "margin"):
-        assert src[name].tests == {"midpoint": tmp_path / "test"}, name  # the pipeline's own test set
+        assert src[name].tests == {"midpoint": tmp_path / "test/midpoint"}, name  # the pipeline's own
     for name in ("same", "small", "tm_only"):
-        assert src[name].d3 == tmp_path / "d3", name  # the pipeline's own D3
+        assert src[name].d3 == tmp_path / "d3/midpoint", name  # the pipeline's own D3
     assert src["big"].d3 == src["bigger"].d3 != src["margin"].d3
-    assert src["cross"].tests["midpoint"] == tmp_path / "test"
-    # A family's test set depends on the family only: a setting's own planner does not change it.
-    assert (
-        src["cross"].tests["anywhere"] == src["far"].tests["anywhere"] == src["far_margin"].tests["anywhere"]
-    )
+    # Every family of the params has its pipeline data; a family's test set depends on the family only.
+    both = {"midpoint": tmp_path / "test/midpoint", "anywhere": tmp_path / "test/anywhere"}
+    assert src["cross"].tests == both
+    assert src["far"].tests == src["far_margin"].tests == {"anywhere": tmp_path / "test/anywhere"}
     assert (src["far"].train_family, src["same"].train_family) == ("anywhere", "midpoint")
     sizes = {p.folder: (p.d3, p.tm_test) for p in plans}
     assert sizes[src["big"].d3.parent] == (4 * n_pipeline, 0)  # one folder, sized for both
     assert sizes[src["margin"].d3.parent] == (n_pipeline, 0)
-    assert sizes[src["far"].d3.parent] == (2 * n_pipeline, n_test)  # its D3 and the family's test set
+    assert sizes[src["far"].d3.parent] == (2 * n_pipeline, 0)  # more than the pipeline's anywhere D3
     assert src["far_margin"].d3.parent != src["far"].d3.parent
     assert len(plans) == 4
+    # Without the family in the params' families, its test set is generated once for all settings.
+    lone = {**base, "families": ["midpoint"], "variants": {"TM5": base["variants"]["TM5"]}}
+    src, plans = data_sources(lone, settings[-3:], tmp_path / "d3", tmp_path / "test", tmp_path / "abl")
+    assert src["cross"].tests["anywhere"] == src["far"].tests["anywhere"] != tmp_path / "test/anywhere"
+    assert src["far"].tests["anywhere"].name == "tm_test"
+    assert {p.tm_test for p in plans} == {0, n_test}
 
 
 def test_table_and_learning_curve(tmp_path: Path) -> None:
