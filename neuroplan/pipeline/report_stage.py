@@ -68,6 +68,11 @@ def table1_frame(fm_im_json: Path) -> pd.DataFrame:
     return pd.DataFrame.from_dict(data, orient="index")
 
 
+def ablation_results(ablation_dir: Path) -> list[dict]:
+    """Every ``ablations/<name>.json`` as written (sorted by name)."""
+    return [_load_json(p) for p in sorted(Path(ablation_dir).glob("*.json"))]
+
+
 def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
     """One row per ablation setting from ``ablations/<name>.json`` (None when there is none)."""
     from neuroplan.reporting.ablations import flatten_overrides
@@ -144,4 +149,5 @@ def report_stage(
         obstacle_input or None,
         others,
         family_of,
+        ablation_results(metrics_dir / "ablations"),
     )

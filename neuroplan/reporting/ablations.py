@@ -40,16 +40,26 @@ def flatten_overrides(overrides: dict, prefix: str = "") -> str:
 def render_ablations(frame: pd.DataFrame) -> Rendered:
     """Setting -> obstacle Cfg c% and m% with standard errors, sorted by group then D3 size."""
     df = frame.sort_values(["group", "d3_trajectories", "name"], kind="stable")
-    header = ["Setting", "Variant", "Overrides", "D3", "Episodes", "c% (obstacle, Cfg)", "m% (obstacle, Cfg)"]
+    header = [
+        "Setting",
+        "Variant",
+        "Overrides",
+        "D3",
+        "Seeds",
+        "Episodes",
+        "c% (obstacle, Cfg)",
+        "m% (obstacle, Cfg)",
+    ]
     rows = [
         [
             r.name,
             r.variant,
             r.overrides or "--",
             f"{int(r.d3_trajectories):,}",
+            str(_n_seeds(r)),
             str(int(r.episodes)),
-            f"{r.c:.1f} ± {r.c_se:.1f}",
-            f"{r.m:.1f} ± {r.m_se:.1f}",
+            _rate(r, "c"),
+            _rate(r, "m"),
         ]
         for r in df.itertuples(index=False)
     ]
@@ -58,13 +68,24 @@ def render_ablations(frame: pd.DataFrame) -> Rendered:
         " & ".join(c.replace("_", r"\_").replace("±", r"$\pm$") for c in r) for r in rows
     )
     latex = (
-        "\\begin{tabular}{lllrrcc}\n\\toprule\n"
+        "\\begin{tabular}{lllrrrcc}\n\\toprule\n"
         + " & ".join(h.replace("%", r"\%") for h in header)
         + " \\\\\n\\midrule\n"
         + tex_rows
         + " \\\\\n\\bottomrule\n\\end{tabular}\n"
     )
-    return Rendered("ablations", "Ablations", _md_table(header, rows, "lllrrrr"), csv, latex)
+    return Rendered("ablations", "Ablations", _md_table(header, rows, "lllrrrrr"), csv, latex)
+
+
+def _n_seeds(row) -> int:
+    seeds = getattr(row, "seeds", None)
+    return len(seeds) if isinstance(seeds, (list, tuple)) else 1
+
+
+def _rate(row, key: str) -> str:
+    """``mean ± se``, with the spread between seeds where there are several."""
+    cell = f"{getattr(row, key):.1f} ± {getattr(row, f'{key}_se'):.1f}"
+    return cell + (f" (SD {getattr(row, f'{key}_sd'):.1f})" if _n_seeds(row) > 1 else "")
 
 
 def plot_learning_curves(frame: pd.DataFrame, out: Path) -> Path | None:

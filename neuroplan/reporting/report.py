@@ -24,6 +24,7 @@ import pandas as pd
 
 from neuroplan.artifacts import write_text
 from neuroplan.config import PAPER_FAMILY
+from neuroplan.reporting.ablation_pose import render_ablation_pose
 from neuroplan.reporting.ablations import render_ablations
 from neuroplan.reporting.fm_signal import render_fm_scale, render_fm_signal
 from neuroplan.reporting.obstacle_input import render_family_matrix, render_obstacle_input
@@ -221,6 +222,7 @@ def write_report(
     obstacle_input: dict[str, dict] | None = None,
     table2_families: dict[str, pd.DataFrame] | None = None,
     family_of: dict[str, str] | None = None,
+    ablation_results: list[dict] | None = None,
 ) -> Path:
     """Write ``out_dir/README.md`` and ``out_dir/tables/*.{md,csv,tex}`` atomically; returns the README.
 
@@ -240,7 +242,8 @@ def write_report(
     ro = render_obstacle_input(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
     rm = render_family_matrix(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
     r_fam = {f: render_table2(d, None, family=f) for f, d in (table2_families or {}).items()}
-    for rendered in (r1, r2, rt, rg, ra, rs, rf, ro, rm, *r_fam.values()):
+    rp = render_ablation_pose(ablation_results or [])
+    for rendered in (r1, r2, rt, rg, ra, rs, rf, ro, rm, rp, *r_fam.values()):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
 
@@ -325,6 +328,17 @@ def write_report(
             "training run per setting does not show the spread between runs (docs/EXPERIMENTS.md).",
             ra,
             "No ablation results in reports/metrics/ablations (run `make ablations`).",
+        ),
+        _section(
+            "Pose use over seeds (ablations)",
+            "Ablation settings trained with several seeds (`seeds:` in `ablations.yaml`), each seed "
+            "tested on the families in its `test:` list with the true box, another episode's and "
+            "none (Cfg mode, obstacle episodes). Cells: mean c% over the seeds ± the SD between "
+            "them [the two-level bootstrap 95 % interval over seeds and episodes]. *gap*: another "
+            "episode's box minus the true box; a planner that follows the box has a large gap. The "
+            "per-seed rates are in `tables/ablation_pose.csv` and the metrics files.",
+            rp,
+            "No multi-family ablation results yet (`neuroplan ablate any_tm5 ...`).",
         ),
         _section(
             "Planning time per query",
