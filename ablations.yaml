@@ -194,70 +194,31 @@ settings:
     variant: TM2
     params: {tm: {seed: 2}}
     group: TM2 spread (default data)
-  # Does a TM use the box's pose? (issue 26; docs/EXPERIMENTS.md "Box anywhere".) Trained on the
-  # "anywhere" family (scene.obstacle_placement), each seed tested on both families with the true box,
-  # another episode's and none (reports: "Pose use"). Seeds run as parallel work items.
-  any_tm5:
+  # Does a TM use the box's pose? (issue 26; docs/EXPERIMENTS.md "Box anywhere".) TM5's supervised
+  # regime with the small GRU of TM1/TM6 (1x64: the cheapest TM, so several seeds fit on 2 cores),
+  # trained on the "anywhere" family (scene.obstacle_placement) or the paper's, each seed tested on
+  # both families with the true box, another episode's and none (report: "Pose use over seeds").
+  any_s_quat:
     variant: TM5
-    params: {scene: {obstacle_placement: anywhere}}
+    params: {scene: {obstacle_placement: anywhere}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
-    group: box anywhere (encoding)
-  any_tm5_line:
-    variant: TM5
-    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
-    seeds: [0, 1, 2]
-    test: [anywhere, midpoint]
-    group: box anywhere (encoding)
-  any_tm5_matrix:
-    variant: TM5
-    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: matrix}}
-    seeds: [0]
-    test: [anywhere, midpoint]
-    group: box anywhere (encoding)
-  mid_tm5_line:
-    variant: TM5
-    params: {tm: {obstacle_input: line}}
-    seeds: [0]
-    test: [midpoint, anywhere]
-    group: box anywhere (encoding)
-  mid_tm5:
-    variant: TM5
-    seeds: [0]
-    test: [midpoint, anywhere]
-    group: box anywhere (encoding)
-  # Width: the small GRU of TM1/TM6 trained supervised.
-  any_tm5_line_d64:
+    group: box anywhere (TM5 1x64)
+  any_s_line:
     variant: TM5
     params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
-    seeds: [0]
-    test: [anywhere]
-    group: box anywhere (width)
-  # D3 size at a fixed number of gradient steps (80 epochs of 1,200 trajectories).
-  any_tm5_line_n2400:
-    variant: TM5
-    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {supervised_epochs: 40}}}
-    d3_limit: 2400
-    seeds: [0]
-    test: [anywhere]
-    group: box anywhere (D3 size, line, fixed steps)
-  any_tm5_line_n4800:
-    variant: TM5
-    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {supervised_epochs: 20}}}
-    d3_limit: 4800
-    seeds: [0]
-    test: [anywhere]
-    group: box anywhere (D3 size, line, fixed steps)
-  # Self-supervised on the new family: TM6 (rectification + the FM's collision head), no expert path.
-  any_tm6:
-    variant: TM6
-    params: {scene: {obstacle_placement: anywhere}}
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
-    group: box anywhere (self-supervised)
-  any_tm6_line:
-    variant: TM6
-    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
-    seeds: [0, 1, 2]
-    test: [anywhere, midpoint]
-    group: box anywhere (self-supervised)
+    group: box anywhere (TM5 1x64)
+  mid_s_quat:
+    variant: TM5
+    params: {variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: box anywhere (TM5 1x64)
+  mid_s_line:
+    variant: TM5
+    params: {tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: box anywhere (TM5 1x64)
