@@ -34,7 +34,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from neuroplan.artifacts import git_commit
+from neuroplan.artifacts import file_sha256, git_commit
 from neuroplan.config import TrackingConfig, to_dict
 from neuroplan.errors import NeuroplanError
 
@@ -48,6 +48,17 @@ _PARAMS_PER_BATCH = 100
 _METRICS_PER_BATCH = 1000
 
 TAG_KEYS = ("stage", "variant", "git_commit", "params_hash")
+
+# How runs hang together (docs/TRACKING.md): one run per trained model of a variant, its training
+# phases and evaluations as child runs, all found by the checkpoint's SHA-256, never by recency.
+KIND_TAG = "run_kind"
+VARIANT_RUN, PHASE_RUN, EVALUATION_RUN = "variant", "phase", "evaluation"
+MODEL_TAG = "model_sha256"  # the checkpoint a run wrote (phase, variant) or evaluated (evaluation)
+INIT_TAG = "init_sha256"  # the checkpoint a phase started from
+PARENT_TAG = "mlflow.parentRunId"  # MLflow's own: nests a run under its parent in the UI
+# MLflow 3's UI opens an experiment in its GenAI view unless this tag says otherwise.
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_TAGS = {EXPERIMENT_KIND_TAG: "custom_model_development"}
 
 
 def default_tracking_uri(project_dir: Path) -> str:
@@ -97,9 +108,10 @@ class Run:
     ``run.log_metrics`` can be passed directly.
     """
 
-    def __init__(self, client: Any = None, run_id: str | None = None) -> None:
+    def __init__(self, client: Any = None, run_id: str | None = None, parent: Run | None = None) -> None:
         self._client = client
         self.run_id = run_id
+        self.parent = parent  # the variant run of a phase run (start_phase_run), else None
         self._warned = False
         self._gone = False  # set once the store stopped answering (see _safe)
 
@@ -157,6 +169,19 @@ class Run:
         items = [RunTag(_key(k), _clip(str(v), MAX_TAG_LENGTH)) for k, v in tags.items() if v is not None]
         for i in range(0, len(items), _PARAMS_PER_BATCH):
             self._safe("set_tags", self._client.log_batch, self.run_id, tags=items[i : i + _PARAMS_PER_BATCH])
+
+    def record_model(self, checkpoint: Path) -> None:
+        """Tag this run, and its variant run, with the SHA-256 of the checkpoint it wrote.
+
+        The variant run's tag moves on with each phase, so it always names the newest checkpoint of
+        its chain: the one the next phase starts from and the evaluation stages look up.
+        """
+        if not self.enabled:
+            return
+        tag = {MODEL_TAG: file_sha256(checkpoint)}
+        self.set_tags(tag)
+        if self.parent is not None:
+            self.parent.set_tags(tag)
 
     def log_artifact(self, path: Path, artifact_path: str | None = None) -> None:
         """Copy a file (or a whole folder) into the run's artifacts; a missing path is a warning."""
@@ -218,10 +243,13 @@ def _open(cfg: TrackingConfig, tracking_uri: str | None, project_dir: Path) -> t
         client = _client(uri)
         exp = client.get_experiment_by_name(cfg.experiment)
         if exp is not None:
+            _mark_experiment_kind(client, exp)
             return client, exp.experiment_id
         location = None if tracking_uri else (Path(project_dir).resolve() / "mlartifacts").as_uri()
         try:
-            return client, client.create_experiment(cfg.experiment, artifact_location=location)
+            return client, client.create_experiment(
+                cfg.experiment, artifact_location=location, tags=EXPERIMENT_TAGS
+            )
         except Exception:
             # Another stage may have created it in the meantime (parallel `dvc exp run`).
             exp = client.get_experiment_by_name(cfg.experiment)
@@ -336,16 +364,21 @@ def start_run(
         yield Run()
         return
     client, experiment_id = _open(cfg, tracking_uri, project_dir)
-    tags = {k: v for k, v in _base_tags(stage, variant, params_hash, git_commit).items() if v is not None}
+    run = _new_run(client, experiment_id, _base_tags(stage, variant, params_hash, git_commit), stage)
+    with _lifecycle(client, run, terminate=True):
+        yield run
+
+
+def _new_run(client: Any, experiment_id: str, tags: Mapping[str, str | None], stage: str) -> Run:
+    """A new RUNNING run with ``tags`` (``None`` values left out; ``mlflow.runName`` names it)."""
+    tags = {k: v for k, v in tags.items() if v is not None}
     try:
         info = client.create_run(experiment_id, tags=tags, run_name=tags["mlflow.runName"]).info
     except Exception as exc:
         raise NeuroplanError(
             f"MLflow: cannot create a run for stage {stage} ({type(exc).__name__})"
         ) from None
-    run = Run(client, info.run_id)
-    with _lifecycle(client, run, terminate=True):
-        yield run
+    return Run(client, info.run_id)
 
 
 def find_run(
@@ -359,47 +392,173 @@ def find_run(
     if not cfg.enabled:
         return None
     client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    return _find(client, experiment_id, tags)
+
+
+def _find(client: Any, experiment_id: str, tags: Mapping[str, str]) -> str | None:
     query = " and ".join(f"tags.`{k}` = '{str(v).replace(chr(39), '')}'" for k, v in tags.items())
-    runs = client.search_runs(
-        [experiment_id], filter_string=query, order_by=["attributes.start_time DESC"], max_results=1
-    )
+    try:
+        runs = client.search_runs(
+            [experiment_id], filter_string=query, order_by=["attributes.start_time DESC"], max_results=1
+        )
+    except Exception as exc:  # logging only: the caller starts a new run rather than fail the stage
+        log.warning("MLflow: searching runs failed (%s); starting a new run", type(exc).__name__)
+        return None
     return runs[0].info.run_id if runs else None
 
 
+def _mark_experiment_kind(client: Any, exp: Any) -> None:
+    """Tag an experiment made before :data:`EXPERIMENT_TAGS` existed (or whose kind the UI only
+    guessed, "..._inferred") so that the UI opens it in its model-training view."""
+    kind = exp.tags.get(EXPERIMENT_KIND_TAG)
+    if kind is None or kind.endswith("_inferred") or kind == "no_inferred_type":
+        with contextlib.suppress(Exception):  # cosmetic: never worth failing a stage over
+            for key, value in EXPERIMENT_TAGS.items():
+                client.set_experiment_tag(exp.experiment_id, key, value)
+
+
+def _variant_tags(base: Mapping[str, str | None], name: str) -> dict[str, str | None]:
+    return {**base, KIND_TAG: VARIANT_RUN, "mlflow.runName": name}
+
+
+def _child_tags(base: Mapping[str, str | None], parent: Run, kind: str, name: str) -> dict[str, str | None]:
+    return {**base, KIND_TAG: kind, PARENT_TAG: parent.run_id, "mlflow.runName": name}
+
+
 @contextlib.contextmanager
-def log_to_variant_run(
+def start_phase_run(
     cfg: TrackingConfig,
-    variant: str,
-    train_stage: str,
     stage: str,
+    variant: str,
+    phase: str,
+    init_sha256: str | None,
     params_hash: str,
     git_commit: str | None,
     tracking_uri: str | None,
     project_dir: Path,
 ) -> Iterator[Run]:
-    """Log onto the newest ``train_stage`` run of ``variant`` so the UI compares TM1–TM5 with their
-    simulator metrics side by side.
+    """A training phase's run ``"<variant> · <phase>"``, nested under its variant run.
 
-    The reopened run keeps its status and its params (MLflow params are immutable: log metrics and
-    tags here, not params); ``stage`` and ``params_hash`` are recorded as tags ``<stage>.params_hash``
-    and ``<stage>.git_commit``. If no training run exists (training ran with tracking off, or another
-    store), a fresh run for ``stage`` is started instead, so no metric is lost.
+    The variant run is the one whose model is the phase's starting checkpoint ``init_sha256`` (the
+    previous phase's output); when no run produced that checkpoint (the first phase, a start trained
+    with tracking off or another store, or a chain that has since moved on) a new variant run named
+    ``variant`` is started. Call :meth:`Run.record_model` once the checkpoint is written. The variant
+    run ends with its latest phase's status (FINISHED, FAILED, KILLED), so a killed phase leaves
+    neither RUNNING.
     """
     if not cfg.enabled:
         yield Run()
         return
-    run_id = find_run(cfg, {"stage": train_stage, "variant": variant}, tracking_uri, project_dir)
-    if run_id is None:
-        log.info("tracking: no %s run for %s; starting a new %s run", train_stage, variant, stage)
-        with start_run(cfg, stage, variant, params_hash, git_commit, tracking_uri, project_dir) as run:
-            yield run
+    client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    base = _base_tags(stage, variant, params_hash, git_commit)
+    found = init_sha256 and _find(
+        client, experiment_id, {KIND_TAG: VARIANT_RUN, "variant": variant, MODEL_TAG: init_sha256}
+    )
+    parent = (
+        Run(client, found) if found else _new_run(client, experiment_id, _variant_tags(base, variant), stage)
+    )
+    tags = {
+        **_child_tags(base, parent, PHASE_RUN, f"{variant} · {phase}"),
+        "phase": phase,
+        INIT_TAG: init_sha256,
+    }
+    child = _new_run(client, experiment_id, tags, stage)
+    child.parent = parent
+    with _lifecycle(client, parent, terminate=True), _lifecycle(client, child, terminate=True):
+        yield child
+
+
+@contextlib.contextmanager
+def log_to_model_run(
+    cfg: TrackingConfig,
+    stage: str,
+    variant: str,
+    model_sha256: str,
+    params_hash: str,
+    git_commit: str | None,
+    tracking_uri: str | None,
+    project_dir: Path,
+    detail: bool = True,
+) -> Iterator[tuple[Run, Run]]:
+    """``(variant run, detail run)`` for a stage that evaluated the checkpoint ``model_sha256``.
+
+    The variant run is the newest run of ``variant`` whose model tag is ``model_sha256``: the run that
+    produced exactly this checkpoint, whatever was trained since. When none did (the checkpoint came
+    from a DVC cache filled beside another store, or was trained with tracking off), a new variant run
+    ``"<variant> (evaluated; no training run)"`` with that tag is started instead of attaching to a
+    wrong one; the model's later evaluation stages then find it. Log the short comparison metrics on
+    the variant run (its params and status stay as they were; ``<stage>.params_hash`` and
+    ``<stage>.git_commit`` tags are added) and the rest on the detail run, a child
+    ``"<variant> · <stage>"`` (a no-op run when ``detail`` is False).
+    """
+    if not cfg.enabled:
+        yield Run(), Run()
         return
-    client, _ = _open(cfg, tracking_uri, project_dir)
-    run = Run(client, run_id)
-    run.set_tags({f"{stage}.params_hash": params_hash, f"{stage}.git_commit": git_commit})
-    # Not terminated on exit: the training run's own FINISHED status must stay as it was.
-    with _lifecycle(client, run, terminate=False):
-        yield run
+    client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    base = {**_base_tags(stage, variant, params_hash, git_commit), MODEL_TAG: model_sha256}
+    found = _find(client, experiment_id, {KIND_TAG: VARIANT_RUN, "variant": variant, MODEL_TAG: model_sha256})
+    if found:
+        parent = Run(client, found)
+    else:
+        log.info("tracking: no run of %s produced model %s; starting one", variant, model_sha256[:12])
+        name = f"{variant} (evaluated; no training run)"
+        parent = _new_run(client, experiment_id, _variant_tags(base, name), stage)
+    parent.set_tags({f"{stage}.params_hash": params_hash, f"{stage}.git_commit": git_commit})
+    name = f"{variant} · {stage}"
+    child = (
+        _new_run(client, experiment_id, _child_tags(base, parent, EVALUATION_RUN, name), stage)
+        if detail
+        else Run()
+    )
+    with _lifecycle(client, parent, terminate=not found), _lifecycle(client, child, terminate=detail):
+        yield parent, child
+
+
+# Short metric names on a variant run (docs/TRACKING.md), so that ``mlflow ui`` compares the
+# variants' Table 2 numbers and timing in a handful of columns: ``<metric>_<mode>_<setup>`` for c
+# (collision %) and m (success %) per mode (cfg: joint configurations, ik: EE points through IK) and
+# setup (free: no obstacle, obs: one box); ``hyb_`` in front for the ``<TM>+hybrid`` row; ``ms_tm``,
+# ``ms_tm_batch``, ``ms_hyb``: median planning time per query (single, within a batch, + hybrid).
+# Keyed by names.py's names, spelled out so that no data stage depends on names.py through this
+# module; tests/unit/test_tracking.py holds them equal.
+RUN_METRICS: tuple[str, ...] = ("c", "m")  # Table 2's collision and success rates (percent)
+MODE_SHORT: dict[str, str] = {"cfg": "cfg", "ee_ik": "ik"}
+SETUP_SHORT: dict[str, str] = {"no_obstacle": "free", "obstacle": "obs"}
+HYBRID_PREFIX = "hyb_"
+TIMING_NAMES: dict[str, str] = {"single": "ms_tm", "batched": "ms_tm_batch", "hybrid": "ms_hyb"}
+
+
+def run_metric_name(metric: str, mode: str, setup: str, prefix: str = "") -> str:
+    """E.g. ``("c", "ee_ik", "obstacle", "hyb_")`` -> ``"hyb_c_ik_obs"``."""
+    return f"{prefix}{metric}_{MODE_SHORT[mode]}_{SETUP_SHORT[setup]}"
+
+
+def table2_run_metrics(sim: dict, prefix: str = "") -> dict[str, float]:
+    """``{mode: {setup: {metric: value}}}`` (an evaluation's ``sim`` block) -> the short names of
+    :data:`RUN_METRICS`; modes and setups without a short name (none today) are left out."""
+    return {
+        run_metric_name(metric, mode, setup, prefix): float(vals[metric])
+        for mode, per_setup in sim.items()
+        if mode in MODE_SHORT
+        for setup, vals in per_setup.items()
+        if setup in SETUP_SHORT
+        for metric in RUN_METRICS
+        if metric in vals
+    }
+
+
+def timing_run_metrics(frame: Any, variant: str) -> dict[str, float]:
+    """The variant's median times (ms) from the timing table (a DataFrame: planner, kind, median_ms)."""
+    rows = {
+        "single": (frame.planner == variant) & (frame.kind == "single"),
+        "batched": (frame.planner == variant) & frame.kind.str.startswith("batched"),
+        "hybrid": (frame.planner == f"{variant}+hybrid") & (frame.kind == "single"),
+    }
+    return {
+        TIMING_NAMES[what]: float(frame.loc[mask, "median_ms"].iloc[0])
+        for what, mask in rows.items()
+        if mask.any()
+    }
 
 
 __all__ = [
@@ -409,6 +568,10 @@ __all__ = [
     "find_run",
     "flatten_params",
     "git_commit",
-    "log_to_variant_run",
+    "log_to_model_run",
+    "run_metric_name",
+    "start_phase_run",
     "start_run",
+    "table2_run_metrics",
+    "timing_run_metrics",
 ]

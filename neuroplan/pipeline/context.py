@@ -12,7 +12,7 @@ from neuroplan.config import TrackingConfig
 from neuroplan.errors import NeuroplanError
 from neuroplan.executor import Executor
 
-# Every TM phase logs under this stage tag (with a "phase" tag); evaluation attaches to the newest.
+# Every TM phase logs under this stage tag, with a "phase" tag, nested under its variant's run.
 TM_TRAIN_STAGE = "train_tm"
 
 
@@ -62,20 +62,41 @@ class StageContext:
 
         check_store(self.tracking, self.tracking_uri, self.project_dir)
 
-    def variant_run(self, stage: str, variant: str):
-        """Log onto the variant's newest TM training run, so ``mlflow ui`` compares variants side by side."""
-        from neuroplan.artifacts import git_commit
-        from neuroplan.tracking import log_to_variant_run
+    def phase_run(self, stage: str, variant: str, phase: str, init_checkpoint: Path | None):
+        """The run of one training phase, nested under the variant run that produced
+        ``init_checkpoint`` (or a new one); call ``run.record_model(checkpoint)`` once it is written."""
+        from neuroplan.artifacts import file_sha256, git_commit
+        from neuroplan.tracking import start_phase_run
 
-        return log_to_variant_run(
+        use = self.tracking.enabled and init_checkpoint is not None
+        return start_phase_run(
             self.tracking,
-            variant,
-            TM_TRAIN_STAGE,
             stage,
+            variant,
+            phase,
+            file_sha256(init_checkpoint) if use else None,
             self.params_hash,
             git_commit(self.project_dir),
             self.tracking_uri,
             self.project_dir,
+        )
+
+    def model_run(self, stage: str, variant: str, checkpoint: Path, detail: bool = True):
+        """``(variant run, detail run)`` of the run that produced ``checkpoint`` (found by its SHA-256),
+        so ``mlflow ui`` compares the variants' models side by side (neuroplan.tracking.log_to_model_run)."""
+        from neuroplan.artifacts import file_sha256, git_commit
+        from neuroplan.tracking import log_to_model_run
+
+        return log_to_model_run(
+            self.tracking,
+            stage,
+            variant,
+            file_sha256(checkpoint) if self.tracking.enabled else "",
+            self.params_hash,
+            git_commit(self.project_dir),
+            self.tracking_uri,
+            self.project_dir,
+            detail,
         )
 
 

@@ -19,6 +19,7 @@ from neuroplan.evaluation.episodes import EpisodeJob, EpisodeSpec, simulate
 from neuroplan.names import CHECKPOINT, MODES, SIM_METRIC_KEYS
 from neuroplan.pipeline.context import StageContext
 from neuroplan.seeding import seed_sequence
+from neuroplan.tracking import HYBRID_PREFIX, table2_run_metrics
 
 EVAL_SCHEMA = 1
 
@@ -178,7 +179,10 @@ def evaluate_tm_stage(
         out_dir, EVAL_SCHEMA, ctx.params_hash, counts={"episodes": len(frame) + len(hybrid)}, variant=name
     )
     write_json(metrics_path, metrics)
-    with ctx.variant_run("evaluate_tm", name) as run:
+    with ctx.model_run("evaluate_tm", name, Path(model_dir) / CHECKPOINT) as (variant_run, run):
+        variant_run.log_metrics(
+            table2_run_metrics(sim) | table2_run_metrics(metrics["hybrid"]["sim"], HYBRID_PREFIX)
+        )
         run.log_metrics(flat)
         run.log_artifact(figure_path)
     return metrics

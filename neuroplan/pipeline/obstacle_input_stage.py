@@ -46,6 +46,6 @@ def obstacle_input_stage(
         frame = simulate(job, specs_for(theta=pred[..., th], xyz=pred[..., ef]), ctx.pool, ctx.show_progress)
         metrics[condition] = summarise_episodes(frame)[MODE][SETUP]
     write_json(metrics_path, metrics)
-    with ctx.variant_run("obstacle_input", name) as run:
+    with ctx.model_run("obstacle_input", name, Path(model_dir) / CHECKPOINT) as (_, run):
         run.log_metrics({f"{c}/{k}": v for c, vals in metrics.items() for k, v in vals.items()})
     return metrics

@@ -15,7 +15,9 @@ from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.errors import ArtifactError
 from neuroplan.evaluation.hybrid import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, timing_frame
+from neuroplan.pipeline.context import StageContext
 from neuroplan.sim.collision_check import SphereChecker
+from neuroplan.tracking import timing_run_metrics
 
 
 def _hybrid_rows(
@@ -52,8 +54,10 @@ def timing_stage(
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
     out_csv: Path,
+    ctx: StageContext,
 ):
-    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n)."""
+    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n); each
+    variant's median times also go to its MLflow run (the run that produced the timed checkpoint)."""
     from neuroplan.data.trajectories import expert_waypoints
     from neuroplan.models.tm_inference import load_tm
     from neuroplan.planning import interpolate
@@ -96,4 +100,7 @@ def timing_stage(
     )
     frame = timing_frame(rows)
     atomic_write(Path(out_csv), lambda tmp: frame.to_csv(tmp, index=False, float_format="%.4g"))
+    for name, path in models.items():
+        with ctx.model_run("timing", name, path, detail=False) as (run, _):
+            run.log_metrics(timing_run_metrics(frame, name))
     return frame

@@ -52,8 +52,7 @@ def train_tm_stage(
         fm = load_checkpoint(Path(fm_dir) / CHECKPOINT, "fm")
         im = load_checkpoint(Path(im_dir) / CHECKPOINT, "im")
     init = Path(init_dir) / CHECKPOINT if init_dir is not None else None
-    with ctx.run(TM_TRAIN_STAGE, variant=name) as run:
-        run.set_tags({"phase": phase})
+    with ctx.phase_run(TM_TRAIN_STAGE, name, phase, init) as run:
         run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant)})
         history = History(run)
         eval_fn = tm_eval_fn(tm_test, tm_cfg.eval_queries, tm_cfg.eval_every, epochs)
@@ -62,6 +61,7 @@ def train_tm_stage(
             step_offset=offset, progress=ctx.show_progress, device=ctx.device,
         )  # fmt: skip
         history.write(history_path)
+        run.record_model(out_dir / CHECKPOINT)
         final = {k: v for k, v in summary.items() if isinstance(v, (int, float))}
         run.log_metrics({f"final/{k}": float(v) for k, v in final.items()})
         run.log_metrics({f"final/{k}": float(v) for k, v in summary.get("eval", {}).items()})
