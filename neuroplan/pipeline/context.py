@@ -68,7 +68,8 @@ class StageContext:
         from neuroplan.artifacts import file_sha256, git_commit
         from neuroplan.tracking import start_phase_run
 
-        use = self.tracking.enabled and init_checkpoint is not None
+        # A missing start checkpoint is the training's error to report, not the hash's.
+        use = self.tracking.enabled and init_checkpoint is not None and Path(init_checkpoint).is_file()
         return start_phase_run(
             self.tracking,
             stage,

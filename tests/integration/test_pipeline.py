@@ -211,15 +211,54 @@ def test_mlflow_runs_are_tagged(project: Followups) -> None:
         assert {"stage", "params_hash"} <= set(run.data.tags), run.data.tags
     stages = {r.data.tags["stage"] for r in runs}
     assert {"transitions", "trajectories", "train_fm", "train_im", "train_tm", "evaluate_fm_im"} <= stages
+    assert all(r.info.status == "FINISHED" for r in runs), {r.info.run_name: r.info.status for r in runs}
     tm_runs = [r for r in runs if r.data.tags["stage"] == "train_tm"]
     assert all(r.data.tags.get("variant") for r in tm_runs)
     for v in (*VARIANTS, "TM7"):
-        mine = [r for r in tm_runs if r.data.tags["variant"] == v]
-        assert mine, v
-        with_sim = [r for r in mine if any(k.startswith("sim/") for k in r.data.metrics)]
-        assert with_sim, f"{v}: no train_tm run carries the simulator metrics of evaluate_tm"
-        assert any(k.startswith("geo/") for k in with_sim[0].data.metrics)
-        assert "evaluate_tm.params_hash" in with_sim[0].data.tags
+        details = [r for r in runs if r.info.run_name == f"{v} · evaluate_tm"]
+        assert len(details) == 1, f"{v}: {len(details)} evaluate_tm runs"
+        assert any(k.startswith("sim/") for k in details[0].data.metrics)
+        assert any(k.startswith("geo/") for k in details[0].data.metrics)
+
+
+def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> None:
+    """One run per variant carries its Table 2 numbers (short names, docs/TRACKING.md) and its timing,
+    found through the tracking store's query API exactly as a user would; the phases are its children."""
+    import mlflow
+    import pandas as pd
+
+    from neuroplan.artifacts import file_sha256
+
+    before = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(project.tracking_uri)
+    try:
+        exp = mlflow.get_experiment_by_name("neuroplan")
+        assert exp.tags["mlflow.experimentKind"] == "custom_model_development"  # not the GenAI view
+        runs = mlflow.search_runs(experiment_names=["neuroplan"], filter_string="tags.run_kind = 'variant'")
+        children = mlflow.search_runs(experiment_names=["neuroplan"], filter_string="tags.run_kind = 'phase'")
+    finally:
+        mlflow.set_tracking_uri(before)
+    timing = pd.read_csv(project.dir / "reports/metrics/timing.csv")
+    for v in (*VARIANTS, "TM7"):
+        mine = runs[runs["tags.variant"] == v]
+        assert list(mine["tags.mlflow.runName"]) == [v], (
+            f"{v}: variant runs {list(mine['tags.mlflow.runName'])}"
+        )
+        run = mine.iloc[0]
+        assert run["tags.model_sha256"] == file_sha256(project.dir / f"data/tm/{v}/final/model.pt")
+        report = json.loads((project.dir / f"reports/metrics/eval/{v}.json").read_text())
+        for block, prefix in ((report["sim"], ""), (report["hybrid"]["sim"], "hyb_")):
+            for mode, short_mode in (("cfg", "cfg"), ("ee_ik", "ik")):
+                for setup, short_setup in (("no_obstacle", "free"), ("obstacle", "obs")):
+                    for metric in ("c", "m"):
+                        key = f"metrics.{prefix}{metric}_{short_mode}_{short_setup}"
+                        assert run[key] == pytest.approx(block[mode][setup][metric]), (v, key)
+        single = timing[(timing.planner == v) & (timing.kind == "single")].median_ms.iloc[0]
+        assert run["metrics.ms_tm"] == pytest.approx(single, rel=1e-3)  # the CSV keeps 4 digits
+        phases = children[children["tags.mlflow.parentRunId"] == run["run_id"]]
+        assert sorted(phases["tags.mlflow.runName"]) == sorted(
+            f"{v} · {p}" for p in ("priors", "rectify", "supervised")
+        )
 
 
 # ---------------------------------------------------------------- second repro: nothing to do
