@@ -9,6 +9,7 @@ params.yaml only -- and the tests read what they left behind in the clone.
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import pytest
@@ -252,7 +253,8 @@ def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> Non
                 for setup, short_setup in (("no_obstacle", "free"), ("obstacle", "obs")):
                     for metric in ("c", "m"):
                         key = f"metrics.{prefix}{metric}_{short_mode}_{short_setup}"
-                        assert run[key] == pytest.approx(block[mode][setup][metric]), (v, key)
+                        want = block[mode][setup][metric]  # NaN (not logged) if nothing was planned
+                        assert run.get(key, math.nan) == pytest.approx(want, nan_ok=True), (v, key)
         single = timing[(timing.planner == v) & (timing.kind == "single")].median_ms.iloc[0]
         assert run["metrics.ms_tm"] == pytest.approx(single, rel=1e-3)  # the CSV keeps 4 digits
         phases = children[children["tags.mlflow.parentRunId"] == run["run_id"]]
