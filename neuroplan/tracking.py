@@ -108,10 +108,10 @@ class Run:
     ``run.log_metrics`` can be passed directly.
     """
 
-    def __init__(self, client: Any = None, run_id: str | None = None, parent: Run | None = None) -> None:
+    def __init__(self, client: Any = None, run_id: str | None = None) -> None:
         self._client = client
         self.run_id = run_id
-        self.parent = parent  # the variant run of a phase run (start_phase_run), else None
+        self.parent: Run | None = None  # a phase run's variant run (start_phase_run)
         self._warned = False
         self._gone = False  # set once the store stopped answering (see _safe)
 
@@ -462,10 +462,11 @@ def start_phase_run(
         "phase": phase,
         INIT_TAG: init_sha256,
     }
-    child = _new_run(client, experiment_id, tags, stage)
-    child.parent = parent
-    with _lifecycle(client, parent, terminate=True), _lifecycle(client, child, terminate=True):
-        yield child
+    with _lifecycle(client, parent, terminate=True):  # also when the child cannot be created
+        child = _new_run(client, experiment_id, tags, stage)
+        child.parent = parent
+        with _lifecycle(client, child, terminate=True):
+            yield child
 
 
 @contextlib.contextmanager
@@ -505,13 +506,11 @@ def log_to_model_run(
         parent = _new_run(client, experiment_id, _variant_tags(base, name), stage)
     parent.set_tags({f"{stage}.params_hash": params_hash, f"{stage}.git_commit": git_commit})
     name = f"{variant} · {stage}"
-    child = (
-        _new_run(client, experiment_id, _child_tags(base, parent, EVALUATION_RUN, name), stage)
-        if detail
-        else Run()
-    )
-    with _lifecycle(client, parent, terminate=not found), _lifecycle(client, child, terminate=detail):
-        yield parent, child
+    with _lifecycle(client, parent, terminate=not found):
+        tags = _child_tags(base, parent, EVALUATION_RUN, name)
+        child = _new_run(client, experiment_id, tags, stage) if detail else Run()
+        with _lifecycle(client, child, terminate=detail):
+            yield parent, child
 
 
 # Short metric names on a variant run (docs/TRACKING.md), so that ``mlflow ui`` compares the
