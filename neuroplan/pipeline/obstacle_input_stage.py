@@ -44,7 +44,7 @@ def obstacle_input_stage(
         f: _family_metrics(name, model, Path(tm_test_root) / f, scene_cfg, eval_cfg, ctx) for f in families
     }
     write_json(metrics_path, metrics)
-    with ctx.variant_run("obstacle_input", name) as run:
+    with ctx.model_run("obstacle_input", name, Path(model_dir) / CHECKPOINT) as (_, run):
         run.log_metrics(
             {
                 f"{f}/{c}/{k}": v
