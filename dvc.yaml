@@ -404,6 +404,7 @@ stages:
         - variants.${key}.n_gru
         - variants.${key}.d_gru
         - variants.${key}.supervised_epochs
+        - scene
       outs:
         - ${paths.tm}/${key}/supervised
       plots:
@@ -464,6 +465,7 @@ stages:
         - tm.eval_queries
         - tm.priors
         - variants.${key}.prior_epochs
+        - scene
       outs:
         - ${paths.tm}/${key}/priors
       plots:
@@ -510,6 +512,7 @@ stages:
         - ${paths.tm_test}
       params:
         - tm
+        - scene
         - variants.${key}
       outs:
         - ${paths.tm}/${key}/final

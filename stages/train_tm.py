@@ -20,12 +20,13 @@ if __name__ == "__main__":
     stage_main(
         __doc__,
         ["d3", "tm_test", "out", "history"],
-        ["tm"],
+        ["tm", "scene"],
         lambda p, a, ctx: train_tm_stage(
             a.phase,
             a.variant,
             p.tm,
             p.variants[a.variant],
+            p.scene,
             a.d3,
             a.tm_test,
             None if a.init == "none" else Path(a.init),

@@ -1,19 +1,15 @@
 """Batch planning with a trained trajectory model (SPEC §8): query Parquet in, plan Parquet out.
 
-:func:`plan_queries` reads and validates a query file (:mod:`neuroplan.inference.queries`), builds each
-query's start state ``s_0`` and goal state ``s_T`` (29) with the codec, using a
-:class:`neuroplan.sim.Scene` for FK and -- where a query gives no ``theta_goal`` -- IK of the
-magnet-down pose just above the cube, runs the TM in batches and writes one row per predicted
-waypoint (:data:`PLAN_SCHEMA`, long format) atomically. Formats and errors: ``docs/PLANNING.md``.
-
-pybullet stays under :mod:`neuroplan.sim`: the scene is imported inside the functions that need it.
+:func:`plan_queries` reads and validates a query file (:mod:`neuroplan.inference.queries`), plans
+it with :class:`neuroplan.planner.Planner` (FK/IK of the queries, the TM in batches, with
+``verify`` the hybrid planner) and writes one row per waypoint (:data:`PLAN_SCHEMA`, long format)
+atomically. Formats and errors: ``docs/PLANNING.md``.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -21,14 +17,12 @@ import pyarrow.parquet as pq
 from rich.progress import Progress
 
 from neuroplan.artifacts import atomic_write
-from neuroplan.codec import STATE, encode_state
 from neuroplan.config import PlannerConfig, SceneConfig, to_dict
 from neuroplan.errors import ArtifactError, NeuroplanError
-from neuroplan.evaluation.hybrid import CHECKER_MODE
-from neuroplan.inference.queries import QueryBatch, read_queries
-
-if TYPE_CHECKING:
-    from neuroplan.sim import Scene
+from neuroplan.inference.queries import read_queries
+from neuroplan.planner import UNVERIFIED, Plan
+from neuroplan.planning.hybrid import HYBRID_STATUSES, SOLVED_BY
+from neuroplan.planning.scene_check import CHECKER_MODE
 
 PLAN_SCHEMA_VERSION = 2  # 2: status and solved_by columns (neuroplan plan --verify)
 PLAN_KIND = "neuroplan-plans"
@@ -44,56 +38,6 @@ PLAN_SCHEMA = pa.schema(
         pa.field("solved_by", pa.string(), nullable=True),
     ]
 )
-UNVERIFIED = "unverified"  # status of every row of a plan file written without --verify
-
-
-def query_states(
-    scene: Scene, batch: QueryBatch, progress: bool = False
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(s0 (N, 29), sT (N, 29), theta_goal (N, 7))`` of validated queries.
-
-    ``s_0``: ``theta_start`` with its FK, magnet off. ``s_T``: :meth:`Scene.goal_state` (``theta_goal``
-    with its FK, magnet on, cube at its pose). A given ``theta_goal`` must put the EE point within
-    ``magnet_radius`` of the cube centre; a missing one is solved by
-    :func:`neuroplan.sim.sampling.goal_configuration`.
-    """
-    from neuroplan.sim import Setup
-    from neuroplan.sim.sampling import goal_configuration
-
-    n = len(batch)
-    s0, sT, theta_goal = np.empty((n, 29)), np.empty((n, 29)), np.empty((n, 7))
-    radius = scene.cfg.magnet_radius
-    with Progress(disable=not progress, transient=True) as bar:
-        task = bar.add_task("query states (FK/IK)", total=n)
-        for i in range(n):
-            obs_xyz = batch.obstacle_xyz[i] if batch.has_obstacle[i] else None
-            obs_q = batch.obstacle_quat[i] if batch.has_obstacle[i] else None
-            if batch.has_theta_goal[i]:
-                tg = batch.theta_goal[i]
-                ee, _ = scene.fk(tg)
-                dist = float(np.linalg.norm(ee - batch.goal_xyz[i]))
-                if dist > radius:
-                    raise ArtifactError(
-                        f"{batch.where(i)}: theta_goal puts the end effector {dist:.3f} m from the cube "
-                        f"centre (more than magnet_radius {radius:g} m); fix it or leave it null to use IK"
-                    )
-            else:
-                tg = goal_configuration(scene, batch.goal_xyz[i])
-                if tg is None:
-                    raise ArtifactError(
-                        f"{batch.where(i)}: IK found no magnet-down configuration above goal_xyz "
-                        f"{np.round(batch.goal_xyz[i], 4).tolist()}; move the cube within reach or give "
-                        "theta_goal"
-                    )
-            ef_xyz, ef_q = scene.fk(batch.theta_start[i])
-            s0[i] = encode_state(
-                batch.theta_start[i], 0.0, ef_xyz, ef_q, batch.goal_xyz[i], batch.goal_quat[i], obs_xyz, obs_q
-            )
-            setup = Setup(batch.theta_start[i], batch.goal_xyz[i], batch.goal_quat[i], obs_xyz, obs_q, tg)
-            sT[i] = scene.goal_state(setup)
-            theta_goal[i] = tg
-            bar.advance(task)
-    return s0, sT, theta_goal
 
 
 def rows_table(
@@ -125,23 +69,6 @@ def rows_table(
     return pa.Table.from_arrays(cols, schema=PLAN_SCHEMA.with_metadata(meta))
 
 
-def plans_table(query_id: np.ndarray, pred: np.ndarray, metadata: dict) -> pa.Table:
-    """Long-format plan table (PLAN_SCHEMA) from ``pred`` (N, T-1, 29) (mgt as probability), every
-    row ``status`` "unverified" (the TM's raw prediction)."""
-    n, k, _ = pred.shape
-    flat = pred.reshape(n * k, pred.shape[-1])
-    return rows_table(
-        np.repeat(np.asarray(query_id, np.int64), k),
-        np.tile(np.arange(k, dtype=np.int32), n),
-        flat[:, STATE["theta"].slice],
-        flat[:, STATE["ef_xyz"].slice],
-        flat[:, STATE["mgt"].start],
-        [UNVERIFIED] * (n * k),
-        [None] * (n * k),
-        metadata,
-    )
-
-
 def plan_metadata(path: str | Path) -> dict:
     """The ``neuroplan`` metadata of a plan file (model, model_config, n_timesteps, ...)."""
     path = Path(path)
@@ -150,18 +77,6 @@ def plan_metadata(path: str | Path) -> dict:
         return json.loads(raw[METADATA_KEY])
     except Exception:
         raise ArtifactError(f"{path}: not a neuroplan plan file (no readable metadata)") from None
-
-
-VERIFIED_STATUSES = (
-    "ok_proposal",
-    "ok_repaired",
-    "ok_rrt",
-    "invalid_start",
-    "invalid_goal",
-    "timeout",
-    "failed",
-)
-SOLVED_BY = ("proposal", "repair", "rrt")
 
 
 def _row_problem(status: str, by: str | None, theta: np.ndarray, allowed: tuple[str, ...]) -> str | None:
@@ -173,7 +88,7 @@ def _row_problem(status: str, by: str | None, theta: np.ndarray, allowed: tuple[
         return f"solved_by {by!r} does not fit status {status!r}"
     if ok and not np.all(np.isfinite(theta)):
         return "a solved query's row holds NaN/inf"
-    if status in VERIFIED_STATUSES and not ok and not np.all(np.isnan(theta)):
+    if status in HYBRID_STATUSES and not ok and not np.all(np.isnan(theta)):
         return "a failed query's row holds a configuration; it must be NaN"
     return None
 
@@ -195,7 +110,7 @@ def read_plans(path: str | Path) -> pa.Table:
     status = np.asarray(table["status"].to_pylist(), dtype=object)
     solved = np.asarray(table["solved_by"].to_pylist(), dtype=object)
     theta = np.asarray(table["theta"].to_pylist(), dtype=np.float64).reshape(-1, 7)
-    allowed = VERIFIED_STATUSES if meta.get("verified") else (UNVERIFIED,)
+    allowed = HYBRID_STATUSES if meta.get("verified") else (UNVERIFIED,)
     for i in range(len(status)):
         problem = _row_problem(str(status[i]), solved[i], theta[i], allowed)
         if problem:
@@ -203,19 +118,21 @@ def read_plans(path: str | Path) -> pa.Table:
     return table
 
 
-def _predict(model, s0: np.ndarray, sT: np.ndarray, batch_size: int, progress: bool) -> np.ndarray:
-    """(N, T-1, 29) TM plans of (N, 29) queries in batches of ``batch_size``."""
-    from neuroplan.models.tm_inference import plan
-
-    n = len(s0)
-    pred = np.empty((n, model.n_timesteps, 29))
-    with Progress(disable=not progress, transient=True) as bar:
-        task = bar.add_task("planning", total=n)
-        for start in range(0, n, batch_size):
-            stop = min(start + batch_size, n)
-            pred[start:stop] = plan(model, s0[start:stop], sT[start:stop])
-            bar.advance(task, stop - start)
-    return pred
+def _rows(query_id: np.ndarray, plans: list[Plan]) -> tuple:
+    """:func:`rows_table`'s row arrays from one plan per query: a solved or unverified plan's rows,
+    one NaN row for a failed one."""
+    nan = (np.full((1, 7), np.nan), np.full((1, 3), np.nan), np.full(1, np.nan))
+    parts = [(p.path, p.ef_xyz, p.mgt) if p.ok else nan for p in plans]
+    k = [len(part[0]) for part in parts]
+    return (
+        np.repeat(np.asarray(query_id, np.int64), k),
+        np.concatenate([np.arange(m, dtype=np.int32) for m in k]) if k else np.zeros(0, np.int32),
+        np.concatenate([part[0] for part in parts]) if k else np.zeros((0, 7)),
+        np.concatenate([part[1] for part in parts]) if k else np.zeros((0, 3)),
+        np.concatenate([part[2] for part in parts]) if k else np.zeros(0),
+        [p.status for p, m in zip(plans, k, strict=True) for _ in range(m)],
+        [p.solved_by for p, m in zip(plans, k, strict=True) for _ in range(m)],
+    )
 
 
 def plan_queries(
@@ -231,69 +148,64 @@ def plan_queries(
 ) -> int:
     """Plan every query of ``queries_path`` with the TM at ``model_path``; write ``out_path``.
 
-    ``scene_cfg``: the scene the model was trained in (FK/IK use its magnet tool and cube size);
-    default :class:`SceneConfig` (the default profile). ``device``: torch device for the TM
-    (default CPU). ``verify``: run each TM plan through the verified hybrid planner with this
-    RRT-Connect config and ``budget`` s per query (:mod:`neuroplan.inference.verify`). Returns the
+    A file front end to :class:`neuroplan.planner.Planner` (which does the planning).
+    ``scene_cfg``: must equal the scene the checkpoint records; needed for a checkpoint that records
+    none. ``device``: torch device for the TM (default CPU). ``verify``: run each TM plan through
+    the verified hybrid planner with this RRT-Connect config and ``budget`` s per query. Returns the
     number of queries planned. Every user error is a one-line :class:`NeuroplanError` /
     :class:`ArtifactError`; nothing is written unless all queries are valid.
     """
-    from neuroplan.models.tm_inference import load_tm
-    from neuroplan.sim import Scene
+    from neuroplan.planner import Planner
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise NeuroplanError(f"batch size must be a positive integer, got {batch_size!r}")
     model_path, queries_path, out_path = Path(model_path), Path(queries_path), Path(out_path)
-    scene_cfg = scene_cfg or SceneConfig()
-    model = load_tm(model_path)
-    if device is not None:
-        model.to(device)
-    with Scene(scene_cfg) as scene:
-        batch = read_queries(queries_path, scene.lower, scene.upper)
-        s0, sT, theta_goal = query_states(scene, batch, progress)
-        n, k = len(batch), model.n_timesteps
-        pred = _predict(model, s0, sT, batch_size, progress)
-        if not np.all(np.isfinite(pred)):
-            raise ArtifactError(
-                f"{model_path}: the model produced non-finite plans; the checkpoint is broken"
-            )
-        if verify is not None:
-            from neuroplan.inference.verify import verified_rows
-
-            rows = verified_rows(
-                scene, batch, theta_goal, pred[..., STATE["theta"].slice], verify, budget, 0, progress
-            )
+    with Planner.load(model_path, scene_cfg, verify, budget, device, batch_size, warm_up=False) as planner:
+        batch = read_queries(queries_path, planner.scene.lower, planner.scene.upper)
+        plans: list[Plan] = []
+        with Progress(disable=not progress, transient=True) as bar:
+            task = bar.add_task("planning" + (" and verifying" if verify else ""), total=len(batch))
+            for k in range(0, len(batch), batch_size):
+                chunk = slice(k, k + batch_size)
+                plans += planner.plan(
+                    batch.theta_start[chunk],
+                    batch.goal_xyz[chunk],
+                    batch.goal_quat[chunk],
+                    (batch.obstacle_xyz[chunk], batch.obstacle_quat[chunk]),
+                    theta_goal=batch.theta_goal[chunk],
+                    verify=verify is not None,
+                    seed=k,
+                    where=lambda i, k=k: batch.where(k + i),
+                )
+                bar.advance(task, len(batch.query_id[chunk]))
+        model_config, scene_dict = planner.model.config(), to_dict(planner.scene_cfg)
     metadata = {
         "schema_version": PLAN_SCHEMA_VERSION,
         "kind": PLAN_KIND,
         "model": str(model_path),
-        "model_config": model.config(),
-        "n_timesteps": k,
-        "n_queries": n,
+        "model_config": model_config,
+        "n_timesteps": model_config["n_timesteps"],
+        "n_queries": len(batch),
         "queries": str(queries_path),
-        "scene_config": to_dict(scene_cfg),
+        "scene_config": scene_dict,
         "verified": verify is not None,
     }
-    if verify is None:
-        table = plans_table(batch.query_id, pred, metadata)
-    else:
+    if verify is not None:
         metadata |= {"planner_config": to_dict(verify), "budget_s": budget, "checker": CHECKER_MODE}
-        table = rows_table(*rows.arrays(), rows.status, rows.solved_by, metadata)
+    table = rows_table(*_rows(batch.query_id, plans), metadata)
     atomic_write(
         out_path,
         lambda tmp: pq.write_table(
             table, tmp, compression="zstd", use_dictionary=False, write_statistics=False
         ),
     )
-    return n
+    return len(batch)
 
 
 __all__ = [
     "PLAN_SCHEMA",
     "plan_metadata",
     "plan_queries",
-    "plans_table",
-    "query_states",
     "read_plans",
     "rows_table",
 ]

@@ -12,11 +12,23 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from neuroplan.config import TMConfig, VariantConfig
-from neuroplan.models.checkpoint import load_checkpoint, save_checkpoint
+from neuroplan.config import SceneConfig, TMConfig, VariantConfig, build, params_hash, to_dict
+from neuroplan.errors import ArtifactError
+from neuroplan.models.checkpoint import (
+    first_difference,
+    load_checkpoint,
+    lookup,
+    read_checkpoint,
+    save_checkpoint,
+)
 from neuroplan.models.tm import TrajectoryModel
 
 TM_KIND = "tm"
+# Keys of a TM checkpoint's extras: the scene it was trained in (its FK, tool and cube sizes are
+# what the model learnt) and the training run's params hash (provenance).
+SCENE_KEY = "scene_config"
+SCENE_HASH_KEY = "scene_hash"
+PARAMS_HASH_KEY = "params_hash"
 
 
 def tm_model_config(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
@@ -45,9 +57,45 @@ def load_tm(
     return model.to(device) if device is not None else model
 
 
-def save_tm(path: str | Path, model: TrajectoryModel, extra: dict | None = None) -> None:
-    """Write ``model`` as a self-contained ``kind="tm"`` checkpoint."""
-    save_checkpoint(path, model, TM_KIND, model.config(), extra or {})
+def save_tm(
+    path: str | Path,
+    model: TrajectoryModel,
+    extra: dict | None = None,
+    *,
+    scene: SceneConfig,
+    run_hash: str = "",
+) -> None:
+    """Write ``model`` as a self-contained ``kind="tm"`` checkpoint that records ``scene`` (the scene
+    it was trained in) and ``run_hash`` (the training run's params hash)."""
+    meta = {SCENE_KEY: to_dict(scene), SCENE_HASH_KEY: params_hash(scene), PARAMS_HASH_KEY: run_hash}
+    save_checkpoint(path, model, TM_KIND, model.config(), {**(extra or {}), **meta})
+
+
+def tm_scene(path: str | Path, scene: SceneConfig | None = None) -> SceneConfig:
+    """The scene to plan with the TM at ``path``: the one its checkpoint records.
+
+    ``scene``: the caller's scene; must equal the recorded one (else a one-line ``ArtifactError``
+    naming the first differing key). A checkpoint written before checkpoints recorded their scene
+    needs ``scene`` (docs/DECISIONS.md).
+    """
+    path = Path(path)
+    stored = read_checkpoint(path)["extra"].get(SCENE_KEY)
+    if stored is None:
+        if scene is None:
+            raise ArtifactError(
+                f"{path}: the checkpoint does not record the scene it was trained in (written before "
+                "checkpoints did); pass that scene (Planner.load(..., scene=...); neuroplan plan --params)"
+            )
+        return scene
+    if scene is not None:
+        key = first_difference(stored, to_dict(scene))
+        if key is not None:
+            raise ArtifactError(
+                f"{path}: the model was trained in a scene with {key}={lookup(stored, key)!r}, not "
+                f"{lookup(to_dict(scene), key)!r}; plan in its own scene (leave the scene out, or use the "
+                "params it was trained with)"
+            )
+    return build(SceneConfig, stored, "scene")
 
 
 @torch.no_grad()
@@ -71,4 +119,4 @@ def plan(
     return out.cpu().numpy().astype(np.float64) if as_numpy else out
 
 
-__all__ = ["TM_KIND", "load_tm", "plan", "save_tm", "tm_model_config"]
+__all__ = ["TM_KIND", "load_tm", "plan", "save_tm", "tm_model_config", "tm_scene"]

@@ -46,8 +46,9 @@ def code_closure(root: Path, script: Path) -> set[Path]:
         seen.add(path)
         for module in _imported_modules(path):
             parts = module.split(".")
-            # Importing a.b.c runs a/__init__, a/b/__init__ too.
-            for k in range(1, len(parts) + 1):
+            # Importing a.b.c runs a/__init__, a/b/__init__ too -- but not the root package's
+            # lazy re-exports (neuroplan/__init__.py imports the Planner only when asked for it).
+            for k in range(2 if len(parts) > 1 else 1, len(parts) + 1):
                 found = _module_file(root, ".".join(parts[:k]))
                 if found is not None and found not in seen:
                     todo.append(found)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from neuroplan.artifacts import write_meta
-from neuroplan.config import TM_PHASES, TMConfig, VariantConfig, to_dict
+from neuroplan.config import TM_PHASES, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
 from neuroplan.names import CHECKPOINT
@@ -28,6 +28,7 @@ def train_tm_stage(
     name: str,
     tm_cfg: TMConfig,
     variant: VariantConfig,
+    scene: SceneConfig,
     d3_path: Path,
     tm_test_path: Path,
     init_dir: Path | None,
@@ -59,7 +60,8 @@ def train_tm_stage(
         eval_fn = tm_eval_fn(tm_test, tm_cfg.eval_queries, tm_cfg.eval_every, epochs)
         summary = train_tm_phase(
             phase, init, d3, fm, im, tm_cfg, variant, epochs, eval_fn, history, out_dir / CHECKPOINT,
-            step_offset=offset, progress=ctx.show_progress, device=ctx.device,
+            step_offset=offset, progress=ctx.show_progress, device=ctx.device, scene=scene,
+            run_hash=ctx.params_hash,
         )  # fmt: skip
         history.write(history_path)
         final = {k: v for k, v in summary.items() if isinstance(v, (int, float))}

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from neuroplan.config import TM_PHASES, TMConfig, TrainConfig, VariantConfig
+from neuroplan.config import TM_PHASES, SceneConfig, TMConfig, TrainConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import TrainingError
 from neuroplan.models.tm import TrajectoryModel
@@ -204,8 +204,13 @@ def train_tm_phase(
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
+    scene: SceneConfig | None = None,
+    run_hash: str = "",
 ) -> dict:
     """Run one training phase end to end and write the checkpoint to ``out_path`` (when given).
+
+    The checkpoint records ``scene`` (required with ``out_path``: the scene of the training data)
+    and ``run_hash`` (the run's params hash), so that planning can use the model's own scene.
 
     ``model_or_ckpt_in``: a model (trained in place), a checkpoint path, or ``None`` for a fresh model.
     With ``epochs == 0`` the input passes through unchanged (a fresh model if there is none), so every
@@ -217,12 +222,14 @@ def train_tm_phase(
         model = new_tm(tm_cfg, variant, d3)
     else:
         model = load_tm(model_or_ckpt_in, tm_cfg, variant)
+    if out_path is not None and scene is None:
+        raise TrainingError("train_tm_phase: writing a checkpoint needs the scene it was trained in (scene=)")
     summary = fit_tm_phase(
         phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_fn, on_metrics, step_offset, progress, device
     )
     if out_path is not None:
         extra = {"phase": phase, "epochs": epochs, "final_loss": summary["final_loss"]}
-        save_tm(out_path, model, extra)
+        save_tm(out_path, model, extra, scene=scene, run_hash=run_hash)
         summary["out_path"] = str(out_path)
     return summary
 

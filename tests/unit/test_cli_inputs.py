@@ -15,7 +15,7 @@ import yaml
 from typer.testing import CliRunner
 
 from neuroplan.cli import app
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import SceneConfig, TMConfig, VariantConfig
 from neuroplan.inference.queries import write_queries
 from neuroplan.models.tm_inference import save_tm
 from neuroplan.sim import sample_setup
@@ -35,7 +35,11 @@ def _one_error_line(result) -> str:
 @pytest.fixture(scope="module")
 def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("tm") / "model.pt"
-    save_tm(path, new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)))
+    save_tm(
+        path,
+        new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)),
+        scene=SceneConfig(),
+    )
     return path
 
 

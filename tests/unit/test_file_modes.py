@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from neuroplan.artifacts import write_text
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import SceneConfig, TMConfig, VariantConfig
 from neuroplan.models.tm_inference import save_tm
 from neuroplan.reporting.trajectory_figures import plot_trajectories
 from neuroplan.training.tm import new_tm
@@ -31,7 +31,11 @@ def _mode(path: Path) -> int:
 
 def test_checkpoint_mode(tmp_path: Path, umask_022: int) -> None:
     path = tmp_path / "model.pt"
-    save_tm(path, new_tm(TMConfig(n_timesteps=3, d_shared=4), VariantConfig(n_gru=1, d_gru=4)))
+    save_tm(
+        path,
+        new_tm(TMConfig(n_timesteps=3, d_shared=4), VariantConfig(n_gru=1, d_gru=4)),
+        scene=SceneConfig(),
+    )
     assert _mode(path) == umask_022
 
 

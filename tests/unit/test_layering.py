@@ -21,7 +21,9 @@ BASE = (
     "names",
     "executor",
 )  # importable from anywhere; import no layer
-TOP = {"tracking": "pipeline", "cli": "cli"}  # top-level modules that sit at a layer
+TOP = {"tracking": "pipeline", "planner": "models", "cli": "cli"}  # top-level modules that sit at a layer
+# The package root only re-exports the Planner facade, on first attribute access (neuroplan/__init__.py).
+ROOT_EXPORTS = {"neuroplan.planner", "neuroplan"}
 
 
 def layer_of(module: str) -> int:
@@ -54,6 +56,9 @@ def violations() -> list[str]:
     for path in sorted(PACKAGE.rglob("*.py")):
         name = module_name(path)
         own = layer_of(name)
+        if name == "neuroplan":
+            bad += [f"{name} -> {imp}" for imp in sorted(imports_of(path) - ROOT_EXPORTS)]
+            continue
         for imp in sorted(imports_of(path)):
             dep = layer_of(imp)
             if dep > own or (own == -1 and dep != -1):

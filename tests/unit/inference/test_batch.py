@@ -18,7 +18,7 @@ from neuroplan.codec import STATE
 from neuroplan.config import Params, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import trajectories_table, write_part
 from neuroplan.errors import ArtifactError, NeuroplanError
-from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries, query_states
+from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries
 from neuroplan.inference.queries import (
     QUERY_SCHEMA,
     make_queries_from_dataset,
@@ -27,6 +27,7 @@ from neuroplan.inference.queries import (
     write_queries,
 )
 from neuroplan.models.tm_inference import save_tm
+from neuroplan.planner import query_states
 from neuroplan.sim import Scene, sample_setup
 from neuroplan.training.tm import new_tm
 
@@ -59,7 +60,11 @@ def rows(setups: list) -> list[dict]:
 @pytest.fixture(scope="module")
 def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("tm") / "model.pt"
-    save_tm(path, new_tm(TMConfig(n_timesteps=N_TIMESTEPS, d_shared=8), VariantConfig(n_gru=1, d_gru=8)))
+    save_tm(
+        path,
+        new_tm(TMConfig(n_timesteps=N_TIMESTEPS, d_shared=8), VariantConfig(n_gru=1, d_gru=8)),
+        scene=SceneConfig(),
+    )
     return path
 
 
@@ -108,7 +113,8 @@ def test_plan_queries(model_path: Path, query_path: Path, rows: list[dict], tmp_
 
 def test_query_states(scene: Scene, query_path: Path, setups: list) -> None:
     batch = read_queries(query_path, scene.lower, scene.upper)
-    s0, sT, theta_goal = query_states(scene, batch)
+    cols = (batch.theta_start, batch.goal_xyz, batch.goal_quat, batch.obstacle_xyz, batch.obstacle_quat)
+    s0, sT, theta_goal = query_states(scene, *cols, batch.theta_goal, batch.where)
     for i, setup in enumerate(setups):
         scene.load_setup(setup)
         np.testing.assert_allclose(s0[i], scene.state(), atol=1e-9)

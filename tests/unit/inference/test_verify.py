@@ -57,7 +57,11 @@ def setups(scene: Scene) -> list[Setup]:
 def verified(tmp_path_factory: pytest.TempPathFactory, scene: Scene, setups: list[Setup]) -> Path:
     root = tmp_path_factory.mktemp("verify")
     model = root / "model.pt"
-    save_tm(model, new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)))
+    save_tm(
+        model,
+        new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)),
+        scene=SceneConfig(),
+    )
     rows = [_row(10 + i, x) for i, x in enumerate(setups)]
     rows.append(_row(99, *_inside_start(scene)))
     write_queries(root / "q.parquet", rows)

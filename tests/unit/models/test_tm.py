@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from neuroplan.codec import OBSTACLE_SLICE, QUAT_HEADS, STATE
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import SceneConfig, TMConfig, VariantConfig
 from neuroplan.models.tm import TrajectoryModel
 from neuroplan.models.tm_inference import load_tm, plan, save_tm
 
@@ -60,7 +60,7 @@ def test_normalisation_is_stored_and_checkpoint_round_trips(tmp_path) -> None:
     model.set_normalisation(s0.numpy(), sT.numpy())
     assert "in_norm.mean" in model.state_dict() and "in_norm.std" in model.state_dict()
     path = tmp_path / "tm.pt"
-    save_tm(path, model, {"phase": "rectify"})
+    save_tm(path, model, {"phase": "rectify"}, scene=SceneConfig())
     tm_cfg = TMConfig(n_timesteps=7, d_shared=8)
     loaded = load_tm(path, tm_cfg, VariantConfig(n_gru=2, d_gru=16))
     torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
@@ -108,7 +108,7 @@ def test_obstacle_matrix_input_is_the_box_rotation_and_round_trips(tmp_path) -> 
     model = TrajectoryModel(1, 8, 8, 5, obstacle_matrix=1)
     model.set_normalisation(s0.numpy(), sT.numpy())
     assert model.in_norm.mean.shape == (67,)
-    save_tm(tmp_path / "m.pt", model)
+    save_tm(tmp_path / "m.pt", model, scene=SceneConfig())
     cfg = TMConfig(n_timesteps=5, d_shared=8, obstacle_input="matrix")
     loaded = load_tm(tmp_path / "m.pt", cfg, VariantConfig(n_gru=1, d_gru=8))
     torch.testing.assert_close(loaded(s0, sT), model.eval()(s0, sT))
@@ -131,7 +131,7 @@ def test_plain_output_predicts_theta_itself_inside_the_limits_and_round_trips(tm
     g = STATE["g_xyz"].slice
     assert (out[..., g] - s0[:, None, g]).abs().max() < 0.1  # the scene heads still copy s_0
     model.set_normalisation(s0.numpy(), sT.numpy())
-    save_tm(tmp_path / "m.pt", model)
+    save_tm(tmp_path / "m.pt", model, scene=SceneConfig())
     loaded = load_tm(
         tmp_path / "m.pt",
         TMConfig(n_timesteps=5, d_shared=8, output="plain"),

@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from neuroplan.codec import OBSTACLE_SLICE, REDUCED_INDEX, STATE, encode_state
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import SceneConfig, TMConfig, VariantConfig
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import TrainingError
 from neuroplan.evaluation.geometric import tm_eval_fn
@@ -70,6 +70,7 @@ def toy_d3(n: int = 24, seed: int = 0) -> Trajectories:
 
 
 # keep_best off: these tests follow the training loss to the last epoch.
+SCENE = SceneConfig()
 TM_CFG = TMConfig(
     n_timesteps=8, d_shared=16, lr=3e-3, batch_size=8, eval_every=2, eval_queries=6, keep_best=False
 )
@@ -123,13 +124,19 @@ def test_each_phase_lowers_its_loss(phase: str) -> None:
 def test_phases_chain_through_checkpoints_and_zero_epochs_pass_through(tmp_path) -> None:
     d3 = toy_d3(12)
     p0 = tmp_path / "supervised.pt"
-    s = train_tm_phase("supervised", None, d3, None, None, TM_CFG, VARIANT, 0, None, None, p0, progress=False)
+    s = train_tm_phase(
+        "supervised", None, d3, None, None, TM_CFG, VARIANT, 0, None, None, p0, progress=False, scene=SCENE
+    )
     assert s["epochs"] == 0 and p0.is_file()
     fresh = load_tm(p0, TM_CFG, VARIANT)
     p1 = tmp_path / "rectify.pt"
-    train_tm_phase("rectify", p0, d3, ToyFM(), ToyIM(), TM_CFG, VARIANT, 2, None, None, p1, progress=False)
+    train_tm_phase(
+        "rectify", p0, d3, ToyFM(), ToyIM(), TM_CFG, VARIANT, 2, None, None, p1, progress=False, scene=SCENE
+    )
     p2 = tmp_path / "passthrough.pt"
-    train_tm_phase("priors", p1, d3, None, None, TM_CFG, VARIANT, 0, None, None, p2, progress=False)
+    train_tm_phase(
+        "priors", p1, d3, None, None, TM_CFG, VARIANT, 0, None, None, p2, progress=False, scene=SCENE
+    )
     s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
     a, b = load_tm(p1)(s0, sT), load_tm(p2)(s0, sT)
     torch.testing.assert_close(a, b)

@@ -1,0 +1,174 @@
+"""The verified hybrid planner on a simulator setup (SPEC §11): its checker and the scene wiring.
+
+:func:`neuroplan.planning.hybrid.plan_hybrid` knows neither the simulator nor the models; this
+module gives it a checker for a :class:`~neuroplan.sim.Setup` loaded into a
+:class:`~neuroplan.sim.Scene` (passed in; this module imports no pybullet).
+
+**What a configuration must satisfy** (:func:`setup_validity`), in this order (cheapest first):
+
+1. **joint limits** -- inside the URDF limits (``codec.THETA_LOWER`` / ``THETA_UPPER``);
+2. **box** -- robot-box distance (PyBullet's, magnet included) greater than ``scene.clearance``
+   (2 cm on the default profile), decided *tiered*: the collision spheres accept what is surely
+   clear, reject what is surely too close, and PyBullet decides only the rest, so the verdicts are
+   exactly PyBullet's. Near a start or goal that is itself closer than the clearance (but not in
+   contact) the required distance narrows, as a funnel, to that end's own distance (less
+   ``END_SLACK``), growing ``END_SLOPE`` m per rad of joint distance (max-norm) back to the
+   clearance: the plan leaves the end, then keeps the clearance;
+3. **table** -- every moving collision sphere above the table plane
+   (``SphereChecker.table_validity``; the spheres hold the robot, so no table contact);
+4. **self** -- no two non-adjacent links in contact (``Scene.self_contact``: a sphere
+   certificate, PyBullet where it cannot tell).
+
+The cube is not checked (the goal configuration sits just above it by construction). An end that
+fails 1, 3 or 4, or touches the box (distance <= 0), is ``invalid_start`` / ``invalid_goal``.
+Setups without an obstacle skip step 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
+from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.planning.hybrid import HybridResult, plan_hybrid
+from neuroplan.planning.rrt import plan_rrt_connect
+from neuroplan.planning.smoothing import shortcut, time_parameterise
+from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
+
+if TYPE_CHECKING:  # no pybullet import at module level
+    from neuroplan.sim import Scene, Setup
+
+CHECKER_MODE = "tiered"  # box verdicts exactly PyBullet's at the clearance (module docstring); in plan files
+END_SLOPE = 0.15  # m per rad: how fast the required box distance grows back from an end inside the clearance
+END_SLACK = 1e-4  # m: an end inside the clearance stays strictly valid under its own funnel
+
+
+@dataclass(frozen=True)
+class HybridPlan:
+    """One hybrid query on a setup: the executable waypoints (None when it failed) and its record."""
+
+    waypoints: np.ndarray | None  # (L, 7) time-parameterised, |dtheta| <= dq_max per joint per step
+    result: HybridResult
+
+    def record(self) -> dict[str, object]:
+        """Per-episode columns: hybrid_status, hybrid_solved_by, hybrid_time_s, hybrid_repaired."""
+        return {
+            "hybrid_status": self.result.status,
+            "hybrid_solved_by": self.result.solved_by or "",
+            "hybrid_time_s": float(self.result.times.get("total", float("nan"))),
+            "hybrid_repaired": int(self.result.repaired),
+        }
+
+
+class HybridPlanner:
+    """``plan(scene, setup, proposal, seed)`` with one sphere checker reused across setups."""
+
+    def __init__(self, scene_cfg: SceneConfig, planner_cfg: PlannerConfig, budget: float) -> None:
+        self.scene_cfg = scene_cfg
+        self.planner_cfg = planner_cfg
+        self.budget = budget
+        self.checker = SphereChecker(scene_cfg, scene_cfg.clearance)
+
+    def solve(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridResult:
+        """``proposal`` (K, 7) θ waypoints between ``setup.theta0`` and ``setup.theta_goal``; the
+        verified path (no time parameterisation)."""
+        return plan_hybrid(
+            setup.theta0,
+            setup.theta_goal,
+            np.asarray(proposal, dtype=np.float64),
+            setup_validity(self.checker, scene, setup),
+            self.planner_cfg,
+            seed,
+            THETA_LOWER,
+            THETA_UPPER,
+            self.budget,
+        )
+
+    def plan(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridPlan:
+        """:meth:`solve`, its path time-parameterised for the executor (``scene_cfg.dq_max``)."""
+        res = self.solve(scene, setup, proposal, seed)
+        waypoints = time_parameterise(res.path, self.scene_cfg.dq_max) if res.ok else None
+        return HybridPlan(waypoints, res)
+
+    def close(self) -> None:
+        self.checker.close()
+
+
+def _box_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> ValidityBatch:
+    """Step 2 of the module docstring for ``setup`` (loaded into ``scene``), joint limits included."""
+    if setup.obstacle_xyz is None:
+        return checker.validity(None, None)
+    clearance = scene.cfg.clearance
+    ends = np.stack([setup.theta0, setup.theta_goal]).astype(np.float64)  # (2, 7)
+    d_end = np.array([scene.obstacle_distance(q) for q in ends])  # (2,) PyBullet's
+    if np.all(d_end > clearance):
+        return checker.tiered_validity(setup.obstacle_xyz, setup.obstacle_quat, scene.clear_of_obstacle)
+    funnel = np.minimum(d_end - END_SLACK, clearance)  # (2,) an end in contact keeps d <= 0: invalid
+    box_xyz, box_quat = setup.obstacle_xyz, setup.obstacle_quat
+
+    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+        far = np.abs(thetas[None] - ends[:, None]).max(axis=2)  # (2, N) rad
+        need = np.clip((funnel[:, None] + END_SLOPE * far).min(axis=0), 0.0, clearance)  # (N,) m
+        ok = np.all((thetas >= THETA_LOWER) & (thetas <= THETA_UPPER), axis=1)
+        lower, upper = checker.bounds(thetas, box_xyz, box_quat)
+        sure_ok, sure_bad = lower > need, upper <= need
+        for i in np.flatnonzero(ok & ~sure_ok & ~sure_bad):
+            sure_ok[i] = scene.obstacle_distance(thetas[i]) > need[i]
+        return ok & sure_ok
+
+    return is_valid_batch
+
+
+def setup_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> ValidityBatch:
+    """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for ``setup``, which this loads into ``scene``:
+    joint limits, box, table and self contact (module docstring), each asked only of the rows that
+    passed the cheaper ones."""
+    scene.load_setup(setup)
+    box = _box_validity(checker, scene, setup)
+    table = checker.table_validity()
+
+    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+        thetas = np.atleast_2d(thetas)
+        ok = box(thetas)
+        if ok.any():
+            ok[ok] = table(thetas[ok])
+        for i in np.flatnonzero(ok):
+            ok[i] = not scene.self_contact(thetas[i])
+        return ok
+
+    return is_valid_batch
+
+
+def sphere_rrt_waypoints(
+    checker: SphereChecker, scene: Scene, setup: Setup, cfg: PlannerConfig, seed: int
+) -> np.ndarray | None:
+    """RRT-Connect + shortcut + time parameterisation on :func:`setup_validity` (edges checked in one
+    batched call each): (L, 7) waypoints, or None on a timeout. The expert's pipeline with the fast
+    checker in place of PyBullet's per-state ``collision_free``."""
+    valid = setup_validity(checker, scene, setup)
+
+    def single(theta: np.ndarray) -> bool:
+        return bool(valid(np.asarray(theta, dtype=np.float64)[None])[0])
+
+    res = plan_rrt_connect(
+        setup.theta0, setup.theta_goal, single, cfg, seed, THETA_LOWER, THETA_UPPER, is_valid_batch=valid
+    )
+    if res.path is None:
+        return None
+    rng = np.random.default_rng(seed)
+    path = shortcut(res.path, single, cfg.edge_resolution, cfg.shortcut_iterations, rng, valid)
+    return time_parameterise(path, scene.cfg.dq_max)
+
+
+__all__ = [
+    "CHECKER_MODE",
+    "END_SLOPE",
+    "HybridPlan",
+    "HybridPlanner",
+    "setup_validity",
+    "sphere_rrt_waypoints",
+]
