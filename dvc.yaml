@@ -542,7 +542,6 @@ stages:
         - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
-        - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
         - neuroplan/executor.py
@@ -552,6 +551,7 @@ stages:
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
+        - neuroplan/planner
         - neuroplan/planning
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
@@ -610,7 +610,6 @@ stages:
         - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
-        - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/obstacle_input.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
@@ -622,6 +621,7 @@ stages:
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
         - neuroplan/pipeline/obstacle_input_stage.py
+        - neuroplan/planner
         - neuroplan/planning
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
@@ -669,7 +669,6 @@ stages:
       - neuroplan/evaluation/episodes.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
-      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/executor.py
@@ -679,6 +678,7 @@ stages:
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
+      - neuroplan/planner
       - neuroplan/planning
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
@@ -771,7 +771,6 @@ stages:
       - neuroplan/evaluation/episodes.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
-      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/evaluation/timing.py
@@ -783,6 +782,7 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
       - neuroplan/pipeline/unscreened_stage.py
+      - neuroplan/planner
       - neuroplan/planning
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
@@ -831,14 +831,15 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
-      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/timing.py
       - neuroplan/executor.py
       - neuroplan/models
+      - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/timing_stage.py
+      - neuroplan/planner
       - neuroplan/planning
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py

@@ -85,7 +85,7 @@ def _waypoints(
 def run_batch(item: tuple[EpisodeJob, list[EpisodeSpec]]) -> list[Any]:
     """Executor task: every episode of the batch in every mode, in order; (len * modes) Episodes."""
     from neuroplan.evaluation.execution import execute
-    from neuroplan.planning.scene_check import HybridPlanner
+    from neuroplan.planner.checker import HybridPlanner
     from neuroplan.sim import Scene, Setup
 
     job, specs = item

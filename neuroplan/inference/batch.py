@@ -21,8 +21,7 @@ from neuroplan.config import PlannerConfig, SceneConfig, to_dict
 from neuroplan.errors import ArtifactError, NeuroplanError
 from neuroplan.inference.queries import read_queries
 from neuroplan.planner import UNVERIFIED, Plan
-from neuroplan.planning.hybrid import HYBRID_STATUSES, SOLVED_BY
-from neuroplan.planning.scene_check import CHECKER_MODE
+from neuroplan.planner.checker import CHECKER_MODE, HYBRID_STATUSES, SOLVED_BY
 
 PLAN_SCHEMA_VERSION = 2  # 2: status and solved_by columns (neuroplan plan --verify)
 PLAN_KIND = "neuroplan-plans"

@@ -68,7 +68,7 @@ def _reason(exc: BaseException) -> str:
     return picked[:200]
 
 
-def lookup(d: Any, dotted: str) -> Any:
+def _lookup(d: Any, dotted: str) -> Any:
     for part in dotted.split("."):
         d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
     return d
@@ -148,8 +148,8 @@ def load_checkpoint(
         key = first_difference(stored, want)
         if key is not None:
             raise ArtifactError(
-                f"{path}: checkpoint was trained with {key}={lookup(stored, key)!r}, params say "
-                f"{lookup(want, key)!r}; retrain or restore the matching params"
+                f"{path}: checkpoint was trained with {key}={_lookup(stored, key)!r}, params say "
+                f"{_lookup(want, key)!r}; retrain or restore the matching params"
             )
     builder = build or BUILDERS.get(kind)
     if builder is None:

@@ -14,13 +14,7 @@ import torch
 
 from neuroplan.config import SceneConfig, TMConfig, VariantConfig, build, params_hash, to_dict
 from neuroplan.errors import ArtifactError
-from neuroplan.models.checkpoint import (
-    first_difference,
-    load_checkpoint,
-    lookup,
-    read_checkpoint,
-    save_checkpoint,
-)
+from neuroplan.models.checkpoint import first_difference, load_checkpoint, read_checkpoint, save_checkpoint
 from neuroplan.models.tm import TrajectoryModel
 
 TM_KIND = "tm"
@@ -91,8 +85,8 @@ def tm_scene(path: str | Path, scene: SceneConfig | None = None) -> SceneConfig:
         key = first_difference(stored, to_dict(scene))
         if key is not None:
             raise ArtifactError(
-                f"{path}: the model was trained in a scene with {key}={lookup(stored, key)!r}, not "
-                f"{lookup(to_dict(scene), key)!r}; plan in its own scene (leave the scene out, or use the "
+                f"{path}: the model was trained in a scene with {key}={stored.get(key)!r}, not "
+                f"{to_dict(scene).get(key)!r}; plan in its own scene (leave the scene out, or use the "
                 "params it was trained with)"
             )
     return build(SceneConfig, stored, "scene")

@@ -14,7 +14,7 @@ from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.errors import ArtifactError
 from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, timing_frame
-from neuroplan.planning.scene_check import HybridPlanner, sphere_rrt_waypoints
+from neuroplan.planner.checker import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.sim.collision_check import SphereChecker
 
 

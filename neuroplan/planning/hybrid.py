@@ -26,7 +26,7 @@ import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Literal
 
 import numpy as np
 
@@ -44,8 +44,6 @@ HybridStatus = Literal[
     "ok_proposal", "ok_repaired", "ok_rrt", "invalid_start", "invalid_goal", "timeout", "failed"
 ]
 SolvedBy = Literal["proposal", "repair", "rrt"]
-HYBRID_STATUSES: tuple[HybridStatus, ...] = get_args(HybridStatus)  # every status a query can end with
-SOLVED_BY: tuple[SolvedBy, ...] = get_args(SolvedBy)  # the step that produced a solved query's path
 CHECK_STEP = 0.01  # rad per joint between consecutive checked states (SPEC §11)
 REPAIR_SHARE = 0.5  # at most this share of the remaining budget per repaired stretch
 MAX_ROUNDS = 3  # check -> repair rounds before the query counts as failed

@@ -379,9 +379,7 @@ class Scene:
         """Move the query copy's obstacle only (sampling; :meth:`_restore_query_scene` undoes it)."""
         self._qry.move_obstacle(obs_xyz, obs_quat)
 
-    def self_contact(self, theta: np.ndarray) -> bool:
-        """Whether two non-adjacent robot links touch at ``theta`` (7,) (static copy; a sphere
-        certificate first, PyBullet's contact query where it cannot tell)."""
+    def _self_contact(self, theta: np.ndarray) -> bool:
         return self._qry.self_contact(theta)
 
     def _surely_clear_of_cube(self, theta: np.ndarray, margin: float) -> bool:

@@ -9,8 +9,8 @@ import pytest
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.evaluation.execution import Episode, execute
 from neuroplan.evaluation.sim_metrics import episodes_frame, sim_metrics
+from neuroplan.planner.checker import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.planning import interpolate
-from neuroplan.planning.scene_check import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.sim import Scene, Setup, sample_setup
 from neuroplan.sim.collision_check import SphereChecker
 

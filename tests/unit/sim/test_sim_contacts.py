@@ -71,13 +71,13 @@ def _self_colliding(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(7)
     for _ in range(2000):
         bad = rng.uniform(scene.lower, scene.upper)
-        if not scene.self_contact(bad):
+        if not scene._self_contact(bad):
             continue
         for k in range(1, 12):  # back off on joint 6 (bends link 7 toward link 5) until free
             ok = bad.copy()
             ok[5] -= np.sign(bad[5]) * 0.06 * k
             if scene.collision_free(ok):
-                if scene.self_contact(bad) and not scene.self_contact(ok):
+                if scene._self_contact(bad) and not scene._self_contact(ok):
                     return ok, bad
                 break
     raise AssertionError("no self-colliding configuration found")
@@ -108,7 +108,7 @@ def test_self_contact_client_agrees_with_the_query_copy_next_to_the_box(scene: S
         pb.performCollisionDetection(physicsClientId=qry.world.cid)
         pts = pb.getContactPoints(bodyA=qry.world.robot, bodyB=qry.world.robot, physicsClientId=qry.world.cid)
         expected = any(pt[8] <= TOUCH_TOL for pt in pts)
-        assert scene.self_contact(theta) == expected
+        assert scene._self_contact(theta) == expected
         near_box += scene.penetrates(theta)
         seen += expected
     assert near_box >= 10 and seen >= 10  # both kinds of configuration were exercised

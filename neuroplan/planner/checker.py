@@ -16,7 +16,7 @@ module gives it a checker for a :class:`~neuroplan.sim.Setup` loaded into a
    clearance: the plan leaves the end, then keeps the clearance;
 3. **table** -- every moving collision sphere above the table plane
    (``SphereChecker.table_validity``; the spheres hold the robot, so no table contact);
-4. **self** -- no two non-adjacent links in contact (``Scene.self_contact``: a sphere
+4. **self** -- no two non-adjacent links in contact (the scene's self-contact query: a sphere
    certificate, PyBullet where it cannot tell).
 
 The cube is not checked (the goal configuration sits just above it by construction). An end that
@@ -27,13 +27,13 @@ Setups without an obstacle skip step 2.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, get_args
 
 import numpy as np
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.planning.hybrid import HybridResult, plan_hybrid
+from neuroplan.planning.hybrid import HybridResult, HybridStatus, SolvedBy, plan_hybrid
 from neuroplan.planning.rrt import plan_rrt_connect
 from neuroplan.planning.smoothing import shortcut, time_parameterise
 from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
@@ -41,6 +41,8 @@ from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
 if TYPE_CHECKING:  # no pybullet import at module level
     from neuroplan.sim import Scene, Setup
 
+HYBRID_STATUSES: tuple[str, ...] = get_args(HybridStatus)  # every status a verified query ends with
+SOLVED_BY: tuple[str, ...] = get_args(SolvedBy)  # the step that produced a solved query's path
 CHECKER_MODE = "tiered"  # box verdicts exactly PyBullet's at the clearance (module docstring); in plan files
 END_SLOPE = 0.15  # m per rad: how fast the required box distance grows back from an end inside the clearance
 END_SLACK = 1e-4  # m: an end inside the clearance stays strictly valid under its own funnel
@@ -137,7 +139,9 @@ def setup_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> Validi
         if ok.any():
             ok[ok] = table(thetas[ok])
         for i in np.flatnonzero(ok):
-            ok[i] = not scene.self_contact(thetas[i])
+            # Scene's own self-contact query; it is private only because renaming it would change
+            # the data stages' code (sim/scene.py) and regenerate the datasets.
+            ok[i] = not scene._self_contact(thetas[i])
         return ok
 
     return is_valid_batch
@@ -167,6 +171,8 @@ def sphere_rrt_waypoints(
 __all__ = [
     "CHECKER_MODE",
     "END_SLOPE",
+    "HYBRID_STATUSES",
+    "SOLVED_BY",
     "HybridPlan",
     "HybridPlanner",
     "setup_validity",

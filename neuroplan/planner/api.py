@@ -8,11 +8,9 @@ Load once (the model, the scene it was trained in, the checker, a warm-up), then
 
 ``neuroplan plan`` (:mod:`neuroplan.inference.batch`) is a file front end to this class. With
 ``verify=True`` every query's TM plan goes through the verified hybrid planner
-(:mod:`neuroplan.planning.scene_check`: joint limits, box at the scene clearance, table, self
+(:mod:`neuroplan.planner.checker`: joint limits, box at the scene clearance, table, self
 contact); see docs/PLANNING.md.
 
-It sits at the ``models`` layer (tests/unit/test_layering.py): it uses ``sim``, ``planning`` and
-``models``; ``inference`` and ``evaluation`` use it.
 """
 
 from __future__ import annotations
@@ -44,11 +42,11 @@ class Plan:
     inclusive (K >= 2 rows; the straight joint line between consecutive rows passed the dense
     check), or is None when ``status`` is a failure. Without: the TM's T-1 waypoints as predicted."""
 
-    status: str  # planning.hybrid.HYBRID_STATUSES, or UNVERIFIED
+    status: str  # checker.HYBRID_STATUSES, or UNVERIFIED
     path: np.ndarray | None  # (K, 7) rad
     ef_xyz: np.ndarray | None  # (K, 3) end-effector point of each row (m)
     mgt: np.ndarray | None  # (K,) magnet state, a probability in [0, 1]
-    solved_by: str | None  # planning.hybrid.SOLVED_BY when verified and solved
+    solved_by: str | None  # checker.SOLVED_BY when verified and solved
     theta_goal: np.ndarray  # (7,) the goal configuration used (given or by IK)
     times: dict[str, float] = field(default_factory=dict)  # s: "tm" (its share), hybrid steps, "total"
 
@@ -145,7 +143,7 @@ class Planner:
         batch_size: int = 256,
         source: str = "<model>",
     ) -> None:
-        from neuroplan.planning.scene_check import HybridPlanner
+        from neuroplan.planner.checker import HybridPlanner
         from neuroplan.sim import Scene
 
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
