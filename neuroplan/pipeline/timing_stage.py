@@ -15,7 +15,6 @@ from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.errors import ArtifactError
 from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, timing_frame
 from neuroplan.planner.checker import HybridPlanner, sphere_rrt_waypoints
-from neuroplan.sim.collision_check import SphereChecker
 
 
 def _hybrid_rows(
@@ -79,7 +78,7 @@ def timing_stage(
             expert_waypoints(scene, setups[i], planner_cfg, eval_cfg.seed + i)
 
         rows.append(row("rrt_connect", "single", time_calls(rrt, n)))
-        checker = SphereChecker(scene_cfg, scene_cfg.clearance)
+        checker = HybridPlanner(scene_cfg, planner_cfg, eval_cfg.hybrid_budget)
         spheres = time_calls(
             lambda i: sphere_rrt_waypoints(checker, scene, setups[i], planner_cfg, eval_cfg.seed + i), n
         )

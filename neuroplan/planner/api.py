@@ -287,7 +287,7 @@ class Planner:
         start, goal_xyz, goal_quat, o_xyz, o_q, goal = query
         has_obs = not np.isnan(o_xyz[0])
         setup = Setup(start, goal_xyz, goal_quat, o_xyz if has_obs else None, o_q if has_obs else None, goal)
-        res = self.hybrid.solve(self.scene, setup, proposal, seed)
+        res = self.hybrid.solve(self.scene, setup, proposal, seed, fast=True)
         times = {"tm": share, **res.times, "total": share + res.times["total"]}
         if not res.ok:
             return Plan(res.status, None, None, None, None, goal, times)

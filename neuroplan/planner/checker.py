@@ -26,6 +26,8 @@ Setups without an obstacle skip step 2.
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, get_args
 
@@ -33,9 +35,10 @@ import numpy as np
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.planning.hybrid import HybridResult, HybridStatus, SolvedBy, plan_hybrid
+from neuroplan.planner.self_check import SelfContact
+from neuroplan.planning.hybrid import CHECK_STEP, STEPS, HybridResult, HybridStatus, SolvedBy, plan_hybrid
 from neuroplan.planning.rrt import plan_rrt_connect
-from neuroplan.planning.smoothing import shortcut, time_parameterise
+from neuroplan.planning.smoothing import densify, shortcut, time_parameterise
 from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
 
 if TYPE_CHECKING:  # no pybullet import at module level
@@ -73,21 +76,40 @@ class HybridPlanner:
         self.planner_cfg = planner_cfg
         self.budget = budget
         self.checker = SphereChecker(scene_cfg, scene_cfg.clearance)
+        self.self_contact = SelfContact(scene_cfg, self.checker)
 
-    def solve(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridResult:
+    def validity(self, scene: Scene, setup: Setup) -> ValidityBatch:
+        """:func:`setup_validity` for ``setup`` with this planner's checkers (loads it into ``scene``)."""
+        return setup_validity(self.checker, self.self_contact, scene, setup)
+
+    def solve(
+        self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int, fast: bool = False
+    ) -> HybridResult:
         """``proposal`` (K, 7) θ waypoints between ``setup.theta0`` and ``setup.theta_goal``; the
-        verified path (no time parameterisation)."""
-        return plan_hybrid(
-            setup.theta0,
-            setup.theta_goal,
-            np.asarray(proposal, dtype=np.float64),
-            setup_validity(self.checker, scene, setup),
-            self.planner_cfg,
-            seed,
-            THETA_LOWER,
-            THETA_UPPER,
-            self.budget,
-        )
+        verified path (no time parameterisation).
+
+        ``fast``: first check start, proposal and goal densely in one call; when all of it passes,
+        that polyline is the plan as it is (``ok_proposal``, not shortcut: the TM's own path).
+        Otherwise, and without ``fast``, :func:`~neuroplan.planning.hybrid.plan_hybrid` (which
+        also shortcuts a passing proposal).
+        """
+        t0 = time.perf_counter()
+        valid = self.validity(scene, setup)
+        proposal = np.clip(np.asarray(proposal, dtype=np.float64).reshape(-1, 7), THETA_LOWER, THETA_UPPER)
+        if fast and np.all(np.isfinite(proposal)):
+            nodes = np.vstack([setup.theta0, proposal, setup.theta_goal])
+            dense = densify(nodes, CHECK_STEP)
+            if np.all(valid(dense)):
+                total = time.perf_counter() - t0
+                times = {**dict.fromkeys(STEPS, 0.0), "check": total, "total": total}
+                return HybridResult(nodes, dense, "ok_proposal", "proposal", times)
+        res = plan_hybrid(
+            setup.theta0, setup.theta_goal, proposal, valid, self.planner_cfg, seed, THETA_LOWER, THETA_UPPER,
+            self.budget - (time.perf_counter() - t0),
+        )  # fmt: skip
+        spent = time.perf_counter() - t0 - res.times["total"]  # the fast check before it
+        return dataclasses.replace(res, times={**res.times, "check": res.times["check"] + spent,
+                                               "total": res.times["total"] + spent})  # fmt: skip
 
     def plan(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridPlan:
         """:meth:`solve`, its path time-parameterised for the executor (``scene_cfg.dq_max``)."""
@@ -125,7 +147,9 @@ def _box_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> Validit
     return is_valid_batch
 
 
-def setup_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> ValidityBatch:
+def setup_validity(
+    checker: SphereChecker, self_contact: SelfContact, scene: Scene, setup: Setup
+) -> ValidityBatch:
     """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for ``setup``, which this loads into ``scene``:
     joint limits, box, table and self contact (module docstring), each asked only of the rows that
     passed the cheaper ones."""
@@ -138,22 +162,21 @@ def setup_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> Validi
         ok = box(thetas)
         if ok.any():
             ok[ok] = table(thetas[ok])
-        for i in np.flatnonzero(ok):
-            # Scene's own self-contact query; it is private only because renaming it would change
-            # the data stages' code (sim/scene.py) and regenerate the datasets.
-            ok[i] = not scene._self_contact(thetas[i])
+        if ok.any():
+            ok[ok] = ~self_contact.contact(scene, thetas[ok])
         return ok
 
     return is_valid_batch
 
 
 def sphere_rrt_waypoints(
-    checker: SphereChecker, scene: Scene, setup: Setup, cfg: PlannerConfig, seed: int
+    planner: HybridPlanner, scene: Scene, setup: Setup, cfg: PlannerConfig, seed: int
 ) -> np.ndarray | None:
-    """RRT-Connect + shortcut + time parameterisation on :func:`setup_validity` (edges checked in one
-    batched call each): (L, 7) waypoints, or None on a timeout. The expert's pipeline with the fast
-    checker in place of PyBullet's per-state ``collision_free``."""
-    valid = setup_validity(checker, scene, setup)
+    """RRT-Connect + shortcut + time parameterisation on ``planner``'s checker
+    (:func:`setup_validity`; edges checked in one batched call each): (L, 7) waypoints, or None on
+    a timeout. The expert's pipeline with the fast checker in place of PyBullet's per-state
+    ``collision_free``."""
+    valid = planner.validity(scene, setup)
 
     def single(theta: np.ndarray) -> bool:
         return bool(valid(np.asarray(theta, dtype=np.float64)[None])[0])

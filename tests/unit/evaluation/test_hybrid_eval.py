@@ -71,8 +71,8 @@ def test_invalid_start_gives_a_status_and_no_waypoints(scene: Scene, blocked: Se
 
 
 def test_sphere_rrt_plans_clear_of_the_box(scene: Scene, blocked: Setup) -> None:
-    checker = SphereChecker(CFG, CFG.clearance)
-    w = sphere_rrt_waypoints(checker, scene, blocked, PlannerConfig(), seed=1)
+    planner = HybridPlanner(CFG, PlannerConfig(), budget=1.0)
+    w = sphere_rrt_waypoints(planner, scene, blocked, PlannerConfig(), seed=1)
     assert w is not None and np.allclose(w[-1], blocked.theta_goal)
     scene.load_setup(blocked)
     assert not any(scene.penetrates(q) for q in w)

@@ -1,0 +1,98 @@
+"""Self contact for batches of configurations: the scene's verdicts, certified in bulk where possible.
+
+``Scene``'s self-contact query certifies one configuration at a time (collision balls, then the
+wrist grid of :class:`~neuroplan.sim.wrist.WristCertificate`, then PyBullet); called row by row
+on a densified path, its Python overhead is most of a verified plan's time. :class:`SelfContact`
+runs the ball certificate on all N rows at once (numpy, the sphere checker's forward kinematics):
+
+- every ball pair PyBullet would check, but those across the wrist, is grouped by body pair; a
+  body pair whose bounding balls (hubs) are apart at a row is apart there whole;
+- the two wrist pairs go to the wrist grid (:meth:`WristCertificate.clear`, one cell look-up);
+- only rows neither certificate settles ask the scene (PyBullet decides): the verdicts are the
+  scene's own.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from neuroplan.config import SceneConfig
+from neuroplan.sim.collision_check import N_FRAMES, TOOL_SPHERES, SphereChecker
+from neuroplan.sim.sphere_bounds import SELF_SLACK, WRIST_BODIES
+
+if TYPE_CHECKING:
+    from neuroplan.sim import Scene
+
+_WORLD = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None]  # (1, 3, 4): base at the origin
+
+
+_WRISTS: dict[str, object] = {}  # one wrist grid (and its PyBullet client) per scene config and process
+
+
+def _wrist(cfg: SceneConfig):
+    """The process's :class:`~neuroplan.sim.wrist.WristCertificate` for ``cfg`` (its cells stay measured)."""
+    from neuroplan.sim.wrist import WristCertificate
+
+    key = repr(cfg)  # the config holds lists: not hashable itself
+    if key not in _WRISTS:
+        _WRISTS[key] = WristCertificate(cfg)
+    return _WRISTS[key]
+
+
+class SelfContact:
+    """``contact(scene, thetas (N, 7)) -> (N,) bool``: two non-adjacent links touch (module docstring)."""
+
+    def __init__(self, cfg: SceneConfig, checker: SphereChecker) -> None:
+        self.checker = checker
+        self.wrist = _wrist(cfg)
+        sph = checker.spheres
+        body = sph.link.copy()
+        body[-TOOL_SPHERES:] = N_FRAMES  # the magnet's balls: a body of their own (as PyBullet sees it)
+        self.members = [np.flatnonzero(body == b) for b in range(N_FRAMES + 1)]
+        # Hub of a body: the mean of its ball centres (rigid in its frame, so the world mean is the
+        # world hub) and the radius holding its balls.
+        self.hub_r = np.array(
+            [
+                np.max(np.linalg.norm(sph.centre[m] - sph.centre[m].mean(axis=0), axis=1) + sph.radius[m])
+                for m in self.members
+            ]
+        )
+        self.pairs = [
+            (a, b, (sph.radius[self.members[a], None] + sph.radius[None, self.members[b]] + SELF_SLACK) ** 2)
+            for a in range(N_FRAMES + 1)
+            for b in range(a + 2, N_FRAMES + 1)
+            if (a, b) not in WRIST_BODIES
+        ]  # (body a, body b, (n_a, n_b) squared reach); parent-child pairs are not checked
+
+    def balls_apart(self, thetas: np.ndarray) -> np.ndarray:
+        """(N,) bool: every checked ball pair but the wrist's is more than ``SELF_SLACK`` apart."""
+        c = self.checker.centres(thetas, _WORLD).astype(np.float64)  # (S, 3, N)
+        hubs = np.stack([c[m].mean(axis=0) for m in self.members])  # (bodies, 3, N)
+        apart = np.ones(len(thetas), dtype=bool)
+        for a, b, reach2 in self.pairs:
+            gap2 = ((hubs[a] - hubs[b]) ** 2).sum(axis=0)  # (N,)
+            near = np.flatnonzero(apart & (gap2 <= (self.hub_r[a] + self.hub_r[b] + SELF_SLACK) ** 2))
+            if len(near) == 0:
+                continue
+            ca, cb = c[self.members[a]][:, :, near], c[self.members[b]][:, :, near]  # (n, 3, M)
+            d2 = ((ca[:, None] - cb[None]) ** 2).sum(axis=2)  # (n_a, n_b, M)
+            apart[near] = (d2 > reach2[:, :, None]).all(axis=(0, 1))
+        return apart
+
+    def contact(self, scene: Scene, thetas: np.ndarray) -> np.ndarray:
+        """(N,) bool self contact of ``thetas`` (N, 7) (inside the joint limits)."""
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+        sure = self.balls_apart(thetas)
+        for i in np.flatnonzero(sure):
+            sure[i] = self.wrist.clear(thetas[i])
+        out = np.zeros(len(thetas), dtype=bool)
+        for i in np.flatnonzero(~sure):
+            # Scene's own self-contact query; private only because renaming it would change the
+            # data stages' code (sim/scene.py) and regenerate the datasets.
+            out[i] = scene._self_contact(thetas[i])
+        return out
+
+
+__all__ = ["SelfContact"]
