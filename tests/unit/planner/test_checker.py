@@ -1,0 +1,72 @@
+"""The verified planner's checker: joint limits, box (at the clearance, PyBullet's verdicts), table and
+self contact each reject what they should; the batched self-contact certificate gives the scene's
+own verdicts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from neuroplan.codec import THETA_LOWER, THETA_UPPER
+from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.planner.checker import HybridPlanner
+from neuroplan.planning import interpolate
+from neuroplan.sim import Scene, Setup, sample_setup
+
+CFG = SceneConfig()
+
+
+@pytest.fixture(scope="module")
+def planner() -> HybridPlanner:
+    p = HybridPlanner(CFG, PlannerConfig(), budget=1.0)
+    yield p
+    p.close()
+
+
+def test_batched_self_contact_is_the_scenes_verdict(planner: HybridPlanner, scene: Scene) -> None:
+    thetas = np.random.default_rng(7).uniform(THETA_LOWER, THETA_UPPER, (600, 7))
+    expected = np.array([scene._self_contact(q) for q in thetas])
+    assert 0 < expected.sum() < len(thetas)  # both kinds present
+    np.testing.assert_array_equal(planner.self_contact.contact(scene, thetas), expected)
+
+
+def _first(thetas: np.ndarray, test) -> np.ndarray:
+    return next(q for q in thetas if test(q))
+
+
+def _blocked(scene: Scene, rng: np.random.Generator) -> Setup:
+    """An obstacle setup whose straight start-goal line enters the box (left loaded in ``scene``)."""
+    for _ in range(200):
+        s = sample_setup(scene, rng, with_obstacle=True)
+        scene.load_setup(s)
+        if any(scene.penetrates(q) for q in interpolate(s.theta0, s.theta_goal, dq_max=0.02)):
+            return s
+    raise AssertionError("no sampled line enters the box")
+
+
+def test_each_check_rejects_its_contact(planner: HybridPlanner, scene: Scene) -> None:
+    rng = np.random.default_rng(11)
+    s = _blocked(scene, rng)
+    valid = planner.validity(scene, s)
+    line = interpolate(s.theta0, s.theta_goal, dq_max=0.005)
+    box = _first(line, scene.penetrates)
+    near = _first(line, lambda q: 0 < scene.obstacle_distance(q) <= CFG.clearance)
+    random = np.random.default_rng(3).uniform(THETA_LOWER, THETA_UPPER, (2000, 7))
+    self_hit = _first(random, lambda q: scene._self_contact(q) and scene.obstacle_distance(q) > 0.1)
+    table = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # shoulder bent 115 deg: the arm in the table
+    outside = s.theta0.copy()
+    outside[0] = THETA_UPPER[0] + 0.01
+    verdicts = valid(np.stack([s.theta0, s.theta_goal, box, near, self_hit, table, outside]))
+    assert verdicts.tolist() == [True, True, False, False, False, False, False]
+
+
+def test_ends_inside_the_clearance_get_a_funnel(planner: HybridPlanner, scene: Scene) -> None:
+    s = _blocked(scene, np.random.default_rng(12))
+    line = interpolate(s.theta0, s.theta_goal, dq_max=0.005)
+    start = _first(line, lambda q: 0.005 < scene.obstacle_distance(q) < CFG.clearance)
+    moved = Setup(start, s.goal_xyz, s.goal_quat, s.obstacle_xyz, s.obstacle_quat, s.theta_goal)
+    assert not planner.validity(scene, s)(start[None])[0]  # elsewhere on a path it is too close
+    valid = planner.validity(scene, moved)
+    assert valid(start[None])[0]  # as an end it is valid: collision-free, inside the clearance
+    res = planner.solve(scene, moved, np.zeros((0, 7)), seed=0)
+    assert res.ok, res.status
