@@ -25,6 +25,7 @@ from neuroplan.sim.sphere_bounds import SELF_SLACK, WRIST_BODIES
 if TYPE_CHECKING:
     from neuroplan.sim import Scene
 
+SMALL_BATCH = 16  # up to this many rows the scene's own per-row query is faster than the bulk pass
 _WORLD = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None]  # (1, 3, 4): base at the origin
 
 
@@ -84,15 +85,21 @@ class SelfContact:
     def contact(self, scene: Scene, thetas: np.ndarray) -> np.ndarray:
         """(N,) bool self contact of ``thetas`` (N, 7) (inside the joint limits)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+        if len(thetas) <= SMALL_BATCH:  # the scene's compiled per-row certificate is faster here
+            return np.array([_scene_says(scene, q) for q in thetas], dtype=bool)
         sure = self.balls_apart(thetas)
         for i in np.flatnonzero(sure):
             sure[i] = self.wrist.clear(thetas[i])
         out = np.zeros(len(thetas), dtype=bool)
         for i in np.flatnonzero(~sure):
-            # Scene's own self-contact query; private only because renaming it would change the
-            # data stages' code (sim/scene.py) and regenerate the datasets.
-            out[i] = scene._self_contact(thetas[i])
+            out[i] = _scene_says(scene, thetas[i])
         return out
+
+
+def _scene_says(scene: Scene, theta: np.ndarray) -> bool:
+    """The scene's own self-contact query at ``theta`` (7,). It is private only because making it
+    public would change the data stages' code (sim/scene.py) and so regenerate the datasets."""
+    return scene._self_contact(theta)
 
 
 __all__ = ["SelfContact"]

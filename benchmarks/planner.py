@@ -1,0 +1,156 @@
+"""``neuroplan.Planner`` speed: verified single queries against RRT-Connect on the same checker, and
+batched against single calls (issue 28's targets).
+
+Run: ``.venv/bin/python benchmarks/planner.py --model data/tm/TM1/final [--queries 200] [--profile]``
+or ``--quick`` (20 queries; without ``--model`` a random-weight tiny TM, so only the mechanics are
+timed). Prints one table, the targets and (``--profile``) where the single calls spend their time.
+
+On fresh obstacle setups (``sample_setup``, seeds no dataset uses), each query is timed, one after
+the other so that machine load hits both alike, for
+
+* ``Planner.plan (single)``: one warm ``plan(..., verify=True)`` call per query (FK/IK, the TM, the
+  checked plan, the path's FK);
+* ``rrt_connect (same checker)``: RRT-Connect + shortcut + time parameterisation on the planner's
+  own checker (:func:`neuroplan.planner.checker.sphere_rrt_waypoints`: joint limits, box at the
+  clearance with PyBullet's verdicts, table, self contact);
+
+then all queries go through one batched ``Planner.plan`` call: ``batched`` is its time per query.
+Targets: single median <= RRT median / 5, single p95 <= RRT median, batched throughput >= 5x singles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from neuroplan import Planner
+from neuroplan.config import PlannerConfig, SceneConfig, TMConfig, VariantConfig, load_params
+from neuroplan.planner.checker import sphere_rrt_waypoints
+from neuroplan.sim import Scene, Setup, sample_setup
+
+SEED = 2828  # setups: SeedSequence([SEED, i]); the datasets use the params' data seed
+
+
+def _setups(cfg: SceneConfig, n: int) -> list[Setup]:
+    with Scene(cfg) as scene:
+        return [sample_setup(scene, np.random.default_rng([SEED, i]), with_obstacle=True) for i in range(n)]
+
+
+def _random_tm(folder: Path, cfg: SceneConfig) -> Path:
+    """A random-weight tiny TM (``--quick`` without ``--model``): times the mechanics only."""
+    from neuroplan.models.tm_inference import save_tm
+    from neuroplan.training.tm import new_tm
+
+    path = folder / "model.pt"
+    save_tm(path, new_tm(TMConfig(n_timesteps=5, d_shared=8), VariantConfig(n_gru=1, d_gru=8)), scene=cfg)
+    return path
+
+
+def _args(setups: list[Setup]) -> tuple:
+    return (
+        np.stack([s.theta0 for s in setups]),
+        np.stack([s.goal_xyz for s in setups]),
+        np.stack([s.goal_quat for s in setups]),
+        (np.stack([s.obstacle_xyz for s in setups]), np.stack([s.obstacle_quat for s in setups])),
+    )
+
+
+def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
+    """Per-query seconds of single calls and RRT-Connect, the batched call's, statuses, step times."""
+    single, rrt, status, steps = [], [], Counter(), []
+    prof = cProfile.Profile() if profile else None
+    with Scene(planner.scene_cfg) as scene:
+        for i, s in enumerate(setups):
+            one = [x[i] for x in _args(setups)[:3]]
+            box = (s.obstacle_xyz, s.obstacle_quat)
+            if prof:
+                prof.enable()
+            t = time.perf_counter()
+            p = planner.plan(*one, box, theta_goal=s.theta_goal, seed=i)
+            single.append(time.perf_counter() - t)
+            if prof:
+                prof.disable()
+            status[p.status] += 1
+            steps.append(p.times)
+            t = time.perf_counter()
+            sphere_rrt_waypoints(planner.hybrid, scene, s, planner.planner_cfg, i)
+            rrt.append(time.perf_counter() - t)
+    goals = np.stack([s.theta_goal for s in setups])
+    t = time.perf_counter()
+    batched = planner.plan(*_args(setups), theta_goal=goals)
+    per_query = (time.perf_counter() - t) / len(setups)
+    return {"single": np.array(single), "rrt": np.array(rrt), "batched": per_query, "status": status,
+            "steps": steps, "batched_status": Counter(p.status for p in batched), "profile": prof}  # fmt: skip
+
+
+def report(out: dict, note: str) -> None:
+    """Print the table, the step breakdown and the targets."""
+    ms = {k: out[k] * 1e3 for k in ("single", "rrt")}
+    print(f"{note}\n\n| planner | median ms | p95 ms | max ms | n |\n|---|---:|---:|---:|---:|")
+    names = {"single": "Planner.plan (single, verify)", "rrt": "rrt_connect (same checker)"}
+    for key, name in names.items():
+        t = ms[key]
+        stats = f"{np.median(t):.2f} | {np.percentile(t, 95):.2f} | {t.max():.2f}"
+        print(f"| {name} | {stats} | {len(t)} |")
+    print(
+        f"| Planner.plan (batched, verify), per query | {out['batched'] * 1e3:.2f} | | | {len(ms['single'])} |"
+    )
+    print(f"\nstatuses (single): {dict(out['status'])}; batched: {dict(out['batched_status'])}")
+    keys = ("tm", "check", "repair", "rrt", "smooth", "verify", "total")
+    med = {k: 1e3 * float(np.median([s.get(k, 0.0) for s in out["steps"]])) for k in keys}
+    print("Planner.plan step medians (ms): " + ", ".join(f"{k} {v:.2f}" for k, v in med.items()))
+    rrt_med = np.median(ms["rrt"])
+    speed = ms["single"].sum() / (out["batched"] * 1e3 * len(ms["single"]))
+    print(
+        f"\ntargets: single median {np.median(ms['single']):.2f} <= {rrt_med / 5:.2f} (RRT median / 5): "
+        f"{np.median(ms['single']) <= rrt_med / 5}; single p95 {np.percentile(ms['single'], 95):.2f} <= "
+        f"{rrt_med:.2f}: {np.percentile(ms['single'], 95) <= rrt_med}; batched throughput {speed:.2f}x "
+        f"the single calls (>= 5): {speed >= 5}"
+    )
+    if out["profile"] is not None:
+        buf = io.StringIO()
+        pstats.Stats(out["profile"], stream=buf).sort_stats("cumulative").print_stats(25)
+        print("\nprofile of the single calls (cProfile, cumulative):\n" + buf.getvalue())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--model", type=Path, default=None, help="TM folder or model.pt")
+    parser.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help="params.yaml: planner, budget; scene if the checkpoint has none",
+    )
+    parser.add_argument("--queries", type=int, default=200)
+    parser.add_argument("--quick", action="store_true", help="20 queries; a random tiny TM without --model")
+    parser.add_argument("--profile", action="store_true", help="cProfile the single calls")
+    parser.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads (1: latency)")
+    args = parser.parse_args()
+    import torch
+
+    torch.set_num_threads(args.torch_threads)
+    n = 20 if args.quick else args.queries
+    params = load_params(args.params) if args.params else None
+    scene = params.scene if params else None
+    planner_cfg, budget = (params.planner, params.eval.hybrid_budget) if params else (PlannerConfig(), 1.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        model = args.model or _random_tm(Path(tmp), scene or SceneConfig())
+        note = f"model {model}" + ("" if args.model else " (random weights: mechanics only)")
+        with Planner.load(model, scene=scene, planner=planner_cfg, budget=budget) as planner:
+            out = run(planner, _setups(planner.scene_cfg, n), args.profile)
+    report(out, f"{note}; {n} obstacle queries; torch threads {args.torch_threads}")
+
+
+if __name__ == "__main__":
+    main()
