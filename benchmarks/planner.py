@@ -87,8 +87,9 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
     t = time.perf_counter()
     batched = planner.plan(*_args(setups), theta_goal=goals)
     per_query = (time.perf_counter() - t) / len(setups)
+    statuses = Counter(p.status for p in batched)
     return {"single": np.array(single), "rrt": np.array(rrt), "batched": per_query, "status": status,
-            "steps": steps, "batched_status": Counter(p.status for p in batched), "profile": prof}  # fmt: skip
+            "steps": steps, "batched_status": statuses, "profile": prof}  # fmt: skip
 
 
 def report(out: dict, note: str) -> None:
@@ -100,9 +101,8 @@ def report(out: dict, note: str) -> None:
         t = ms[key]
         stats = f"{np.median(t):.2f} | {np.percentile(t, 95):.2f} | {t.max():.2f}"
         print(f"| {name} | {stats} | {len(t)} |")
-    print(
-        f"| Planner.plan (batched, verify), per query | {out['batched'] * 1e3:.2f} | | | {len(ms['single'])} |"
-    )
+    n = len(ms["single"])
+    print(f"| Planner.plan (batched, verify), per query | {out['batched'] * 1e3:.2f} | | | {n} |")
     print(f"\nstatuses (single): {dict(out['status'])}; batched: {dict(out['batched_status'])}")
     keys = ("tm", "check", "repair", "rrt", "smooth", "verify", "total")
     med = {k: 1e3 * float(np.median([s.get(k, 0.0) for s in out["steps"]])) for k in keys}
