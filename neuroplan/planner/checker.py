@@ -82,34 +82,60 @@ class HybridPlanner:
         """:func:`setup_validity` for ``setup`` with this planner's checkers (loads it into ``scene``)."""
         return setup_validity(self.checker, self.self_contact, scene, setup)
 
+    def checks(self, scene: Scene, setup: Setup) -> tuple[ValidityBatch, ValidityBatch]:
+        """(search, full) validities for ``setup`` (loaded into ``scene``): ``full`` is
+        :func:`setup_validity`; ``search`` leaves self contact out (lazy: the paths found with it
+        are checked with ``full`` before they are returned)."""
+        search = _search_validity(self.checker, scene, setup)
+        return search, _with_self(search, self.self_contact, scene)
+
     def solve(
         self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int, fast: bool = False
     ) -> HybridResult:
         """``proposal`` (K, 7) θ waypoints between ``setup.theta0`` and ``setup.theta_goal``; the
-        verified path (no time parameterisation).
+        verified path (no time parameterisation). Every returned path passed the full check.
 
         ``fast``: first check start, proposal and goal densely in one call; when all of it passes,
         that polyline is the plan as it is (``ok_proposal``, not shortcut: the TM's own path).
         Otherwise, and without ``fast``, :func:`~neuroplan.planning.hybrid.plan_hybrid` (which
-        also shortcuts a passing proposal).
+        also shortcuts a passing proposal), searching without self contact; its dense path is then
+        checked for self contact, and only a path that touches itself is planned again with it.
         """
         t0 = time.perf_counter()
-        valid = self.validity(scene, setup)
+        search, full = self.checks(scene, setup)
         proposal = np.clip(np.asarray(proposal, dtype=np.float64).reshape(-1, 7), THETA_LOWER, THETA_UPPER)
         if fast and np.all(np.isfinite(proposal)):
             nodes = np.vstack([setup.theta0, proposal, setup.theta_goal])
             dense = densify(nodes, CHECK_STEP)
-            if np.all(valid(dense)):
+            if np.all(full(dense)):
                 total = time.perf_counter() - t0
                 times = {**dict.fromkeys(STEPS, 0.0), "check": total, "total": total}
                 return HybridResult(nodes, dense, "ok_proposal", "proposal", times)
-        res = plan_hybrid(
-            setup.theta0, setup.theta_goal, proposal, valid, self.planner_cfg, seed, THETA_LOWER, THETA_UPPER,
-            self.budget - (time.perf_counter() - t0),
-        )  # fmt: skip
-        spent = time.perf_counter() - t0 - res.times["total"]  # the fast check before it
-        return dataclasses.replace(res, times={**res.times, "check": res.times["check"] + spent,
-                                               "total": res.times["total"] + spent})  # fmt: skip
+        res = self._hybrid(setup, proposal, search, seed, t0)
+        if res.ok:
+            t = time.perf_counter()
+            touches = bool(self.self_contact.contact(scene, res.dense).any())
+            res = _add(res, "verify", time.perf_counter() - t)
+            if touches:  # rare: plan again, self contact checked throughout
+                res = self._hybrid(setup, proposal, full, seed, t0)
+        return _add(res, "check", time.perf_counter() - t0 - res.times["total"])
+
+    def _hybrid(
+        self, setup: Setup, proposal: np.ndarray, valid: ValidityBatch, seed: int, t0: float
+    ) -> HybridResult:
+        """:func:`plan_hybrid` with what is left of the budget since ``t0``."""
+        left = self.budget - (time.perf_counter() - t0)
+        return plan_hybrid(
+            setup.theta0,
+            setup.theta_goal,
+            proposal,
+            valid,
+            self.planner_cfg,
+            seed,
+            THETA_LOWER,
+            THETA_UPPER,
+            left,
+        )
 
     def plan(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridPlan:
         """:meth:`solve`, its path time-parameterised for the executor (``scene_cfg.dq_max``)."""
@@ -147,12 +173,14 @@ def _box_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> Validit
     return is_valid_batch
 
 
-def setup_validity(
-    checker: SphereChecker, self_contact: SelfContact, scene: Scene, setup: Setup
-) -> ValidityBatch:
-    """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for ``setup``, which this loads into ``scene``:
-    joint limits, box, table and self contact (module docstring), each asked only of the rows that
-    passed the cheaper ones."""
+def _add(res: HybridResult, step: str, seconds: float) -> HybridResult:
+    """``res`` with ``seconds`` more in ``step`` and in the total."""
+    times = {**res.times, step: res.times.get(step, 0.0) + seconds, "total": res.times["total"] + seconds}
+    return dataclasses.replace(res, times=times)
+
+
+def _search_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> ValidityBatch:
+    """Joint limits, box and table for ``setup``, which this loads into ``scene``."""
     scene.load_setup(setup)
     box = _box_validity(checker, scene, setup)
     table = checker.table_validity()
@@ -162,6 +190,17 @@ def setup_validity(
         ok = box(thetas)
         if ok.any():
             ok[ok] = table(thetas[ok])
+        return ok
+
+    return is_valid_batch
+
+
+def _with_self(valid: ValidityBatch, self_contact: SelfContact, scene: Scene) -> ValidityBatch:
+    """``valid`` and no self contact, asked only of the rows ``valid`` passed."""
+
+    def is_valid_batch(thetas: np.ndarray) -> np.ndarray:
+        thetas = np.atleast_2d(thetas)
+        ok = valid(thetas)
         if ok.any():
             ok[ok] = ~self_contact.contact(scene, thetas[ok])
         return ok
@@ -169,14 +208,31 @@ def setup_validity(
     return is_valid_batch
 
 
+def setup_validity(
+    checker: SphereChecker, self_contact: SelfContact, scene: Scene, setup: Setup
+) -> ValidityBatch:
+    """``is_valid_batch(thetas (N, 7)) -> (N,) bool`` for ``setup``, which this loads into ``scene``:
+    joint limits, box, table and self contact (module docstring), each asked only of the rows that
+    passed the cheaper ones."""
+    return _with_self(_search_validity(checker, scene, setup), self_contact, scene)
+
+
 def sphere_rrt_waypoints(
     planner: HybridPlanner, scene: Scene, setup: Setup, cfg: PlannerConfig, seed: int
 ) -> np.ndarray | None:
     """RRT-Connect + shortcut + time parameterisation on ``planner``'s checker
-    (:func:`setup_validity`; edges checked in one batched call each): (L, 7) waypoints, or None on
-    a timeout. The expert's pipeline with the fast checker in place of PyBullet's per-state
-    ``collision_free``."""
-    valid = planner.validity(scene, setup)
+    (:func:`setup_validity`; edges checked in one batched call each, self contact lazily as in
+    :meth:`HybridPlanner.solve`): (L, 7) waypoints, or None on a timeout. The expert's pipeline with
+    the fast checker in place of PyBullet's per-state ``collision_free``."""
+    search, full = planner.checks(scene, setup)
+    path = _rrt_path(setup, search, cfg, seed)
+    if path is not None and not np.all(full(densify(path, CHECK_STEP))):
+        path = _rrt_path(setup, full, cfg, seed)  # rare: the path touches itself; search with it
+    return None if path is None else time_parameterise(path, scene.cfg.dq_max)
+
+
+def _rrt_path(setup: Setup, valid: ValidityBatch, cfg: PlannerConfig, seed: int) -> np.ndarray | None:
+    """RRT-Connect + shortcut on ``valid``: (K, 7) or None."""
 
     def single(theta: np.ndarray) -> bool:
         return bool(valid(np.asarray(theta, dtype=np.float64)[None])[0])
@@ -187,8 +243,7 @@ def sphere_rrt_waypoints(
     if res.path is None:
         return None
     rng = np.random.default_rng(seed)
-    path = shortcut(res.path, single, cfg.edge_resolution, cfg.shortcut_iterations, rng, valid)
-    return time_parameterise(path, scene.cfg.dq_max)
+    return shortcut(res.path, single, cfg.edge_resolution, cfg.shortcut_iterations, rng, valid)
 
 
 __all__ = [

@@ -70,3 +70,43 @@ def test_ends_inside_the_clearance_get_a_funnel(planner: HybridPlanner, scene: S
     assert valid(start[None])[0]  # as an end it is valid: collision-free, inside the clearance
     res = planner.solve(scene, moved, np.zeros((0, 7)), seed=0)
     assert res.ok, res.status
+
+
+def _touches(scene: Scene, thetas: np.ndarray) -> bool:
+    return any(scene._self_contact(q) for q in thetas)
+
+
+def _leave_contact(scene: Scene, c: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    """The first pose free of self contact on the ray ``c + s d`` (s up to 2 rad), inside the limits."""
+    for s in np.arange(0.05, 2.0, 0.05):
+        q = c + s * d
+        if np.any(q < THETA_LOWER) or np.any(q > THETA_UPPER):
+            return None
+        if not scene._self_contact(q):
+            return q
+    return None
+
+
+def test_a_path_that_touches_itself_is_planned_again(planner: HybridPlanner, scene: Scene) -> None:
+    """Self contact is checked lazily (after the search): a straight line through a self-contact
+    pose, which the box and table checks pass, must not come back."""
+    rng = np.random.default_rng(21)
+    table = planner.checker.table_validity()
+    for _ in range(3000):
+        c = rng.uniform(THETA_LOWER, THETA_UPPER)
+        if not scene._self_contact(c):
+            continue
+        exits = [_leave_contact(scene, c, d / np.abs(d).max()) for d in rng.normal(size=(8, 7))]
+        exits = [e for e in exits if e is not None and table(e[None])[0]]
+        crosses = [(x, y) for x in exits for y in exits if _touches(scene, interpolate(x, y, dq_max=0.02))]
+        ends = crosses[0] if crosses else None
+        if ends is not None:
+            break
+    else:
+        raise AssertionError("no sampled line crosses a self-contact pose")
+    a, b = ends
+    line = interpolate(a, b, dq_max=0.02)
+    setup = Setup(a, np.array([0.6, 0.0, 0.025]), np.array([0.0, 0.0, 0.0, 1.0]), None, None, b)
+    res = planner.solve(scene, setup, line[1:-1], seed=0)
+    assert res.ok, res.status
+    assert not any(scene._self_contact(q) for q in res.dense)
