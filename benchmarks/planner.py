@@ -79,7 +79,7 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
             if prof:
                 prof.disable()
             status[p.status] += 1
-            steps.append(p.times)
+            steps.append({**p.times, "status": p.status})
             t = time.perf_counter()
             sphere_rrt_waypoints(planner.hybrid, scene, s, planner.planner_cfg, i)
             rrt.append(time.perf_counter() - t)
@@ -107,6 +107,11 @@ def report(out: dict, note: str) -> None:
     keys = ("tm", "check", "repair", "rrt", "smooth", "verify", "total")
     med = {k: 1e3 * float(np.median([s.get(k, 0.0) for s in out["steps"]])) for k in keys}
     print("Planner.plan step medians (ms): " + ", ".join(f"{k} {v:.2f}" for k, v in med.items()))
+    by = {st: [1e3 * s["total"] for s in out["steps"] if s["status"] == st] for st in out["status"]}
+    print(
+        "Planner.plan median by status (ms): "
+        + ", ".join(f"{k} {np.median(v):.2f} (n={len(v)})" for k, v in by.items())
+    )
     rrt_med = np.median(ms["rrt"])
     speed = ms["single"].sum() / (out["batched"] * 1e3 * len(ms["single"]))
     print(

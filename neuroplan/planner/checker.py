@@ -107,7 +107,8 @@ class HybridPlanner:
         if fast and np.all(np.isfinite(proposal)):
             nodes = np.vstack([setup.theta0, proposal, setup.theta_goal])
             dense = densify(nodes, CHECK_STEP)
-            if np.all(full(dense)):
+            # Self contact only once the cheaper checks passed every row (else plan_hybrid repairs).
+            if np.all(search(dense)) and not self.self_contact.contact(scene, dense).any():
                 total = time.perf_counter() - t0
                 times = {**dict.fromkeys(STEPS, 0.0), "check": total, "total": total}
                 return HybridResult(nodes, dense, "ok_proposal", "proposal", times)
