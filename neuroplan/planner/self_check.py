@@ -66,20 +66,31 @@ class SelfContact:
             for b in range(a + 2, N_FRAMES + 1)
             if (a, b) not in WRIST_BODIES
         ]  # (body a, body b, (n_a, n_b) squared reach); parent-child pairs are not checked
+        self.pair_a = np.array([a for a, _, _ in self.pairs])
+        self.pair_b = np.array([b for _, b, _ in self.pairs])
+        self.hub_reach2 = (self.hub_r[self.pair_a] + self.hub_r[self.pair_b] + SELF_SLACK) ** 2  # (P,)
+        mean = np.zeros((len(self.members), len(body)))  # (bodies, S): hub = mean of the body's centres
+        for b, m in enumerate(self.members):
+            mean[b, m] = 1.0 / len(m)
+        self.mean = mean
 
     def balls_apart(self, thetas: np.ndarray) -> np.ndarray:
         """(N,) bool: every checked ball pair but the wrist's is more than ``SELF_SLACK`` apart."""
+        n = len(thetas)
         c = self.checker.centres(thetas, _WORLD).astype(np.float64)  # (S, 3, N)
-        hubs = np.stack([c[m].mean(axis=0) for m in self.members])  # (bodies, 3, N)
-        apart = np.ones(len(thetas), dtype=bool)
-        for a, b, reach2 in self.pairs:
-            gap2 = ((hubs[a] - hubs[b]) ** 2).sum(axis=0)  # (N,)
-            near = np.flatnonzero(apart & (gap2 <= (self.hub_r[a] + self.hub_r[b] + SELF_SLACK) ** 2))
-            if len(near) == 0:
+        hubs = (self.mean @ c.reshape(len(c), 3 * n)).reshape(-1, 3, n)  # (bodies, 3, N)
+        near = ((hubs[self.pair_a] - hubs[self.pair_b]) ** 2).sum(axis=1) <= self.hub_reach2[
+            :, None
+        ]  # (P, N)
+        apart = np.ones(n, dtype=bool)
+        for k in np.flatnonzero(near.any(axis=1)):
+            a, b, reach2 = self.pairs[k]
+            rows = np.flatnonzero(near[k] & apart)
+            if len(rows) == 0:
                 continue
-            ca, cb = c[self.members[a]][:, :, near], c[self.members[b]][:, :, near]  # (n, 3, M)
+            ca, cb = c[self.members[a]][:, :, rows], c[self.members[b]][:, :, rows]  # (n, 3, M)
             d2 = ((ca[:, None] - cb[None]) ** 2).sum(axis=2)  # (n_a, n_b, M)
-            apart[near] = (d2 > reach2[:, :, None]).all(axis=(0, 1))
+            apart[rows] = (d2 > reach2[:, :, None]).all(axis=(0, 1))
         return apart
 
     def contact(self, scene: Scene, thetas: np.ndarray) -> np.ndarray:

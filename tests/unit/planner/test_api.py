@@ -73,7 +73,7 @@ def fresh(scene: Scene) -> list[Setup]:
 
 @pytest.mark.parametrize("verify", [False, True])
 def test_arrays_give_the_paths_neuroplan_plan_writes(
-    planner: neuroplan.Planner, model: Path, fresh: list[Setup], tmp_path: Path, verify: bool
+    planner: neuroplan.Planner, model: Path, fresh: list[Setup], tmp_path: Path, verify: bool, scene: Scene
 ) -> None:
     setups = fresh[:6]
     plans = planner.plan(*_arrays(setups), verify=verify)
@@ -91,6 +91,8 @@ def test_arrays_give_the_paths_neuroplan_plan_writes(
         np.testing.assert_array_equal(np.stack(rows.theta), p.path)
         np.testing.assert_array_equal(np.stack(rows.ef_xyz), p.ef_xyz)
         np.testing.assert_array_equal(rows.mgt.to_numpy(), p.mgt)
+        if verify and p.ok:  # the path's EE points: PyBullet's FK
+            np.testing.assert_allclose(p.ef_xyz, [scene.fk(q)[0] for q in p.path], rtol=0, atol=1e-6)
     single = planner.plan(*(x[0] for x in _arrays(setups)[:3]), obstacle=None, verify=False)
     assert isinstance(single, neuroplan.Plan) and single.path.shape == (5, 7)
 
