@@ -180,3 +180,14 @@ def test_a_checkpoint_without_a_scene_needs_one(tmp_path: Path, model: Path) -> 
         neuroplan.Planner.load(tmp_path / "legacy.pt", warm_up=False)
     with neuroplan.Planner.load(tmp_path / "legacy.pt", scene=CFG, warm_up=False) as p:
         assert to_dict(p.scene_cfg) == to_dict(CFG)
+
+
+def test_import_neuroplan_stays_light() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, neuroplan; neuroplan.Planner; print('torch' in sys.modules, 'pybullet' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]  # both load when a Planner is loaded, not on import
