@@ -409,6 +409,7 @@ stages:
         - variants.${key}.n_gru
         - variants.${key}.d_gru
         - variants.${key}.supervised_epochs
+        - scene
       outs:
         - ${paths.tm}/${key}/supervised
       plots:
@@ -469,6 +470,7 @@ stages:
         - tm.eval_queries
         - tm.priors
         - variants.${key}.prior_epochs
+        - scene
       outs:
         - ${paths.tm}/${key}/priors
       plots:
@@ -515,6 +517,7 @@ stages:
         - ${paths.tm_test}/${item.family}
       params:
         - tm
+        - scene
         - variants.${key}
       outs:
         - ${paths.tm}/${key}/final
@@ -544,7 +547,6 @@ stages:
         - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
-        - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
         - neuroplan/executor.py
@@ -554,6 +556,7 @@ stages:
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
+        - neuroplan/planner
         - neuroplan/planning
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
@@ -612,7 +615,6 @@ stages:
         - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
-        - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/obstacle_input.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
@@ -624,6 +626,7 @@ stages:
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
         - neuroplan/pipeline/obstacle_input_stage.py
+        - neuroplan/planner
         - neuroplan/planning
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
@@ -778,7 +781,6 @@ stages:
       - neuroplan/evaluation/episodes.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/geometric.py
-      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/evaluation/timing.py
@@ -790,6 +792,7 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
       - neuroplan/pipeline/unscreened_stage.py
+      - neuroplan/planner
       - neuroplan/planning
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
@@ -838,14 +841,15 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
-      - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/timing.py
       - neuroplan/executor.py
       - neuroplan/models
+      - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/timing_stage.py
+      - neuroplan/planner
       - neuroplan/planning
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
