@@ -19,6 +19,7 @@ from dvc_project import BIN, Followups, Repro
 # TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml)
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6", "TM5A")
 FAMILIES = ("midpoint", "anywhere")
+ANYWHERE = {"scene": {"obstacle_placement": "anywhere"}}
 DATA_STAGES = (
     "transitions",
     "trajectories",
@@ -313,6 +314,10 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
         "settings": {
             "tm6_wcol2": {"variant": "TM6", "params": {"variants": {"TM6": {"w_col": 2.0}}}},
             "tm5_small": {"variant": "TM5", "d3_limit": 8, "group": "scale"},
+            # Two seeds as parallel work items on the pipeline's "anywhere" data, both families tested;
+            # the second seed alone runs in this process: the same numbers, bit for bit.
+            "any_seeds": {"variant": "TM5", "params": ANYWHERE, "seeds": [0, 1], "test": list(FAMILIES)},
+            "any_seed1": {"variant": "TM5", "params": ANYWHERE, "seeds": [1], "test": list(FAMILIES)},
         },
     }
     path = project.dir / "abl.yaml"
@@ -326,6 +331,17 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
         assert res["limit_violation"] == 0.0  # the theta head is bounded
     assert json.loads((out / "tm5_small.json").read_text())["d3_trajectories"] == 8
     assert json.loads((out / "tm6_wcol2.json").read_text())["variant_config"]["w_col"] == 2.0
+    seeds, one = (json.loads((out / f"{n}.json").read_text()) for n in ("any_seeds", "any_seed1"))
+    assert seeds["seeds"] == [0, 1] and seeds["train_family"] == "anywhere"
+    assert set(seeds["families"]) == set(FAMILIES)
+    assert all(set(c) == {"true", "swapped", "none"} for c in seeds["families"].values())
+    assert seeds["families"]["anywhere"]["true"]["c"]["per_seed"] == [
+        r["families"]["anywhere"]["true"]["c"] for r in seeds["per_seed"]
+    ]
+    assert seeds["per_seed"][1] == one["per_seed"][0]  # executor worker == in-process, to the bit
+    assert not (project.dir / "data/ablations").exists() or not any(
+        (project.dir / "data/ablations").iterdir()
+    )
     rep = project.run(str(BIN / "dvc"), "repro", "report")
     assert rep.returncode == 0, (rep.stdout + rep.stderr)[-3000:]
     readme = (project.dir / "reports/README.md").read_text()
