@@ -121,16 +121,18 @@ def repro(
 ) -> None:
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent.
 
-    The tracking store is checked first (seconds): an unreachable MLflow server fails here, before
-    DVC removes any stage's outputs. The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it
+    The tracking store and, with ``--executor ray``, ``RAY_ADDRESS`` are checked first (seconds): an
+    unreachable MLflow server or Ray cluster fails here, before DVC removes any stage's outputs. The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it
     is not a param, as it changes where the work runs and never what it gives.
     """
     from neuroplan.config import load_params
-    from neuroplan.executor import EXECUTORS
+    from neuroplan.executor import EXECUTORS, check_ray_address
     from neuroplan.pipeline.entry import EXECUTOR_ENV
     from neuroplan.tracking import check_store
 
     def preflight() -> None:
+        if executor == "ray" and os.environ.get("RAY_ADDRESS"):
+            check_ray_address(os.environ["RAY_ADDRESS"])
         if params.is_file():
             p = load_params(params)
             check_store(p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd())

@@ -11,7 +11,9 @@ shared file system.
   process). Workers end when the driver dies, so a killed run leaves no orphans.
 - ``ray``: one Ray task per item. :func:`make_executor` connects to ``address`` (the caller passes
   ``RAY_ADDRESS``, Ray's own convention) or, without one, starts a local Ray instance with
-  ``workers`` CPUs. A task whose worker dies is retried by Ray (``RAY_TASK_RETRIES``); an exception
+  ``workers`` CPUs. The address is probed first (a TCP connect with a short timeout,
+  :func:`check_ray_address`): Ray's own client retries a dead address for minutes and ignores
+  Ctrl-C while it does. A task whose worker dies is retried by Ray (``RAY_TASK_RETRIES``); an exception
   raised inside a task reaches the caller as the original exception, so a user error prints the
   same one line as locally.
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -33,6 +36,9 @@ from neuroplan.errors import ConfigError
 EXECUTORS = ("local", "ray")
 PARENT_POLL_S = 0.2  # how often a local worker checks that its parent is still alive
 RAY_TASK_RETRIES = 3  # retries of a task whose worker process died (Ray's default, made explicit)
+RAY_CONNECT_TIMEOUT_S = 3.0  # a reachable Ray head accepts a TCP connection in milliseconds
+RAY_WAIT_POLL_S = 0.5  # ray.wait returns this often, so that Ctrl-C reaches the driver at once
+RAY_SPECIAL_ADDRESSES = ("auto", "local")  # resolved by Ray itself, nothing to probe
 OnResult = Callable[[int, Any], None]
 
 
@@ -87,6 +93,27 @@ class LocalExecutor:
                 raise
 
 
+def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """One-line ConfigError, within ``timeout_s``, when nothing listens at the Ray ``address``.
+
+    ``address``: ``host:port`` (a head node's GCS), ``ray://host:port`` (Ray Client), or ``auto`` /
+    ``local``, which Ray resolves itself and are not probed.
+    """
+    if address in RAY_SPECIAL_ADDRESSES:
+        return
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ConfigError(f"RAY_ADDRESS {address!r}: not host:port (e.g. 10.0.0.5:6379), 'auto' or 'local'")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        raise ConfigError(
+            f"RAY_ADDRESS {address}: no Ray cluster answers ({reason}; {timeout_s:g} s timeout); "
+            "start one (`ray start --head`) or unset RAY_ADDRESS"
+        ) from None
+
+
 class RayExecutor:
     """One Ray task per item on the cluster at ``address``, or on a local instance of ``workers`` CPUs."""
 
@@ -98,11 +125,19 @@ class RayExecutor:
         except ImportError:
             raise ConfigError("executor 'ray' needs Ray: pip install -e '.[ray]'") from None
         self._ray = ray
+        if address:
+            check_ray_address(address)
         if not ray.is_initialized():
             # WARNING: Ray's INFO lines on stderr would bury a stage's one-line error.
             quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
             if address:
-                ray.init(address=address, **quiet)
+                try:
+                    ray.init(address=address, **quiet)
+                except Exception as exc:
+                    first = str(exc).splitlines()[0][:200] if str(exc) else ""
+                    raise ConfigError(
+                        f"RAY_ADDRESS {address}: cannot join the Ray cluster ({type(exc).__name__}: {first})"
+                    ) from None
             else:
                 cpus = workers or os.cpu_count() or 1
                 ray.init(address="local", num_cpus=cpus, include_dashboard=False, **quiet)
@@ -113,7 +148,8 @@ class RayExecutor:
         pending = {task.remote(item): k for k, item in enumerate(items)}
         try:
             while pending:
-                done, _ = ray.wait(list(pending), num_returns=1)
+                # A timeout, so that the wait returns to Python and a SIGINT raises here at once.
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=RAY_WAIT_POLL_S)
                 for ref in done:
                     k = pending.pop(ref)
                     try:

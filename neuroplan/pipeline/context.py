@@ -53,14 +53,18 @@ class StageContext:
         )
 
     def preflight(self) -> None:
-        """Check the tracking store before any work (seconds; one-line error naming the fix).
+        """Check the tracking store, and a Ray cluster's address, before any work (seconds; one-line
+        error naming the fix).
 
         DVC has already removed the stage's outputs when the command starts, so failing fast here
         loses no computed result; the cached outputs come back with ``dvc checkout``.
         """
+        from neuroplan.executor import check_ray_address
         from neuroplan.tracking import check_store
 
         check_store(self.tracking, self.tracking_uri, self.project_dir)
+        if self.executor == "ray" and self.ray_address:
+            check_ray_address(self.ray_address)
 
     def variant_run(self, stage: str, variant: str):
         """Log onto the variant's newest TM training run, so ``mlflow ui`` compares variants side by side."""

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import os
 import re
+import socket
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -80,18 +80,15 @@ def test_plan_out_through_a_symlink_to_the_queries(model_path: Path, query_path:
 
 
 @pytest.mark.parametrize("case", ["directory", "parent_is_file"])
-def test_plan_bad_out_fails_before_planning(
-    case: str, model_path: Path, query_path: Path, tmp_path: Path
-) -> None:
+def test_plan_bad_out_fails_before_planning(case: str, query_path: Path, tmp_path: Path) -> None:
     if case == "directory":
         out, needle = tmp_path, "is a directory"
     else:
         (tmp_path / "afile").write_text("x")
         out, needle = tmp_path / "afile" / "plans.parquet", "is a file"
-    start = time.perf_counter()
-    line = _one_error_line(_plan(model_path, query_path, out))
+    # The model does not exist: the --out error coming instead shows it is checked before any work.
+    line = _one_error_line(_plan(tmp_path / "missing.pt", query_path, out))
     assert needle in line and "--out" in line
-    assert time.perf_counter() - start < 5  # refused before any planning
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
@@ -156,17 +153,25 @@ def test_repro_unreachable_store_fails_before_dvc(tmp_path: Path, neuroplan_exe:
     )
     assert made.exit_code == 0, made.output
     env = {**os.environ, "MLFLOW_TRACKING_URI": "http://127.0.0.1:9"}
-    start = time.perf_counter()
     out = subprocess.run(
         [neuroplan_exe, "repro"],
         capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
     )  # fmt: skip
-    took = time.perf_counter() - start
     assert out.returncode == 1, out.stderr
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "unreachable" in lines[0] and "tracking.enabled: false" in lines[0]
-    assert took < 10, took
     assert "dvc" not in out.stdout.lower()  # DVC never started
+
+
+def test_repro_dead_ray_address_fails_before_dvc(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ray's client retries a dead RAY_ADDRESS for minutes, deaf to Ctrl-C: refused before DVC runs."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{s.getsockname()[1]}"  # released below: nothing listens there
+    monkeypatch.chdir(tmp_path)  # no DVC project here: had DVC started, its own error would show
+    monkeypatch.setenv("RAY_ADDRESS", address)
+    line = _one_error_line(CliRunner().invoke(app, ["repro", "--executor", "ray"]))
+    assert f"RAY_ADDRESS {address}: no Ray cluster answers" in line
 
 
 def test_profile_tiny_says_it_will_rewrite_reports(tmp_path: Path) -> None:

@@ -1,9 +1,11 @@
 """Executors: the same results in the caller's order on local processes and on a real Ray instance;
-a task's exception reaches the caller as itself; a task whose worker dies is retried by Ray."""
+a task's exception reaches the caller as itself; a task whose worker dies is retried by Ray; a
+Ray address where nothing answers is a one-line error before Ray is started."""
 
 from __future__ import annotations
 
 import os
+import socket
 import sys
 from pathlib import Path
 
@@ -72,3 +74,24 @@ def test_ray_retries_a_task_whose_worker_died(ray_executor, tmp_path: Path) -> N
 def test_unknown_executor_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="executor 'dask': not one of local, ray"):
         make_executor("dask")
+
+
+def _free_port() -> int:
+    """A local TCP port nothing listens on (bound, read, released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    ("address", "needle"),
+    [(None, "no Ray cluster answers"), ("ray://", "not host:port"), ("10.0.0.5", "not host:port")],
+)
+def test_a_bad_ray_address_is_one_line_before_ray_init(address: str | None, needle: str) -> None:
+    """Ray's own client retries a dead address for minutes, deaf to Ctrl-C; the probe answers first."""
+    pytest.importorskip("ray")
+    address = address or f"127.0.0.1:{_free_port()}"
+    with pytest.raises(ConfigError) as exc:
+        RayExecutor(address)
+    msg = str(exc.value)
+    assert needle in msg and address in msg and "\n" not in msg, msg
