@@ -122,8 +122,9 @@ def repro(
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent.
 
     The tracking store and, with ``--executor ray``, ``RAY_ADDRESS`` are checked first (seconds): an
-    unreachable MLflow server or Ray cluster fails here, before DVC removes any stage's outputs. The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it
-    is not a param, as it changes where the work runs and never what it gives.
+    unreachable MLflow server or Ray cluster fails here, before DVC removes any stage's outputs.
+    The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it is not a param, as it changes
+    where the work runs and never what it gives.
     """
     from neuroplan.config import load_params
     from neuroplan.executor import EXECUTORS, check_ray_address
