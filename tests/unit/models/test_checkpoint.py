@@ -13,6 +13,7 @@ from neuroplan.codec import reduce_state
 from neuroplan.config import FMConfig, to_dict
 from neuroplan.errors import ArtifactError
 from neuroplan.models import ForwardModel, InverseModel, load_checkpoint, read_checkpoint, save_checkpoint
+from neuroplan.models.checkpoint import SCHEMA_VERSION
 
 
 @pytest.fixture()
@@ -37,7 +38,7 @@ def test_round_trip_identical_outputs(fm_file: tuple[Path, ForwardModel]) -> Non
         assert torch.equal(fm.eval()(st, at), loaded(st, at))
     raw = read_checkpoint(path)
     assert raw["extra"] == {"epoch": 4, "val_loss": 0.5}
-    assert raw["kind"] == "fm" and raw["schema_version"] == 1
+    assert raw["kind"] == "fm" and raw["schema_version"] == SCHEMA_VERSION
     assert not list(path.parent.glob("*.tmp"))
 
 
@@ -108,3 +109,37 @@ def test_generic_builder_for_other_kinds(tmp_path: Path) -> None:
     _one_line(exc, "tm.pt", "does not fit")
     with pytest.raises(ArtifactError):
         load_checkpoint(path, "tm")
+
+
+def _largest_tensor_offset(path: Path, model: nn.Module) -> int:
+    """Where the bytes of the model's largest tensor start in the file (they are stored raw)."""
+    biggest = max(model.state_dict().values(), key=lambda t: t.numel())
+    offset = path.read_bytes().find(biggest.detach().contiguous().numpy().tobytes())
+    assert offset > 0
+    return offset
+
+
+def test_flipped_bytes_inside_the_weights_are_one_line(fm_file: tuple[Path, ForwardModel]) -> None:
+    """torch.load has no checksum of its own: 64 flipped bytes in a tensor would load and plan."""
+    path, fm = fm_file
+    data = bytearray(path.read_bytes())
+    start = _largest_tensor_offset(path, fm) + 8
+    data[start : start + 64] = bytes(b ^ 0xFF for b in data[start : start + 64])
+    path.write_bytes(bytes(data))
+    for read in (lambda: load_checkpoint(path, "fm"), lambda: read_checkpoint(path)):
+        with pytest.raises(ArtifactError) as exc:
+            read()
+        _one_line(exc, str(path), "checksum mismatch", "corrupt")
+
+
+def test_a_checkpoint_without_a_checksum_is_refused(
+    fm_file: tuple[Path, ForwardModel], tmp_path: Path
+) -> None:
+    path, _ = fm_file
+    payload = torch.load(path, weights_only=True)
+    del payload["sha256"]
+    old = tmp_path / "old.pt"
+    torch.save(payload, old)
+    with pytest.raises(ArtifactError) as exc:
+        load_checkpoint(old, "fm")
+    _one_line(exc, "old.pt", "'sha256'", "retrain")
