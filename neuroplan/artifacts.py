@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -14,24 +15,53 @@ from typing import Any
 from neuroplan.errors import ArtifactError
 
 META_NAME = "meta.json"
+# Errors of the disk, not of the code: one line naming the file (a traceback helps nobody).
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.EIO})
+
+
+def disk_error(exc: OSError) -> bool:
+    """True for an OSError of the file system (full, read-only, quota, I/O), whoever raised it.
+
+    pyarrow's write errors carry no errno, only the text: "... [errno 28] No space left on device".
+    """
+    if exc.errno in DISK_ERRNOS:
+        return True
+    text = str(exc).lower()
+    return any(f"errno {e}]" in text for e in DISK_ERRNOS)
+
+
+def disk_message(exc: OSError, path: Path | None = None) -> str:
+    """One line for a disk error: the file, the error's name (e.g. "No space left on device"), the fix."""
+    text = str(exc).lower()
+    named = [e for e in DISK_ERRNOS if e == exc.errno or f"errno {e}]" in text]
+    reason = os.strerror(named[0]) if named else exc.strerror or type(exc).__name__
+    where = path or exc.filename
+    prefix = f"{where}: " if where else ""
+    return f"{prefix}cannot write ({reason}); free space or write elsewhere"
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Call ``write(tmp)`` on a temp file beside ``path``, then rename it into place.
 
-    A crash or Ctrl-C mid-write leaves at most a ``*.tmp`` file, never a partial ``path``.
+    A crash or Ctrl-C mid-write leaves at most a ``*.tmp`` file, never a partial ``path``; a full
+    or read-only disk leaves nothing and is a one-line :class:`ArtifactError`.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
     try:
-        write(tmp)
-        os.chmod(tmp, file_mode(path))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp_name)
+        try:
+            write(tmp)
+            os.chmod(tmp, file_mode(path))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+    except OSError as exc:
+        if not disk_error(exc):
+            raise
+        raise ArtifactError(disk_message(exc, path)) from None
     return path
 
 

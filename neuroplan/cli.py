@@ -62,13 +62,18 @@ def _check_range(name: str, value: int, lo: int, hi: int | None = None) -> None:
 
 
 def _guard(fn):
-    """Run ``fn``; user errors become one line on stderr and exit status 1."""
+    """Run ``fn``; user errors and a full or read-only disk become one line on stderr and exit 1."""
+    from neuroplan.artifacts import disk_error, disk_message
     from neuroplan.errors import NeuroplanError
 
     try:
         return fn()
     except NeuroplanError as exc:
         _fail(exc)
+    except OSError as exc:
+        if not disk_error(exc):
+            raise
+        _fail(OSError(disk_message(exc)))
 
 
 @app.command()

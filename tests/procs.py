@@ -1,9 +1,13 @@
 """Process helpers for the kill/resume tests (Linux /proc): a process's children, and whether a
-process still runs. ``tests/`` is on sys.path through ``tests/conftest.py``."""
+process still runs; a command run on a full disk. ``tests/`` is on sys.path through ``tests/conftest.py``."""
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from pathlib import Path
+
+import pytest
 
 
 def children(pid: int) -> list[int]:
@@ -42,3 +46,32 @@ def ray_session_processes(driver_pid: int) -> list[int]:
             if alive(pid):
                 out.append(pid)
     return out
+
+
+# Mounts a tiny tmpfs on $1 in a private mount namespace, fills it, runs the rest of the arguments
+# there, lists the files left on it after "--- left:" and exits with the command's status.
+_FULL_DISK = """mount -t tmpfs -o size=64k tmpfs "$1" || exit 97
+dd if=/dev/zero of="$1/.fill" bs=4k 2>/dev/null
+dir=$1; shift
+"$@"; rc=$?
+echo "--- left:"; cd "$dir" && find . -mindepth 1 -type f ! -name .fill
+exit $rc"""
+
+
+def on_full_disk(mount: Path, cmd: list[str], **kwargs) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``cmd`` with ``mount`` (an empty folder) a full file system: a real ENOSPC on write.
+
+    Returns the process and the files left on the full disk (paths below ``mount``, not the
+    filler). Skips the test where no mount namespace can be made (``unshare -rm``: needs user
+    namespaces or root).
+    """
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare(1) here for a private tmpfs")
+    mount.mkdir(parents=True, exist_ok=True)
+    wrapped = ["unshare", "-rm", "sh", "-c", _FULL_DISK, "sh", str(mount), *cmd]
+    out = subprocess.run(wrapped, capture_output=True, text=True, **kwargs)
+    if out.returncode == 97 or "unshare:" in out.stderr:
+        pytest.skip(f"no private tmpfs here: {out.stderr.strip()[:200]}")
+    stdout, _, left = out.stdout.rpartition("--- left:")
+    out.stdout = stdout
+    return out, [name.removeprefix("./") for name in left.split()]

@@ -84,11 +84,19 @@ class StageContext:
 
 
 def exit_on_user_error(fn: Callable[[], object]) -> None:
-    """Run ``fn``; a :class:`NeuroplanError` becomes one line on stderr and exit status 1."""
+    """Run ``fn``; a :class:`NeuroplanError` or a full/read-only disk becomes one line on stderr
+    and exit status 1."""
+    from neuroplan.artifacts import disk_error, disk_message
+
     try:
         fn()
     except NeuroplanError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    except OSError as exc:
+        if not disk_error(exc):
+            raise
+        print(f"error: {disk_message(exc)}", file=sys.stderr)
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         print("interrupted: finished shards/checkpoints are kept; rerun to resume", file=sys.stderr)

@@ -9,6 +9,10 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
+from procs import on_full_disk
+
+from neuroplan.config import profile_params
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -100,3 +104,19 @@ def test_an_error_inside_a_shard_task_is_one_line_on_every_executor(tmp_path: Pa
     line = _one_error_line(out)
     assert line == "error: trajectory shard 0: too many rejections {'too_long': 100}", line
     assert not (tmp_path / "d3" / "meta.json").exists()
+
+
+def test_a_stage_on_a_full_disk_is_one_line(tmp_path: Path) -> None:
+    """The transitions stage's first shard hits a full disk: one line, exit 1, nothing left there."""
+    params = tmp_path / "params.yaml"
+    tiny = profile_params(ROOT / "profiles", "tiny")
+    tiny["tracking"]["enabled"] = False
+    params.write_text(yaml.safe_dump(tiny, sort_keys=False))
+    full = tmp_path / "full"
+    outs = [f"--{name}={full / name}" for name in ("d1", "d2", "test")]
+    cmd = [sys.executable, str(ROOT / "stages" / "transitions.py"), "--params", str(params), *outs]
+    out, left = on_full_disk(full, [*cmd, f"--metrics={full / 'm.json'}"], cwd=tmp_path, timeout=300)
+    out.stderr = "\n".join(ln for ln in out.stderr.splitlines() if not ln.startswith("pybullet build"))
+    assert "No space left on device" in _one_error_line(out)
+    # Finished shards may stay (a rerun resumes from them); no partial or temp file does.
+    assert all(name.endswith(".parquet") and ".tmp" not in name for name in left), left

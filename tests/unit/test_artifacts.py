@@ -137,3 +137,20 @@ def test_source_hash_follows_code_not_location(tmp_path: Path) -> None:
     assert source_hash([a]) == source_hash([b])
     (b / "sub" / "deep.py").write_text("y = 3\n")
     assert source_hash([a]) != source_hash([b])
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path: Path) -> None:
+    """A real ENOSPC (the kernel's /dev/full) mid-write: one-line ArtifactError, no file, no temp."""
+    target = tmp_path / "out.bin"
+
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(b"partial")
+        with open("/dev/full", "wb") as full:
+            full.write(b"x" * 65536)
+            full.flush()
+
+    with pytest.raises(ArtifactError) as exc:
+        atomic_write(target, write)
+    assert "No space left on device" in str(exc.value) and str(target) in str(exc.value)
+    assert "\n" not in str(exc.value)
+    assert list(tmp_path.iterdir()) == []

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from procs import on_full_disk
 from typer.testing import CliRunner
 
 from neuroplan.cli import app
@@ -185,3 +186,30 @@ def test_profile_tiny_says_it_will_rewrite_reports(tmp_path: Path) -> None:
         app, ["profile", "default", "--out", str(out), "--profiles-dir", str(ROOT / "profiles")]
     )
     assert quiet.exit_code == 0 and "reports/" not in quiet.stderr
+
+
+def _full_disk_error(out: subprocess.CompletedProcess, left: list[str]) -> str:
+    """One ``error:`` line naming the full disk, exit 1, and nothing (partial or temp) left on it."""
+    assert out.returncode == 1, (out.returncode, out.stderr[-3000:])
+    assert "Traceback" not in out.stderr and left == [], (left, out.stderr[-3000:])
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip() and not ln.startswith("pybullet build")]
+    assert len(lines) == 1 and lines[0].startswith("error: "), out.stderr[-3000:]
+    assert "No space left on device" in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.mark.parametrize("command", ["plan", "render"])
+def test_a_full_disk_is_one_line_and_leaves_nothing(
+    command: str, model_path: Path, query_path: Path, tmp_path: Path, neuroplan_exe: str
+) -> None:
+    full = tmp_path / "full"
+    if command == "plan":
+        args = ["plan", "--model", str(model_path), "--queries", str(query_path)]
+        name = "p.parquet"
+    else:
+        args = ["scene", "render", "--width", "64", "--height", "48", "--params", str(ROOT / "params.yaml")]
+        name = "s.png"
+    out, left = on_full_disk(
+        full, [neuroplan_exe, *args, "--out", str(full / name)], timeout=300, cwd=tmp_path
+    )
+    assert name in _full_disk_error(out, left)

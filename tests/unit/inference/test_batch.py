@@ -10,6 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from procs import on_full_disk
 from typer.testing import CliRunner
 
 from neuroplan.artifacts import write_meta
@@ -300,3 +301,32 @@ def test_queries_from_dataset_and_show(scene: Scene, setups: list, model_path: P
     )
     assert result.exit_code == 0, result.output
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def show_args(scene: Scene, setups: list, model_path: Path, tmp_path_factory: pytest.TempPathFactory) -> list:
+    """``neuroplan show`` arguments, less ``--out``: a tiny dataset and a full params file."""
+    root = tmp_path_factory.mktemp("show")
+    dataset = _tiny_dataset(scene, setups, root / "tm_test")
+    params = root / "params.yaml"
+    params.write_text(yaml.safe_dump(to_dict(Params()), sort_keys=False))
+    return [
+        "show",
+        "--model",
+        str(model_path),
+        "--dataset",
+        str(dataset),
+        "--n",
+        "2",
+        "--params",
+        str(params),
+    ]
+
+
+def test_show_on_a_full_disk_is_one_line(show_args: list, tmp_path: Path, neuroplan_exe: str) -> None:
+    full = tmp_path / "full"
+    out, left = on_full_disk(full, [neuroplan_exe, *show_args, "--out", str(full / "x.png")], timeout=300)
+    errors = [ln for ln in out.stderr.splitlines() if ln.strip() and not ln.startswith("pybullet build")]
+    assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr[-3000:]
+    assert len(errors) == 1 and "No space left on device" in errors[0] and "x.png" in errors[0], errors
+    assert left == []
