@@ -26,6 +26,7 @@ import json
 import logging
 import math
 import re
+import tempfile
 import time
 import urllib.error
 import urllib.parse
@@ -253,14 +254,45 @@ def check_store(
     Called before a stage does any work, so that an unreachable server costs seconds rather than
     MLflow's minutes of retries, and fails the stage before it has computed anything. An HTTP(S)
     server is probed directly with a short timeout; any HTTP answer below 500 means it is there (the
-    MLflow client, with its credentials, does the rest). Other stores (sqlite, files) are opened.
+    MLflow client, with its credentials, does the rest). A sqlite store's folder must be writable
+    (sqlite writes a journal beside the database; MLflow retries a read-only one for minutes). Then
+    the store is opened.
     """
     if not cfg.enabled:
         return
     uri = tracking_uri or default_tracking_uri(project_dir)
     if urllib.parse.urlparse(uri).scheme in ("http", "https"):
         _probe_http(uri, cfg.experiment, timeout_s, tries)
+    if uri.startswith(SQLITE_PREFIX):
+        _check_sqlite(uri)
     _open(cfg, tracking_uri, project_dir)
+
+
+SQLITE_PREFIX = "sqlite:///"  # then the database path: absolute with a fourth slash, else relative
+
+
+def _check_sqlite(uri: str) -> None:
+    """One line when the sqlite database, or the folder it is (to be) created in, cannot be written.
+
+    Tried, not looked up in the permission bits: a read-only mount, a full disk or root on a 0500
+    folder each answer differently to ``os.access``.
+    """
+    db = Path(uri[len(SQLITE_PREFIX) :].split("?", 1)[0])
+    if not str(db) or str(db) == ":memory:" or not db.parent.is_dir():
+        return  # nothing to probe: MLflow's own error is short for these
+    target = db
+    try:
+        if db.exists():
+            with open(db, "ab"):  # opened for writing, nothing written
+                pass
+        target = db.parent
+        with tempfile.TemporaryFile(dir=db.parent):  # sqlite's journal goes beside the database
+            pass
+    except OSError as exc:
+        raise NeuroplanError(
+            f"MLflow store {uri}: cannot write {target} ({exc.strerror or type(exc).__name__}); "
+            "fix MLFLOW_TRACKING_URI or set tracking.enabled: false"
+        ) from None
 
 
 def _probe_http(uri: str, experiment: str, timeout_s: float, tries: int) -> None:

@@ -48,30 +48,43 @@ def ray_session_processes(driver_pid: int) -> list[int]:
     return out
 
 
-# Mounts a tiny tmpfs on $1 in a private mount namespace, fills it, runs the rest of the arguments
-# there, lists the files left on it after "--- left:" and exits with the command's status.
-_FULL_DISK = """mount -t tmpfs -o size=64k tmpfs "$1" || exit 97
-dd if=/dev/zero of="$1/.fill" bs=4k 2>/dev/null
-dir=$1; shift
+# Mounts a tiny tmpfs with options $1 on $2 in a private mount namespace, fills it when $3 is
+# "fill", runs the rest of the arguments there, lists the files left on it after "--- left:" and
+# exits with the command's status.
+_ON_TMPFS = """mount -t tmpfs -o "$1" tmpfs "$2" || exit 97
+[ "$3" = fill ] && dd if=/dev/zero of="$2/.fill" bs=4k 2>/dev/null
+dir=$2; shift 3
 "$@"; rc=$?
 echo "--- left:"; cd "$dir" && find . -mindepth 1 -type f ! -name .fill
 exit $rc"""
 
 
-def on_full_disk(mount: Path, cmd: list[str], **kwargs) -> tuple[subprocess.CompletedProcess, list[str]]:
-    """Run ``cmd`` with ``mount`` (an empty folder) a full file system: a real ENOSPC on write.
+def on_tmpfs(
+    mount: Path, cmd: list[str], options: str, fill: bool, **kwargs
+) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``cmd`` with a private tmpfs (mount ``options``, filled when ``fill``) on ``mount``.
 
-    Returns the process and the files left on the full disk (paths below ``mount``, not the
-    filler). Skips the test where no mount namespace can be made (``unshare -rm``: needs user
-    namespaces or root).
+    Returns the process and the files left on the tmpfs (paths below ``mount``, not the filler).
+    Skips the test where no mount namespace can be made (``unshare -rm``: needs user namespaces
+    or root).
     """
     if shutil.which("unshare") is None:
         pytest.skip("no unshare(1) here for a private tmpfs")
     mount.mkdir(parents=True, exist_ok=True)
-    wrapped = ["unshare", "-rm", "sh", "-c", _FULL_DISK, "sh", str(mount), *cmd]
-    out = subprocess.run(wrapped, capture_output=True, text=True, **kwargs)
+    script = ["sh", "-c", _ON_TMPFS, "sh", options, str(mount), "fill" if fill else "-", *cmd]
+    out = subprocess.run(["unshare", "-rm", *script], capture_output=True, text=True, **kwargs)
     if out.returncode == 97 or "unshare:" in out.stderr:
         pytest.skip(f"no private tmpfs here: {out.stderr.strip()[:200]}")
     stdout, _, left = out.stdout.rpartition("--- left:")
     out.stdout = stdout
     return out, [name.removeprefix("./") for name in left.split()]
+
+
+def on_full_disk(mount: Path, cmd: list[str], **kwargs) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``cmd`` with ``mount`` (an empty folder) a full file system: a real ENOSPC on write."""
+    return on_tmpfs(mount, cmd, "size=64k", True, **kwargs)
+
+
+def on_read_only_disk(mount: Path, cmd: list[str], **kwargs) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``cmd`` with ``mount`` a read-only file system (EROFS on write, even for root)."""
+    return on_tmpfs(mount, cmd, "size=64k,ro", False, **kwargs)

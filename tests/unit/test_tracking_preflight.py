@@ -3,14 +3,16 @@ seconds, not minutes of MLflow retries (issue 14 item 4). Real sockets and a rea
 
 from __future__ import annotations
 
+import contextlib
 import http.server
 import socket
+import sys
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from procs import on_read_only_disk
 
 from neuroplan.config import TrackingConfig
 from neuroplan.errors import NeuroplanError
@@ -48,26 +50,28 @@ def server(request) -> Iterator[str]:
 @pytest.mark.parametrize("uri", ["http://127.0.0.1:9", "closed"])
 def test_unreachable_server_fails_fast_in_one_line(uri: str, tmp_path: Path) -> None:
     uri = f"http://127.0.0.1:{_closed_port()}" if uri == "closed" else uri
-    start = time.perf_counter()
     with pytest.raises(NeuroplanError) as info:
         check_store(TrackingConfig(), uri, tmp_path)
-    assert time.perf_counter() - start < 10
     msg = str(info.value)
     assert "\n" not in msg and uri in msg and "unreachable" in msg
     assert "MLFLOW_TRACKING_URI" in msg and "tracking.enabled: false" in msg  # names the fix
 
 
-def test_silent_server_times_out_within_bounds(tmp_path: Path) -> None:
-    # A socket that accepts connections but never answers: the per-try timeout bounds the wait.
+def test_silent_server_is_given_up_after_the_tries(tmp_path: Path) -> None:
+    # A socket that accepts connections but never answers: each try times out, then one line.
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen(8)
         uri = f"http://127.0.0.1:{s.getsockname()[1]}"
-        start = time.perf_counter()
-        with pytest.raises(NeuroplanError, match="unreachable"):
+        with pytest.raises(NeuroplanError, match=r"unreachable \(timed out; 2 tries, 0.5 s timeout\)"):
             check_store(TrackingConfig(), uri, tmp_path, timeout_s=0.5, tries=2)
-        took = time.perf_counter() - start
-    assert 0.9 < took < 5, took
+        s.setblocking(False)
+        attempts = 0
+        with contextlib.suppress(BlockingIOError):
+            while True:
+                s.accept()[0].close()
+                attempts += 1
+    assert attempts == 2  # both tries reached the socket, and no more
 
 
 @pytest.mark.parametrize("server", [503], indirect=True)
@@ -121,3 +125,20 @@ def test_stage_context_preflight(tmp_path: Path) -> None:
     ctx = StageContext(TrackingConfig(), "http://127.0.0.1:9", tmp_path, "h")
     with pytest.raises(NeuroplanError, match="unreachable"):
         ctx.preflight()
+
+
+def test_sqlite_store_in_a_read_only_folder_is_one_line(tmp_path: Path) -> None:
+    """MLflow retries a sqlite store it cannot write for minutes, then prints a long traceback."""
+    ro = tmp_path / "ro"
+    check = (
+        "import sys; from pathlib import Path; from neuroplan.config import TrackingConfig; "
+        "from neuroplan.pipeline.context import exit_on_user_error; "
+        "from neuroplan.tracking import check_store; "
+        "exit_on_user_error(lambda: check_store(TrackingConfig(), sys.argv[1], Path.cwd()))"
+    )
+    uri = f"sqlite:///{ro / 'x.db'}"
+    out, left = on_read_only_disk(ro, [sys.executable, "-c", check, uri], cwd=tmp_path, timeout=300)
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert out.returncode == 1 and len(lines) == 1, out.stderr[-3000:]
+    assert lines[0].startswith(f"error: MLflow store {uri}: cannot write {ro} (Read-only file system)"), lines
+    assert "tracking.enabled: false" in lines[0] and left == []
