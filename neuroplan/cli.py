@@ -52,6 +52,26 @@ def _check_output_path(out: Path, *inputs: Path) -> None:
         raise NeuroplanError(f"--out {out}: file exists and is not writable")
 
 
+def _check_output_dir(out: Path) -> None:
+    """Refuse an output folder that cannot be written, before any work: made, then a file tried in it
+    (the permission bits say "writable" to root on a read-only mount)."""
+    import tempfile
+
+    from neuroplan.errors import NeuroplanError
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except FileExistsError:
+        raise NeuroplanError(f"--out {out}: is a file; give a folder") from None
+    except OSError as exc:
+        raise NeuroplanError(
+            f"--out {out}: cannot write there ({exc.strerror or type(exc).__name__})"
+        ) from None
+
+
 def _check_range(name: str, value: int, lo: int, hi: int | None = None) -> None:
     """One-line error for an integer option outside ``[lo, hi]``."""
     from neuroplan.errors import ConfigError
@@ -288,16 +308,14 @@ def ablate(
     models: Path = typer.Option(Path("data/models"), "--models", help="folder holding fm/ and im/"),
 ) -> None:
     """Train and evaluate ablation settings (docs/EXPERIMENTS.md); the report tabulates the results."""
-    import yaml
-
-    from neuroplan.config import load_params, params_hash
+    from neuroplan.config import load_params, params_hash, read_yaml
     from neuroplan.errors import ConfigError
     from neuroplan.pipeline.ablation import d3_sources, load_ablations, run_ablation
     from neuroplan.pipeline.context import StageContext
 
     def run() -> None:
         p = load_params(params)
-        base = yaml.safe_load(params.read_text())
+        base = read_yaml(params)
         spec = load_ablations(settings)
         unknown = [n for n in names or [] if n not in spec.settings]
         if unknown:
@@ -305,6 +323,7 @@ def ablate(
                 f"ablation {unknown[0]!r}: not in {settings}; defined: {', '.join(spec.settings)}"
             )
         chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
+        _check_output_dir(out)  # before hours of training, not after the first setting
         sources = d3_sources(
             base, list(spec.settings.values()), Path("data/trajectories/d3"), Path("data/ablations")
         )

@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from neuroplan.artifacts import write_json
-from neuroplan.config import TM_PHASES, Params, params_from_dict, params_hash, to_dict
+from neuroplan.config import TM_PHASES, Params, params_from_dict, params_hash, read_yaml, to_dict
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.data.tables import Trajectories
 from neuroplan.errors import ConfigError
@@ -31,6 +31,8 @@ from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
 _SETTING_KEYS = {"variant", "params", "d3_limit", "group"}
+# A setting's name is its result's file name (<out>/<name>.json) and its MLflow variant tag.
+SETTING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
 
 @dataclass(frozen=True)
@@ -52,15 +54,21 @@ class AblationFile:
 
 def load_ablations(path: Path) -> AblationFile:
     """Parse and validate an ablations file; one-line ConfigError on any bad key or value."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read the ablations file ({exc.__class__.__name__})") from None
-    unknown = set(raw) - {"episodes", "settings"}
-    if unknown or not isinstance(raw.get("settings"), dict):
-        raise ConfigError(f"{path}: needs `settings:` (and optionally `episodes:`), got {sorted(raw)}")
+    raw = read_yaml(path) or {}
+    if (
+        not isinstance(raw, dict)
+        or set(raw) - {"episodes", "settings"}
+        or not isinstance(raw.get("settings"), dict)
+    ):
+        got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
+        raise ConfigError(f"{path}: needs `settings:` (and optionally `episodes:`), got {got}")
     settings = {}
     for name, body in raw["settings"].items():
+        if not SETTING_NAME.fullmatch(str(name)):
+            raise ConfigError(
+                f"{path}: settings.{name}: a setting name is a file name (letters, digits, _ . + -), "
+                "no path separators"
+            )
         if not isinstance(body, dict) or "variant" not in body or set(body) - _SETTING_KEYS:
             raise ConfigError(f"{path}: settings.{name}: keys are {sorted(_SETTING_KEYS)} (variant required)")
         limit = body.get("d3_limit")

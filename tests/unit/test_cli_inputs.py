@@ -16,7 +16,7 @@ from procs import on_full_disk
 from typer.testing import CliRunner
 
 from neuroplan.cli import app
-from neuroplan.config import TMConfig, VariantConfig
+from neuroplan.config import TMConfig, VariantConfig, profile_params
 from neuroplan.inference.queries import write_queries
 from neuroplan.models.tm_inference import save_tm
 from neuroplan.sim import sample_setup
@@ -213,3 +213,20 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(
         full, [neuroplan_exe, *args, "--out", str(full / name)], timeout=300, cwd=tmp_path
     )
     assert name in _full_disk_error(out, left)
+
+
+@pytest.fixture
+def ablate_args(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """``neuroplan ablate`` in an empty folder: a full params file (tracking off), one setting."""
+    monkeypatch.chdir(tmp_path)  # no data/ here: a command that starts the work fails on it
+    params = profile_params(ROOT / "profiles", "default")
+    params["tracking"]["enabled"] = False
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    (tmp_path / "ablations.yaml").write_text("settings:\n  plain: {variant: TM5}\n")
+    return ["ablate", "--params", "params.yaml", "--settings", "ablations.yaml"]
+
+
+def test_ablate_unwritable_out_fails_before_training(ablate_args: list[str], tmp_path: Path) -> None:
+    (tmp_path / "afile").write_text("x")
+    line = _one_error_line(CliRunner().invoke(app, [*ablate_args, "--out", "afile"]))
+    assert "--out afile" in line  # not the missing D3 that training would have hit first

@@ -46,6 +46,32 @@ def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str
         load_ablations(_write(tmp_path, data))
 
 
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("settings:\n  a: {variant: TM5}\n  a: {variant: TM1}\n", "duplicate key 'a' \\(line 3\\)"),
+        ("settings:\n  ../up: {variant: TM5}\n", "no path separators"),
+        ("settings:\n  a/b: {variant: TM5}\n", "no path separators"),
+        ("settings:\n  .hidden: {variant: TM5}\n", "no path separators"),
+        ("- a\n- b\n", "needs `settings:`.*got list"),
+    ],
+)
+def test_duplicate_and_path_like_names_are_one_line_errors(tmp_path: Path, text: str, match: str) -> None:
+    """A duplicate name ran only the last setting; ``../x`` wrote outside ``--out``."""
+    path = tmp_path / "ablations.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_ablations(path)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_non_utf8_ablations_file_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "ablations.yaml"
+    path.write_bytes("settings:\n  caf\u00e9: {variant: TM5}\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_ablations(path)
+
+
 def test_bad_override_names_the_setting(base: dict) -> None:
     with pytest.raises(ConfigError, match=r"planner\.margn"):
         setting_params(base, AblationSetting("x", "TM5", {"planner": {"margn": 0.1}}))
