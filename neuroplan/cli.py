@@ -324,9 +324,7 @@ def ablate(
             )
         chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
         _check_output_dir(out)  # before hours of training, not after the first setting
-        sources = d3_sources(
-            base, list(spec.settings.values()), Path("data/trajectories/d3"), Path("data/ablations")
-        )
+        sources = d3_sources(base, list(spec.settings.values()), d3, Path("data/ablations"))
         ctx = StageContext(
             p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd(), params_hash(p), device=device
         )

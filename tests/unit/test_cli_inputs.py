@@ -230,3 +230,8 @@ def test_ablate_unwritable_out_fails_before_training(ablate_args: list[str], tmp
     (tmp_path / "afile").write_text("x")
     line = _one_error_line(CliRunner().invoke(app, [*ablate_args, "--out", "afile"]))
     assert "--out afile" in line  # not the missing D3 that training would have hit first
+
+
+def test_ablate_reads_the_d3_it_is_given(ablate_args: list[str]) -> None:
+    line = _one_error_line(CliRunner().invoke(app, [*ablate_args, "--out", "res", "--d3", "elsewhere/d3"]))
+    assert "elsewhere/d3" in line, line  # the given D3 is read (missing here), not data/trajectories/d3
