@@ -109,6 +109,7 @@ def profile(
     from neuroplan.config import profile_params
 
     def run() -> None:
+        _check_output_path(out)
         data = profile_params(profiles_dir, name)
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
@@ -288,6 +289,8 @@ def show(
     from neuroplan.pipeline.eval_stages import figure_for_model
 
     def run() -> None:
+        _check_range("--n", n, 1)
+        _check_output_path(out, model)
         p = load_params(params)
         figure_for_model(model, dataset, p.scene, out, n)
         typer.echo(f"wrote {out}")

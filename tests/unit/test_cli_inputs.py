@@ -235,3 +235,22 @@ def test_ablate_unwritable_out_fails_before_training(ablate_args: list[str], tmp
 def test_ablate_reads_the_d3_it_is_given(ablate_args: list[str]) -> None:
     line = _one_error_line(CliRunner().invoke(app, [*ablate_args, "--out", "res", "--d3", "elsewhere/d3"]))
     assert "elsewhere/d3" in line, line  # the given D3 is read (missing here), not data/trajectories/d3
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["show", "--out", "."], "--out .: is a directory"),
+        (["show", "--out", "x.png", "--n", "0"], "--n 0: must be >= 1"),
+        (["profile", "default", "--out", "."], "--out .: is a directory"),
+    ],
+)
+def test_show_and_profile_check_their_options_first(
+    args: list[str], needle: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    missing = ["--model", "missing.pt", "--params", "missing.yaml"] if args[0] == "show" else []
+    # The model, params and profiles are all missing: the option's error coming instead shows that
+    # it is checked before any work.
+    line = _one_error_line(CliRunner().invoke(app, [*args, *missing]))
+    assert needle in line, line
