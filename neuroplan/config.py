@@ -20,6 +20,10 @@ import yaml
 
 from neuroplan.errors import ConfigError
 
+# Widest layer a params file may ask for: 32x the paper's 512; a 16384-wide square layer is already
+# 1 GiB of float32 weights. Larger values are typos that end in torch's allocation tracebacks.
+MAX_WIDTH = 16384
+
 
 def _f(
     default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None
@@ -127,7 +131,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class FMConfig:
     trunk: list = _f([512], "shared trunk widths")
-    head_hidden: int = _f(128, "hidden width of each output head", ge=1)
+    head_hidden: int = _f(128, "hidden width of each output head", ge=1, le=MAX_WIDTH)
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
     head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
     cube_gate: bool = _f(True, "scale the cube heads' change by a learned gate: a resting cube is copied")
@@ -159,7 +163,7 @@ class PriorWeights:
 @dataclass(frozen=True)
 class TMConfig:
     n_timesteps: int = _f(50, "predicted states per trajectory (horizon T-1)", ge=2, le=500)
-    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1)
+    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1, le=MAX_WIDTH)
     w_init: float = _f(0.5, "weight of L_init", ge=0)
     w_goal: float = _f(3.0, "weight of L_goal", ge=0)
     w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
@@ -193,7 +197,7 @@ TM_PHASES: tuple[str, ...] = ("supervised", "priors", "rectify")
 @dataclass(frozen=True)
 class VariantConfig:
     n_gru: int = _f(2, "GRU layers", ge=1, le=8)
-    d_gru: int = _f(256, "GRU width", ge=1)
+    d_gru: int = _f(256, "GRU width", ge=1, le=MAX_WIDTH)
     supervised_epochs: int = _f(0, "phase 1: supervised epochs on D3", ge=0)
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
@@ -358,6 +362,8 @@ def _validate_params(p: Params) -> Params:
             raise ConfigError(
                 f"{key}: expected a non-empty list of positive integer widths, got {list(widths)}"
             )
+        if max(widths) > MAX_WIDTH:
+            raise ConfigError(f"{key}: width {max(widths)} is above the limit of {MAX_WIDTH}")
     from neuroplan.codec import STATE
 
     for name in p.fm.head_weights:

@@ -19,6 +19,15 @@ BAD = [
     ("empty-widths", {"im": {"hidden": []}}, "im.hidden"),
     ("fractional-width", {"im": {"hidden": [64.5, 64]}}, "im.hidden"),
     ("float-width", {"fm": {"trunk": [64.0]}}, "fm.trunk"),
+    ("huge-trunk", {"fm": {"trunk": [1099511627776]}}, "fm.trunk: width 1099511627776 is above the limit"),
+    ("huge-hidden", {"im": {"hidden": [64, 16385]}}, "im.hidden: width 16385"),
+    ("huge-head", {"fm": {"head_hidden": 1 << 40}}, "fm.head_hidden"),
+    ("huge-shared", {"tm": {"d_shared": 1 << 40}}, "tm.d_shared"),
+    (
+        "huge-gru",
+        {"variants": {"TM1": {"n_gru": 1, "d_gru": 1 << 40, "rectify_epochs": 1}}},
+        "variants.TM1.d_gru",
+    ),
     ("inf-force", {"scene": {"motor_force": float("inf")}}, "scene.motor_force: inf is not a finite number"),
     ("nan-weight", {"tm": {"w_goal": float("nan")}}, "tm.w_goal"),
     ("inf-in-list", {"scene": {"goal_radius": [0.4, float("inf")]}}, "scene.goal_radius"),
@@ -88,3 +97,13 @@ def test_hand_added_variant_may_use_defaults(tmp_path: Path) -> None:
     data = _full()
     data["variants"]["TM7"] = {"n_gru": 1, "d_gru": 128, "prior_epochs": 5, "rectify_epochs": 20}  # README
     assert load_params(_write(tmp_path / "p.yaml", data)).variants["TM7"].d_gru == 128
+
+
+def test_check_refuses_a_huge_layer_width(tmp_path: Path) -> None:
+    """``fm.trunk: [1099511627776]`` passed ``check``, then training died in a torch traceback."""
+    data = _full()
+    data["fm"]["trunk"] = [1099511627776]
+    result = CliRunner().invoke(app, ["check", "--params", str(_write(tmp_path / "p.yaml", data))])
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "fm.trunk: width 1099511627776 is above the limit of 16384" in lines[0]
