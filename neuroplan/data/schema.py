@@ -137,6 +137,19 @@ def part_metadata(path: Path) -> dict | None:
         return None
 
 
+def _arrow_owned(data: bytes) -> pa.Buffer:
+    """A copy of ``data`` in memory Arrow allocated.
+
+    A table parsed from the Python bytes themselves points into them; one still alive at
+    interpreter exit (e.g. held by an error's traceback) is freed during teardown, which aborted
+    the process now and then (rc 134, "terminate called without an active exception"), at least
+    with torch loaded.
+    """
+    buf = pa.allocate_buffer(len(data))
+    pa.FixedSizeBufferWriter(buf).write(data)
+    return buf
+
+
 def _read(path: Path, schema: pa.Schema) -> tuple[pa.Table, list[Path]]:
     """The dataset as one table, and the shards whose bytes differ from meta.json's checksums.
 
@@ -156,7 +169,7 @@ def _read(path: Path, schema: pa.Schema) -> tuple[pa.Table, list[Path]]:
     for f in files:
         data = f.read_bytes()  # read once: parsed from memory, then hashed for the check
         try:
-            t = pq.read_table(pa.BufferReader(data))
+            t = pq.read_table(pa.BufferReader(_arrow_owned(data)))
         except Exception as exc:
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ArtifactError(f"{f}: not a readable Parquet file ({first})") from None
