@@ -25,7 +25,9 @@ import functools
 import json
 import logging
 import math
+import os
 import re
+import socket
 import tempfile
 import time
 import urllib.error
@@ -332,6 +334,40 @@ def _base_tags(
     }
 
 
+# Who runs a run: a run left RUNNING by a process that is gone (SIGKILL, power loss) is ended KILLED
+# by the next start of its stage on the same host (:func:`_end_orphans`).
+PID_TAG = "neuroplan.pid"
+HOST_TAG = "neuroplan.host"
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def _end_orphans(client: Any, experiment_id: str, stage: str) -> list[str]:
+    """Mark KILLED the ``stage`` runs still RUNNING whose process on this host is gone; their ids.
+
+    Runs of other hosts, and runs without the pid tag, are left as they are: nothing here can
+    tell whether they still run.
+    """
+    query = f"attributes.status = 'RUNNING' and tags.stage = '{stage.replace(chr(39), '')}'"
+    host, ended = socket.gethostname(), []
+    for r in client.search_runs([experiment_id], filter_string=query, max_results=200):
+        tags = r.data.tags
+        pid = tags.get(PID_TAG, "")
+        if tags.get(HOST_TAG) == host and pid.isdigit() and not _process_alive(int(pid)):
+            client.set_tag(r.info.run_id, "neuroplan.ended", "KILLED at the next start: its process was gone")
+            client.set_terminated(r.info.run_id, "KILLED")
+            ended.append(r.info.run_id)
+    return ended
+
+
 @contextlib.contextmanager
 def _lifecycle(client: Any, run: Run, terminate: bool) -> Iterator[Run]:
     """Yield ``run``; mark it FINISHED / FAILED / KILLED (Ctrl-C) when ``terminate``."""
@@ -362,13 +398,19 @@ def start_run(
     """Open a new run in ``cfg.experiment`` tagged stage/variant/git_commit/params_hash.
 
     ``cfg.enabled is False`` yields a no-op :class:`Run` and touches nothing on disk.
-    The run ends FINISHED, FAILED on an exception, or KILLED on Ctrl-C.
+    The run ends FINISHED, FAILED on an exception, or KILLED on Ctrl-C; one whose process was
+    killed outright is ended KILLED when the stage next starts on the same host.
     """
     if not cfg.enabled:
         yield Run()
         return
     client, experiment_id = _open(cfg, tracking_uri, project_dir)
+    try:
+        _end_orphans(client, experiment_id, stage)
+    except Exception as exc:  # tidying only: never fail a stage for it
+        log.warning("tracking: could not end the runs of dead %s processes (%s)", stage, type(exc).__name__)
     tags = {k: v for k, v in _base_tags(stage, variant, params_hash, git_commit).items() if v is not None}
+    tags |= {PID_TAG: str(os.getpid()), HOST_TAG: socket.gethostname()}
     try:
         info = client.create_run(experiment_id, tags=tags, run_name=tags["mlflow.runName"]).info
     except Exception as exc:

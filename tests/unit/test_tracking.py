@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -122,3 +123,36 @@ def test_unusable_store_is_one_line_error(tmp_path: Path) -> None:
 def test_import_is_cheap() -> None:
     code = "import sys, neuroplan.tracking; assert 'mlflow' not in sys.modules"
     subprocess.run([__import__("sys").executable, "-c", code], check=True)
+
+
+_RUN_UNTIL_KILLED = """import sys, time
+from pathlib import Path
+from neuroplan.config import TrackingConfig
+from neuroplan.tracking import start_run
+cfg = TrackingConfig(experiment="neuroplan-killed")
+with start_run(cfg, "train_fm", None, "h", None, None, Path(sys.argv[1])) as run:
+    print(run.run_id, flush=True)
+    time.sleep(600)
+"""
+
+
+def test_a_run_of_a_killed_process_is_ended_by_the_next_start(store: Path) -> None:
+    """SIGKILL runs no handler: the run stayed RUNNING for ever. The next start of the stage ends it."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _RUN_UNTIL_KILLED, str(store)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        killed_id = proc.stdout.readline().strip()
+    finally:
+        proc.kill()
+        proc.wait(60)
+        proc.stdout.close()
+    client = _client(store)
+    assert client.get_run(killed_id).info.status == "RUNNING"
+    cfg = TrackingConfig(experiment="neuroplan-killed")
+    with start_run(cfg, "train_fm", None, "h", None, None, store) as run:
+        assert client.get_run(killed_id).info.status == "KILLED"
+        assert client.get_run(run.run_id).info.status == "RUNNING"  # the live one is left alone
+        with start_run(cfg, "train_fm", None, "h", None, None, store) as nested:
+            assert client.get_run(run.run_id).info.status == "RUNNING"  # its process is alive
+    assert client.get_run(nested.run_id).info.status == "FINISHED"
