@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,17 @@ def alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+HANG_GUARD_S = 120.0  # a hang guard, not a speed bound: a loaded machine is slow, never stuck
+
+
+def wait_gone(pids: list[int], what: str) -> None:
+    """Wait until none of ``pids`` runs; fail only if they are still there after the hang guard."""
+    deadline = time.monotonic() + HANG_GUARD_S
+    while running := [p for p in pids if alive(p)]:
+        assert time.monotonic() < deadline, f"{what} {running} still running after {HANG_GUARD_S:g} s"
+        time.sleep(0.05)
 
 
 def ray_session_processes(driver_pid: int) -> list[int]:

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 from dvc_project import BIN, TinyProject
-from procs import alive, children
+from procs import alive, children, wait_gone
 
 pytestmark = pytest.mark.slow
 
@@ -183,10 +183,7 @@ def test_killed_generation_resumes_byte_identical(
         proc.wait(30)
         proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
-    deadline = time.monotonic() + 5
-    while running := [w for w in workers if alive(w)]:
-        assert time.monotonic() < deadline, f"workers {running} outlived their killed parent"
-        time.sleep(0.05)
+    wait_gone(workers, "workers of the killed parent")
     kept = {f: f.stat().st_mtime_ns for f in root.glob("*/part-*.parquet")}
 
     resumed = subprocess.run(

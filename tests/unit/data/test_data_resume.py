@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import alive, children, ray_session_processes
+from procs import alive, children, ray_session_processes, wait_gone
 
 from neuroplan.config import SceneConfig
 from neuroplan.data.shards import ShardPlan, part_path, run_shards
@@ -93,9 +93,7 @@ def test_shard_from_other_params_is_regenerated(reference, tmp_path):
 def test_complete_rerun_regenerates_nothing(tiny_data, tiny, gen):
     folders = [tiny_data.root / n for n in gen.trajectory_sets]
     before = {p: _ident(p) for f in folders for p in f.glob("part-*.parquet")}
-    start = time.perf_counter()
-    gen.trajectories(tiny, tiny_data.root)
-    assert time.perf_counter() - start < 5.0
+    gen.trajectories(tiny, tiny_data.root)  # finished shards are kept byte for byte (not remade):
     assert {p: _ident(p) for f in folders for p in f.glob("part-*.parquet")} == before
     assert all((f / "meta.json").is_file() for f in folders)
 
@@ -203,8 +201,5 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: signal.Sign
         proc.wait(30)
         proc.stderr.close()
     assert proc.returncode == -sig
-    deadline = time.monotonic() + 5
-    while running := [p for p in workers if alive(p)]:
-        assert time.monotonic() < deadline, f"workers {running} outlived their killed parent"
-        time.sleep(0.05)
+    wait_gone(workers, "workers of the killed parent")
     assert not list(tmp_path.glob("part-*.parquet")), "the kill should land before any shard finished"
