@@ -63,9 +63,9 @@ def main() -> None:
                 *_rate(lambda i: scene.ik(targets[i % 256], seed_theta=configs[(i + 1) % 256]), args.seconds),
             )
         )
-        rows.append(("load_setup", *_rate(lambda i: scene.load_setup(setup), args.seconds)))
+        rows.append(("load_setup", *_rate(lambda _i: scene.load_setup(setup), args.seconds)))
         rows.append(
-            ("sample_setup (obstacle)", *_rate(lambda i: sample_setup(scene, rng, True), args.seconds))
+            ("sample_setup (obstacle)", *_rate(lambda _i: sample_setup(scene, rng, True), args.seconds))
         )
     width = max(len(r[0]) for r in rows)
     print(f"{'operation':<{width}}  {'per second':>12}  {'us each':>10}  {'calls':>8}")

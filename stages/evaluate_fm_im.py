@@ -10,6 +10,6 @@ if __name__ == "__main__":
         __doc__,
         ["fm", "im", "test", "out", "reference", "metrics"],
         ["fm", "im"],
-        lambda p, a, ctx: evaluate_fm_im_stage(a.fm, a.im, a.test, a.out, a.reference, a.metrics, ctx),
+        lambda _p, a, ctx: evaluate_fm_im_stage(a.fm, a.im, a.test, a.out, a.reference, a.metrics, ctx),
         os.environ,
     )

@@ -96,7 +96,7 @@ def expert_clearance(scene, setup, margin: float) -> Callable[[np.ndarray], floa
     """
     base = scene.cfg.clearance
     if margin <= base or not setup.has_obstacle:
-        return lambda theta: base
+        return lambda _theta: base
     c0 = scene.obstacle_distance(setup.theta0) - MARGIN_SLACK
     cg = scene.obstacle_distance(setup.theta_goal) - MARGIN_SLACK
     th0, thg = np.asarray(setup.theta0), np.asarray(setup.theta_goal)

@@ -174,7 +174,6 @@ def _sample_obstacle(
     rng: np.random.Generator,
     start_ee: np.ndarray,
     goal_xyz: np.ndarray,
-    goal_quat: np.ndarray,
     theta0: np.ndarray,
     theta_goal: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -227,7 +226,7 @@ def sample_setup(scene: Scene, rng: np.random.Generator, with_obstacle: bool) ->
             theta0, start_ee = start
             obs_xyz = obs_quat = None
             if with_obstacle:
-                obstacle = _sample_obstacle(scene, rng, start_ee, goal_xyz, goal_quat, theta0, theta_goal)
+                obstacle = _sample_obstacle(scene, rng, start_ee, goal_xyz, theta0, theta_goal)
                 if obstacle is None:
                     continue
                 obs_xyz, obs_quat = obstacle

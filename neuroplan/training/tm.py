@@ -165,7 +165,7 @@ def fit_tm_phase(
         [x[tr] for x in arrays],
         [x[va] for x in arrays],
         cfg,
-        on_metrics=_phase_metrics(phase, on_metrics or (lambda m, s: None), step_offset),
+        on_metrics=_phase_metrics(phase, on_metrics or (lambda _m, _s: None), step_offset),
         device=device,
         progress=progress,
         name=f"tm {phase}",

@@ -40,7 +40,7 @@ def _collect(executor, fn, items) -> dict[int, object]:
 
 
 @pytest.fixture
-def ray_executor(ray_instance) -> RayExecutor:
+def ray_executor(ray_instance) -> RayExecutor:  # noqa: ARG001 (the session's Ray instance, started)
     import ray.cloudpickle
 
     # Ray workers cannot import this test module by name; ship its functions by value instead.

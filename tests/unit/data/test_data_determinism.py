@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 
 from neuroplan.data.shards import shard_seed
 
@@ -73,7 +74,8 @@ def test_shard_content_depends_only_on_its_own_seed(tiny_data, tiny):
     assert stats["kept"] == stored.num_rows
 
 
-def test_ray_executor_gives_the_local_shards_byte_for_byte(tiny_data, tiny, gen, tmp_path, ray_instance):
+@pytest.mark.usefixtures("ray_instance")
+def test_ray_executor_gives_the_local_shards_byte_for_byte(tiny_data, tiny, gen, tmp_path):
     # One Ray task per shard on a real local Ray instance vs the fixture's in-process run.
     gen.transitions(tiny, tmp_path, workers=2, executor="ray")
     gen.trajectories(tiny, tmp_path, workers=2, executor="ray")

@@ -87,7 +87,8 @@ def test_damaged_shard_is_regenerated_on_resume(tiny_data, tiny, gen, tmp_path) 
     assert (root / "d1" / "part-00000.parquet").stat().st_mtime_ns == untouched  # only the bad one redone
 
 
-def test_damaged_shard_is_refused_on_read(tiny_data, gen, tmp_path) -> None:
+@pytest.mark.usefixtures("gen")
+def test_damaged_shard_is_refused_on_read(tiny_data, tmp_path) -> None:
     root = _copy(tiny_data, tmp_path, ("d2", "d3"))
     for name, reader in (("d2", read_transitions), ("d3", read_trajectories)):
         part = root / name / "part-00000.parquet"

@@ -96,7 +96,8 @@ def test_missing_dataset_and_empty_folder(tmp_path):
     assert "no part-" in _error(read_trajectories, tmp_path / "empty")
 
 
-def test_nan_values_are_rejected(d2_copy, raw_tables):
+@pytest.mark.usefixtures("raw_tables")
+def test_nan_values_are_rejected(d2_copy):
     part = d2_copy / "part-00000.parquet"
     t = pq.read_table(part)
     cols = {}

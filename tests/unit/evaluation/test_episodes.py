@@ -52,7 +52,8 @@ def _frames(specs: list[EpisodeSpec], executor, batch: int) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True).drop(columns=WALL_CLOCK)
 
 
-def test_episode_frame_is_independent_of_batching_and_executor(specs, ray_instance) -> None:
+@pytest.mark.usefixtures("ray_instance")
+def test_episode_frame_is_independent_of_batching_and_executor(specs) -> None:
     reference = _frames(specs, LocalExecutor(1), batch=len(specs))
     assert len(reference) == len(specs) * (2 + 1 + 1)
     assert list(reference["model"].unique()) == ["interpolation", "rrt_connect", "line+hybrid"]

@@ -30,7 +30,7 @@ PAPER_COLUMNS = [
 class ShiftFM(nn.Module):
     """Predicts s_next = s, except theta + 0.1 and ef_R rotated 90 deg about z."""
 
-    def predict_state(self, s: Tensor, a: Tensor) -> Tensor:  # (B, 29), (B, 8) -> (B, 29)
+    def predict_state(self, s: Tensor, a: Tensor) -> Tensor:  # noqa: ARG002 (the FM's interface)  (B, 29), (B, 8) -> (B, 29)
         out = s.clone()
         out[:, STATE["theta"].slice] += 0.1
         out[:, STATE["ef_R"].slice] = torch.tensor([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)])
@@ -38,7 +38,7 @@ class ShiftFM(nn.Module):
 
 
 class ConstIM(nn.Module):
-    def forward(self, s: Tensor, s_red: Tensor) -> Tensor:  # (B, 29), (B, 21) -> (B, 8)
+    def forward(self, s: Tensor, s_red: Tensor) -> Tensor:  # noqa: ARG002 (the IM's interface)  (B, 29), (B, 21) -> (B, 8)
         return torch.full((len(s), 8), 0.5)
 
 

@@ -44,12 +44,12 @@ class OracleFM(NaiveFM):
         self.theta_next = torch.as_tensor(rows.s_next[:, _TH]).float()
         self.bias = nn.Parameter(torch.zeros(()))
 
-    def predict_state(self, s: Tensor, a: Tensor) -> Tensor:
+    def predict_state(self, s: Tensor, a: Tensor) -> Tensor:  # noqa: ARG002 (the FM's interface)
         out = s.clone()
         out[:, _TH] = self.theta_next
         return out
 
-    def collision_logit(self, s: Tensor, a: Tensor) -> Tensor:  # (B,)
+    def collision_logit(self, s: Tensor, a: Tensor) -> Tensor:  # noqa: ARG002 (the FM's interface)  (B,)
         return self.bias + 0.0 * s[:, 0]
 
 
@@ -88,7 +88,7 @@ def test_blocked_joint_errors_against_exact_toy_models() -> None:
 class FreeIM(nn.Module):
     """The theta difference is unknown to the IM (reduced states), so it commands no motion."""
 
-    def forward(self, s: Tensor, reduced_next: Tensor) -> Tensor:  # (B, 29), (B, 21) -> (B, 8)
+    def forward(self, s: Tensor, reduced_next: Tensor) -> Tensor:  # noqa: ARG002 (the IM's interface)  (B, 29), (B, 21) -> (B, 8)
         return torch.zeros(len(s), ACTION_DIM)
 
 

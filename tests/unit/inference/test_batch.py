@@ -224,8 +224,8 @@ BAD_CASES = {
         lambda rows, p: write_queries(p, _mutate(rows, 0, theta_goal=np.zeros(7))),
         "magnet_radius",
     ),
-    "not_parquet": (lambda rows, p: _write_text(p, "query_id,theta_start\n1,2\n"), "not a readable Parquet"),
-    "missing_file": (lambda rows, p: p, "not found"),
+    "not_parquet": (lambda _rows, p: _write_text(p, "query_id,theta_start\n1,2\n"), "not a readable Parquet"),
+    "missing_file": (lambda _rows, p: p, "not found"),
 }
 
 

@@ -105,7 +105,7 @@ def test_generic_builder_for_other_kinds(tmp_path: Path) -> None:
     loaded = load_checkpoint(path, "tm", build=lambda c: nn.Linear(c["d_in"], c["d_out"]))
     assert torch.equal(loaded.weight, model.weight)
     with pytest.raises(ArtifactError) as exc:
-        load_checkpoint(path, "tm", build=lambda c: nn.Linear(4, 2))
+        load_checkpoint(path, "tm", build=lambda _c: nn.Linear(4, 2))
     _one_line(exc, "tm.pt", "does not fit")
     with pytest.raises(ArtifactError):
         load_checkpoint(path, "tm")

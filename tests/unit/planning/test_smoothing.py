@@ -39,7 +39,7 @@ def test_edge_valid_finds_thin_obstacles_at_resolution() -> None:
 
     assert not edge_valid(a, b, thin, 0.01)
     assert edge_valid(a, b, slab_valid, 0.01) is False  # q0 in (0, 0.3) with q1 = 0 is blocked
-    assert edge_valid(a + 0.4, b + 0.4, lambda q: True, 0.01)
+    assert edge_valid(a + 0.4, b + 0.4, lambda _q: True, 0.01)
     with pytest.raises(ValueError):
         edge_valid(a, b, thin, 0.0)
 
@@ -65,10 +65,12 @@ def test_shortcut_is_deterministic_given_rng() -> None:
 
 def test_shortcut_straightens_a_detour_in_free_space() -> None:
     path = np.array([np.zeros(7), np.r_[0.5, 1.0, np.zeros(5)], np.r_[1.0, np.zeros(6)]])
-    out = shortcut(path, lambda q: True, 0.01, 200, np.random.default_rng(0))
+    out = shortcut(path, lambda _q: True, 0.01, 200, np.random.default_rng(0))
     # Continuous shortcuts converge to (nearly) the straight line 0 -> e0.
     assert path_length(out) < 1.02
-    assert path_length(shortcut(path, lambda q: True, 0.01, 0, np.random.default_rng(0))) == path_length(path)
+    assert path_length(shortcut(path, lambda _q: True, 0.01, 0, np.random.default_rng(0))) == path_length(
+        path
+    )
 
 
 def test_remove_collinear_drops_only_redundant_points() -> None:

@@ -154,7 +154,7 @@ def test_train_im_lowers_val_loss(tmp_path: Path) -> None:
     d2 = toy_transitions(n_setups=1500, steps=1, seed=2, p_switch=0.0)
     cfg = IMConfig(hidden=[64, 64], train=FAST)
     logged: list[dict] = []
-    summary = train_im(d2, cfg, tmp_path, on_metrics=lambda m, step: logged.append(m), progress=False)
+    summary = train_im(d2, cfg, tmp_path, on_metrics=lambda m, _step: logged.append(m), progress=False)
     assert summary["best_val_loss"] < 0.8 * logged[0]["val/loss"]
     assert summary["val/dtheta"] < 0.8 * logged[0]["val/dtheta"]
     assert {"val/dtheta", "val/dmgt"} <= set(summary)
