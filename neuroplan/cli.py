@@ -96,28 +96,65 @@ def _guard(fn):
         _fail(OSError(disk_message(exc)))
 
 
+# What a non-default profile's `dvc repro` rewrites among the committed files (DVC stages dvc.lock).
+COMMITTED_RESULTS = ("reports", "dvc.lock")
+
+
+def _restore_committed() -> None:
+    """``git restore`` the default profile's committed results from HEAD, index included."""
+    from neuroplan.errors import NeuroplanError
+
+    cmd = ["git", "restore", "--source=HEAD", "--staged", "--worktree", "--", *COMMITTED_RESULTS]
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise NeuroplanError(f"--restore: cannot run git ({type(exc).__name__})") from None
+    if out.returncode != 0:
+        first = (out.stderr.strip().splitlines() or ["failed"])[0]
+        raise NeuroplanError(f"--restore: {' '.join(cmd[:2])} {' '.join(COMMITTED_RESULTS)}: {first}")
+
+
 @app.command()
 def profile(
     name: str = typer.Argument(..., help="default | tiny | paper (files in profiles/)"),
     out: Path = typer.Option(Path("params.yaml"), "--out", help="params file to write"),
     profiles_dir: Path = typer.Option(Path("profiles"), "--profiles-dir"),
+    restore: bool = typer.Option(
+        False,
+        "--restore",
+        help="with `default`: also restore reports/ and dvc.lock from git HEAD (staged changes too)",
+    ),
 ) -> None:
     """Write the params of a profile (defaults + profiles/NAME.yaml) to params.yaml."""
     import yaml
 
     from neuroplan.artifacts import write_text
     from neuroplan.config import profile_params
+    from neuroplan.errors import ConfigError
 
     def run() -> None:
+        if restore and name != "default":
+            raise ConfigError(
+                f"--restore: only with the default profile (its results are the committed ones), not {name!r}"
+            )
         _check_output_path(out)
         data = profile_params(profiles_dir, name)
+        if restore:
+            _restore_committed()
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
         typer.echo(f"wrote {out} (profile {name})")
+        if restore:
+            restored = " and ".join(COMMITTED_RESULTS)
+            typer.echo(
+                f"restored {restored} from git HEAD (index too); "
+                "`dvc checkout` brings back the default profile's data from the DVC cache"
+            )
         if name != "default":
             typer.echo(
-                f"note: `dvc repro` now rewrites reports/ (committed from the default profile) with "
-                f"{name}-profile results; `git checkout reports` and `neuroplan profile default` undo it",
+                f"note: `dvc repro` now rewrites reports/ and dvc.lock (committed from the default "
+                f"profile; DVC stages dvc.lock) with {name}-profile results; "
+                "`neuroplan profile default --restore` undoes it",
                 err=True,
             )
 

@@ -181,7 +181,7 @@ def test_profile_tiny_says_it_will_rewrite_reports(tmp_path: Path) -> None:
         app, ["profile", "tiny", "--out", str(out), "--profiles-dir", str(ROOT / "profiles")]
     )
     assert result.exit_code == 0, result.output
-    assert "reports/" in result.stderr and "git checkout reports" in result.stderr
+    assert "reports/" in result.stderr and "neuroplan profile default --restore" in result.stderr
     quiet = CliRunner().invoke(
         app, ["profile", "default", "--out", str(out), "--profiles-dir", str(ROOT / "profiles")]
     )
@@ -254,3 +254,35 @@ def test_show_and_profile_check_their_options_first(
     # it is checked before any work.
     line = _one_error_line(CliRunner().invoke(app, [*args, *missing]))
     assert needle in line, line
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", *args], cwd=repo, capture_output=True, text=True, check=True).stdout
+
+
+def test_profile_default_restore_brings_back_the_committed_results(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """After a tiny-profile repro (reports rewritten, dvc.lock staged by DVC) one command goes back;
+    the printed `git checkout reports` left dvc.lock staged."""
+    _git(tmp_path, "init", "-q")
+    (tmp_path / "reports").mkdir()
+    for name, text in (("reports/README.md", "default results\n"), ("dvc.lock", "schema: '2.0'\n")):
+        (tmp_path / name).write_text(text)
+    _git(tmp_path, "add", ".")
+    _git(tmp_path, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "default")
+    (tmp_path / "reports/README.md").write_text("tiny results\n")
+    (tmp_path / "dvc.lock").write_text("tiny lock\n")
+    _git(tmp_path, "add", "dvc.lock")  # DVC's autostage
+    monkeypatch.chdir(tmp_path)
+    args = ["profile", "default", "--restore", "--profiles-dir", str(ROOT / "profiles")]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "reports/README.md").read_text() == "default results\n"
+    assert (tmp_path / "dvc.lock").read_text() == "schema: '2.0'\n"
+    assert _git(tmp_path, "status", "--porcelain", "--", "reports", "dvc.lock") == ""  # nothing staged
+    assert (tmp_path / "params.yaml").is_file()
+    refused = CliRunner().invoke(
+        app, ["profile", "tiny", "--restore", "--profiles-dir", str(ROOT / "profiles")]
+    )
+    assert "only with the default profile" in _one_error_line(refused)
