@@ -47,5 +47,7 @@ ablations: $(STAMP)
 	$(BIN)/neuroplan ablate --skip-done
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro report
 
+# compare_runs.py and same_rows.py compare two given runs or files: tools, not benchmarks.
+BENCH_TOOLS := benchmarks/compare_runs.py benchmarks/same_rows.py
 bench: $(STAMP)
-	for b in benchmarks/*.py; do $(BIN)/python $$b; done
+	set -e; for b in $(filter-out $(BENCH_TOOLS),$(wildcard benchmarks/*.py)); do $(BIN)/python $$b; done
