@@ -52,6 +52,26 @@ def _check_output_path(out: Path, *inputs: Path) -> None:
         raise NeuroplanError(f"--out {out}: file exists and is not writable")
 
 
+def _check_output_dir(out: Path) -> None:
+    """Refuse an output folder that cannot be written, before any work: made, then a file tried in it
+    (the permission bits say "writable" to root on a read-only mount)."""
+    import tempfile
+
+    from neuroplan.errors import NeuroplanError
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except FileExistsError:
+        raise NeuroplanError(f"--out {out}: is a file; give a folder") from None
+    except OSError as exc:
+        raise NeuroplanError(
+            f"--out {out}: cannot write there ({exc.strerror or type(exc).__name__})"
+        ) from None
+
+
 def _check_range(name: str, value: int, lo: int, hi: int | None = None) -> None:
     """One-line error for an integer option outside ``[lo, hi]``."""
     from neuroplan.errors import ConfigError
@@ -62,13 +82,36 @@ def _check_range(name: str, value: int, lo: int, hi: int | None = None) -> None:
 
 
 def _guard(fn):
-    """Run ``fn``; user errors become one line on stderr and exit status 1."""
+    """Run ``fn``; user errors and a full or read-only disk become one line on stderr and exit 1."""
+    from neuroplan.artifacts import disk_error, disk_message
     from neuroplan.errors import NeuroplanError
 
     try:
         return fn()
     except NeuroplanError as exc:
         _fail(exc)
+    except OSError as exc:
+        if not disk_error(exc):
+            raise
+        _fail(OSError(disk_message(exc)))
+
+
+# What a non-default profile's `dvc repro` rewrites among the committed files (DVC stages dvc.lock).
+COMMITTED_RESULTS = ("reports", "dvc.lock")
+
+
+def _restore_committed() -> None:
+    """``git restore`` the default profile's committed results from HEAD, index included."""
+    from neuroplan.errors import NeuroplanError
+
+    cmd = ["git", "restore", "--source=HEAD", "--staged", "--worktree", "--", *COMMITTED_RESULTS]
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise NeuroplanError(f"--restore: cannot run git ({type(exc).__name__})") from None
+    if out.returncode != 0:
+        first = (out.stderr.strip().splitlines() or ["failed"])[0]
+        raise NeuroplanError(f"--restore: {' '.join(cmd[:2])} {' '.join(COMMITTED_RESULTS)}: {first}")
 
 
 @app.command()
@@ -76,22 +119,42 @@ def profile(
     name: str = typer.Argument(..., help="default | tiny | paper (files in profiles/)"),
     out: Path = typer.Option(Path("params.yaml"), "--out", help="params file to write"),
     profiles_dir: Path = typer.Option(Path("profiles"), "--profiles-dir"),
+    restore: bool = typer.Option(
+        False,
+        "--restore",
+        help="with `default`: also restore reports/ and dvc.lock from git HEAD (staged changes too)",
+    ),
 ) -> None:
     """Write the params of a profile (defaults + profiles/NAME.yaml) to params.yaml."""
     import yaml
 
     from neuroplan.artifacts import write_text
     from neuroplan.config import profile_params
+    from neuroplan.errors import ConfigError
 
     def run() -> None:
+        if restore and name != "default":
+            raise ConfigError(
+                f"--restore: only with the default profile (its results are the committed ones), not {name!r}"
+            )
+        _check_output_path(out)
         data = profile_params(profiles_dir, name)
+        if restore:
+            _restore_committed()
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
         typer.echo(f"wrote {out} (profile {name})")
+        if restore:
+            restored = " and ".join(COMMITTED_RESULTS)
+            typer.echo(
+                f"restored {restored} from git HEAD (index too); "
+                "`dvc checkout` brings back the default profile's data from the DVC cache"
+            )
         if name != "default":
             typer.echo(
-                f"note: `dvc repro` now rewrites reports/ (committed from the default profile) with "
-                f"{name}-profile results; `git checkout reports` and `neuroplan profile default` undo it",
+                f"note: `dvc repro` now rewrites reports/ and dvc.lock (committed from the default "
+                f"profile; DVC stages dvc.lock) with {name}-profile results; "
+                "`neuroplan profile default --restore` undoes it",
                 err=True,
             )
 
@@ -121,16 +184,19 @@ def repro(
 ) -> None:
     """Run pipeline stages through DVC (`dvc repro [STAGE]`), so caching and locks stay consistent.
 
-    The tracking store is checked first (seconds): an unreachable MLflow server fails here, before
-    DVC removes any stage's outputs. The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it
-    is not a param, as it changes where the work runs and never what it gives.
+    The tracking store and, with ``--executor ray``, ``RAY_ADDRESS`` are checked first (seconds): an
+    unreachable MLflow server or Ray cluster fails here, before DVC removes any stage's outputs.
+    The executor reaches the stages as ``NEUROPLAN_EXECUTOR``; it is not a param, as it changes
+    where the work runs and never what it gives.
     """
     from neuroplan.config import load_params
-    from neuroplan.executor import EXECUTORS
+    from neuroplan.executor import EXECUTORS, check_ray_address
     from neuroplan.pipeline.entry import EXECUTOR_ENV
     from neuroplan.tracking import check_store
 
     def preflight() -> None:
+        if executor == "ray" and os.environ.get("RAY_ADDRESS"):
+            check_ray_address(os.environ["RAY_ADDRESS"])
         if params.is_file():
             p = load_params(params)
             check_store(p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd())
@@ -258,6 +324,8 @@ def show(
     from neuroplan.pipeline.eval_stages import figure_for_model
 
     def run() -> None:
+        _check_range("--n", n, 1)
+        _check_output_path(out, model)
         p = load_params(params)
         figure_for_model(model, dataset, p.scene, out, n)
         typer.echo(f"wrote {out}")
@@ -280,9 +348,7 @@ def ablate(
     models: Path = typer.Option(Path("data/models"), "--models", help="folder holding fm/ and im/"),
 ) -> None:
     """Train and evaluate ablation settings (docs/EXPERIMENTS.md); the report tabulates the results."""
-    import yaml
-
-    from neuroplan.config import load_params, params_hash
+    from neuroplan.config import load_params, params_hash, read_yaml
     from neuroplan.errors import ConfigError
     from neuroplan.pipeline.ablation import data_sources, ensure_data, load_ablations
     from neuroplan.pipeline.ablation_run import run_ablation
@@ -290,7 +356,7 @@ def ablate(
 
     def run() -> None:
         p = load_params(params)
-        base = yaml.safe_load(params.read_text())
+        base = read_yaml(params)
         spec = load_ablations(settings)
         unknown = [n for n in names or [] if n not in spec.settings]
         if unknown:
@@ -298,6 +364,7 @@ def ablate(
                 f"ablation {unknown[0]!r}: not in {settings}; defined: {', '.join(spec.settings)}"
             )
         chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
+        _check_output_dir(out)  # before hours of training, not after the first setting
         if skip_done:
             chosen = [s for s in chosen if not (out / f"{s.name}.json").is_file()]
         sources, plans = data_sources(base, chosen, d3, tm_test, Path("data/ablations"))

@@ -20,6 +20,10 @@ import yaml
 
 from neuroplan.errors import ConfigError
 
+# Widest layer a params file may ask for: 32x the paper's 512; a 16384-wide square layer is already
+# 1 GiB of float32 weights. Larger values are typos that end in torch's allocation tracebacks.
+MAX_WIDTH = 16384
+
 
 def _f(
     default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None
@@ -143,7 +147,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class FMConfig:
     trunk: list = _f([512], "shared trunk widths")
-    head_hidden: int = _f(128, "hidden width of each output head", ge=1)
+    head_hidden: int = _f(128, "hidden width of each output head", ge=1, le=MAX_WIDTH)
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
     head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
     cube_gate: bool = _f(True, "scale the cube heads' change by a learned gate: a resting cube is copied")
@@ -175,7 +179,7 @@ class PriorWeights:
 @dataclass(frozen=True)
 class TMConfig:
     n_timesteps: int = _f(50, "predicted states per trajectory (horizon T-1)", ge=2, le=500)
-    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1)
+    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1, le=MAX_WIDTH)
     w_init: float = _f(0.5, "weight of L_init", ge=0)
     w_goal: float = _f(3.0, "weight of L_goal", ge=0)
     w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
@@ -210,7 +214,7 @@ TM_PHASES: tuple[str, ...] = ("supervised", "priors", "rectify")
 @dataclass(frozen=True)
 class VariantConfig:
     n_gru: int = _f(2, "GRU layers", ge=1, le=8)
-    d_gru: int = _f(256, "GRU width", ge=1)
+    d_gru: int = _f(256, "GRU width", ge=1, le=MAX_WIDTH)
     supervised_epochs: int = _f(0, "phase 1: supervised epochs on D3", ge=0)
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
@@ -398,6 +402,8 @@ def _validate_params(p: Params) -> Params:
             raise ConfigError(
                 f"{key}: expected a non-empty list of positive integer widths, got {list(widths)}"
             )
+        if max(widths) > MAX_WIDTH:
+            raise ConfigError(f"{key}: width {max(widths)} is above the limit of {MAX_WIDTH}")
     from neuroplan.codec import STATE
 
     for name in p.fm.head_weights:
@@ -430,6 +436,19 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def read_yaml(path: Path) -> Any:
+    """A YAML file parsed strictly: UTF-8, no duplicate keys; every problem a one-line ConfigError."""
+    path = Path(path)
+    try:
+        return yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or type(exc).__name__})") from None
+
+
 def _missing_keys(cls: type, data: Any, path: str) -> list[str]:
     """Keys of ``cls`` (recursively) absent from ``data``. Free-form mappings (variants,
     head_weights) are not descended into: a hand-added variant may rely on the defaults."""
@@ -455,12 +474,7 @@ def load_params(path: str | Path = "params.yaml") -> Params:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: params file not found")
-    try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path)
     if data is None:
         raise ConfigError(f"{path}: empty; write a full params file with `neuroplan profile default`")
     params = params_from_dict(data, source=path.stem)

@@ -25,7 +25,10 @@ import functools
 import json
 import logging
 import math
+import os
 import re
+import socket
+import tempfile
 import time
 import urllib.error
 import urllib.parse
@@ -281,14 +284,45 @@ def check_store(
     Called before a stage does any work, so that an unreachable server costs seconds rather than
     MLflow's minutes of retries, and fails the stage before it has computed anything. An HTTP(S)
     server is probed directly with a short timeout; any HTTP answer below 500 means it is there (the
-    MLflow client, with its credentials, does the rest). Other stores (sqlite, files) are opened.
+    MLflow client, with its credentials, does the rest). A sqlite store's folder must be writable
+    (sqlite writes a journal beside the database; MLflow retries a read-only one for minutes). Then
+    the store is opened.
     """
     if not cfg.enabled:
         return
     uri = tracking_uri or default_tracking_uri(project_dir)
     if urllib.parse.urlparse(uri).scheme in ("http", "https"):
         _probe_http(uri, cfg.experiment, timeout_s, tries)
+    if uri.startswith(SQLITE_PREFIX):
+        _check_sqlite(uri)
     _open(cfg, tracking_uri, project_dir)
+
+
+SQLITE_PREFIX = "sqlite:///"  # then the database path: absolute with a fourth slash, else relative
+
+
+def _check_sqlite(uri: str) -> None:
+    """One line when the sqlite database, or the folder it is (to be) created in, cannot be written.
+
+    Tried, not looked up in the permission bits: a read-only mount, a full disk or root on a 0500
+    folder each answer differently to ``os.access``.
+    """
+    db = Path(uri[len(SQLITE_PREFIX) :].split("?", 1)[0])
+    if not str(db) or str(db) == ":memory:" or not db.parent.is_dir():
+        return  # nothing to probe: MLflow's own error is short for these
+    target = db
+    try:
+        if db.exists():
+            with open(db, "ab"):  # opened for writing, nothing written
+                pass
+        target = db.parent
+        with tempfile.TemporaryFile(dir=db.parent):  # sqlite's journal goes beside the database
+            pass
+    except OSError as exc:
+        raise NeuroplanError(
+            f"MLflow store {uri}: cannot write {target} ({exc.strerror or type(exc).__name__}); "
+            "fix MLFLOW_TRACKING_URI or set tracking.enabled: false"
+        ) from None
 
 
 def _probe_http(uri: str, experiment: str, timeout_s: float, tries: int) -> None:
@@ -328,6 +362,40 @@ def _base_tags(
     }
 
 
+# Who runs a run: a run left RUNNING by a process that is gone (SIGKILL, power loss) is ended KILLED
+# by the next start of its stage on the same host (:func:`_end_orphans`).
+PID_TAG = "neuroplan.pid"
+HOST_TAG = "neuroplan.host"
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def _end_orphans(client: Any, experiment_id: str, stage: str) -> list[str]:
+    """Mark KILLED the ``stage`` runs still RUNNING whose process on this host is gone; their ids.
+
+    Runs of other hosts, and runs without the pid tag, are left as they are: nothing here can
+    tell whether they still run.
+    """
+    query = f"attributes.status = 'RUNNING' and tags.stage = '{stage.replace(chr(39), '')}'"
+    host, ended = socket.gethostname(), []
+    for r in client.search_runs([experiment_id], filter_string=query, max_results=200):
+        tags = r.data.tags
+        pid = tags.get(PID_TAG, "")
+        if tags.get(HOST_TAG) == host and pid.isdigit() and not _process_alive(int(pid)):
+            client.set_tag(r.info.run_id, "neuroplan.ended", "KILLED at the next start: its process was gone")
+            client.set_terminated(r.info.run_id, "KILLED")
+            ended.append(r.info.run_id)
+    return ended
+
+
 @contextlib.contextmanager
 def _lifecycle(client: Any, run: Run, terminate: bool) -> Iterator[Run]:
     """Yield ``run``; mark it FINISHED / FAILED / KILLED (Ctrl-C) when ``terminate``."""
@@ -358,7 +426,8 @@ def start_run(
     """Open a new run in ``cfg.experiment`` tagged stage/variant/git_commit/params_hash.
 
     ``cfg.enabled is False`` yields a no-op :class:`Run` and touches nothing on disk.
-    The run ends FINISHED, FAILED on an exception, or KILLED on Ctrl-C.
+    The run ends FINISHED, FAILED on an exception, or KILLED on Ctrl-C; one whose process was
+    killed outright is ended KILLED when the stage next starts on the same host.
     """
     if not cfg.enabled:
         yield Run()
@@ -370,8 +439,14 @@ def start_run(
 
 
 def _new_run(client: Any, experiment_id: str, tags: Mapping[str, str | None], stage: str) -> Run:
-    """A new RUNNING run with ``tags`` (``None`` values left out; ``mlflow.runName`` names it)."""
+    """A new RUNNING run with ``tags`` (``None`` values left out; ``mlflow.runName`` names it) and
+    this process's id and host, after ending the runs of ``stage`` whose process is gone."""
+    try:
+        _end_orphans(client, experiment_id, stage)
+    except Exception as exc:  # tidying only: never fail a stage for it
+        log.warning("tracking: could not end the runs of dead %s processes (%s)", stage, type(exc).__name__)
     tags = {k: v for k, v in tags.items() if v is not None}
+    tags |= {PID_TAG: str(os.getpid()), HOST_TAG: socket.gethostname()}
     try:
         info = client.create_run(experiment_id, tags=tags, run_name=tags["mlflow.runName"]).info
     except Exception as exc:

@@ -53,14 +53,18 @@ class StageContext:
         )
 
     def preflight(self) -> None:
-        """Check the tracking store before any work (seconds; one-line error naming the fix).
+        """Check the tracking store, and a Ray cluster's address, before any work (seconds; one-line
+        error naming the fix).
 
         DVC has already removed the stage's outputs when the command starts, so failing fast here
         loses no computed result; the cached outputs come back with ``dvc checkout``.
         """
+        from neuroplan.executor import check_ray_address
         from neuroplan.tracking import check_store
 
         check_store(self.tracking, self.tracking_uri, self.project_dir)
+        if self.executor == "ray" and self.ray_address:
+            check_ray_address(self.ray_address)
 
     def phase_run(self, stage: str, variant: str, phase: str, init_checkpoint: Path | None):
         """The run of one training phase, nested under the variant run that produced
@@ -102,11 +106,19 @@ class StageContext:
 
 
 def exit_on_user_error(fn: Callable[[], object]) -> None:
-    """Run ``fn``; a :class:`NeuroplanError` becomes one line on stderr and exit status 1."""
+    """Run ``fn``; a :class:`NeuroplanError` or a full/read-only disk becomes one line on stderr
+    and exit status 1."""
+    from neuroplan.artifacts import disk_error, disk_message
+
     try:
         fn()
     except NeuroplanError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    except OSError as exc:
+        if not disk_error(exc):
+            raise
+        print(f"error: {disk_message(exc)}", file=sys.stderr)
         raise SystemExit(1) from None
     except KeyboardInterrupt:
         print("interrupted: finished shards/checkpoints are kept; rerun to resume", file=sys.stderr)
