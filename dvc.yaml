@@ -36,12 +36,15 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/data/transitions.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/code_deps.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/data_stages.py
       - neuroplan/pipeline/entry.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
@@ -55,7 +58,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/transitions.py
     params:
       - scene
@@ -97,12 +99,15 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/data/transitions.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/code_deps.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/data_stages.py
       - neuroplan/pipeline/entry.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
@@ -116,7 +121,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/trajectories.py
     params:
       - scene
@@ -152,7 +156,6 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -165,7 +168,6 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/history.py
       - neuroplan/pipeline/model_stages.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -201,7 +203,6 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -214,7 +215,6 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/history.py
       - neuroplan/pipeline/model_stages.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -251,7 +251,6 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/fm_im.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -266,7 +265,6 @@ stages:
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/tables.py
-      - neuroplan/tracking.py
       - stages/evaluate_fm_im.py
       - ${paths.fm}
       - ${paths.im}
@@ -301,7 +299,6 @@ stages:
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/fm_signal.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -331,7 +328,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -369,8 +365,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -379,8 +381,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.d3}
         - ${paths.tm_test}
@@ -430,8 +437,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -440,8 +453,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.tm}/${key}/supervised
         - ${paths.d3}
@@ -490,8 +508,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -500,8 +524,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
@@ -542,14 +571,24 @@ stages:
         - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
-        - neuroplan/planning
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/hybrid.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
@@ -565,7 +604,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/evaluate_tm.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
@@ -611,15 +649,25 @@ stages:
         - neuroplan/evaluation/obstacle_input.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
         - neuroplan/pipeline/obstacle_input_stage.py
-        - neuroplan/planning
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/hybrid.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
@@ -635,7 +683,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/obstacle_input.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
@@ -669,14 +716,24 @@ stages:
       - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
-      - neuroplan/executor.py
-      - neuroplan/models
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/models/tm_inference.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/hybrid.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
       - neuroplan/seeding.py
@@ -692,7 +749,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/evaluate_baselines.py
       - ${paths.tm_test}
     params:
@@ -724,7 +780,6 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/unscreened.py
-      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
@@ -742,7 +797,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/unscreened.py
     params:
       - scene
@@ -772,15 +826,25 @@ stages:
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/evaluation/timing.py
-      - neuroplan/executor.py
-      - neuroplan/models
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/models/tm_inference.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
       - neuroplan/pipeline/unscreened_stage.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/hybrid.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
       - neuroplan/seeding.py
@@ -796,7 +860,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
       - ${paths.tm}
       - ${paths.unscreened}
@@ -830,13 +893,23 @@ stages:
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/hybrid.py
       - neuroplan/evaluation/timing.py
-      - neuroplan/executor.py
-      - neuroplan/models
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/models/tm_inference.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/timing_stage.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/hybrid.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
@@ -850,7 +923,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/timing.py
       - ${paths.tm}
       - ${paths.tm_test}
@@ -876,7 +948,6 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/obstacle_input.py
-      - neuroplan/executor.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
@@ -889,7 +960,6 @@ stages:
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/report.py
       - neuroplan/reporting/tables.py
-      - neuroplan/tracking.py
       - stages/report.py
       - ${paths.metrics}
       - ${paths.reference}

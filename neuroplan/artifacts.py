@@ -7,7 +7,7 @@ import json
 import os
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -82,21 +82,6 @@ def git_commit(project_dir: Path | None = None) -> str | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return out.stdout.strip() or None if out.returncode == 0 else None
-
-
-def source_hash(paths: Iterable[Path]) -> str:
-    """Short hash of the ``*.py`` files under ``paths`` (files or folders), names and bytes.
-
-    Shards record it next to the params hash: a shard made by different generation code is stale
-    even when the params match, so a resumed run regenerates it instead of mixing code versions.
-    """
-    digest = hashlib.sha256()
-    for root in sorted(Path(p) for p in paths):
-        files = [root] if root.is_file() else sorted(root.rglob("*.py"))
-        for f in files:
-            digest.update(f"{f.relative_to(root.parent)}\0".encode())
-            digest.update(f.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 # Keys of wall-clock figures. They vary from run to run, so they must never reach a DVC output:

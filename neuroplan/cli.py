@@ -108,6 +108,33 @@ def check(params: Path = PARAMS) -> None:
 
 
 @app.command()
+def deps(
+    write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's code deps from the imports"),
+    check_only: bool = typer.Option(False, "--check", help="exit 1 if a stage's code deps differ"),
+    project: Path = typer.Option(Path("."), "--project", help="folder holding dvc.yaml"),
+) -> None:
+    """Each stage's code deps from its script's import closure (files; logging and executors left out)."""
+    from neuroplan.errors import ConfigError
+    from neuroplan.pipeline.dvc_deps import stage_deps, write_deps
+
+    def run() -> None:
+        if write == check_only:
+            raise ConfigError("give exactly one of --check and --write")
+        if write:
+            changed = write_deps(project)
+            typer.echo(f"dvc.yaml: rewrote the code deps of {len(changed)} stage(s)")
+            return
+        wrong = [s for s in stage_deps(project) if s.missing or s.extra]
+        for s in wrong:
+            typer.echo(s.message() + " (fix: neuroplan deps --write)", err=True)
+        if wrong:
+            raise typer.Exit(1)
+        typer.echo("dvc.yaml: every stage's code deps match its imports")
+
+    _guard(run)
+
+
+@app.command()
 def repro(
     stage: str = typer.Argument(
         None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate_tm@TM1); all if omitted"

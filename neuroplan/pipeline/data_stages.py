@@ -2,21 +2,36 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 import numpy as np
 
-from neuroplan.artifacts import source_hash, write_json, write_meta, write_runtime
+from neuroplan.artifacts import write_json, write_meta, write_runtime
 from neuroplan.config import DataConfig, PlannerConfig, SceneConfig, params_hash
 from neuroplan.data.schema import SCHEMA_VERSION
-from neuroplan.data.shards import ShardPlan, ShardReport, generate_shards
+from neuroplan.data.shards import ShardFn, ShardPlan, ShardReport, generate_shards
 from neuroplan.data.trajectories import REJECT_REASONS, TrajectoryJob, generate_trajectory_shard
 from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+from neuroplan.pipeline.code_deps import closure_hash
 from neuroplan.pipeline.context import StageContext
 
-_PACKAGE = Path(__file__).resolve().parents[1]  # the neuroplan package
-# The code a shard's bytes depend on (the planner too, for trajectories); see source_hash.
-_GENERATOR_SOURCES = (_PACKAGE / "sim", _PACKAGE / "data", _PACKAGE / "codec.py")
+_ROOT = Path(__file__).resolve().parents[2]  # the folder holding the neuroplan package
+# The shard driver: seeds and file layout, whatever the generator.
+_SHARD_DRIVER = Path("neuroplan/data/shards.py")
+
+
+def shard_sources(fn: ShardFn, root: Path = _ROOT) -> tuple[Path, Path]:
+    """The modules whose import closure a shard's bytes depend on: ``fn``'s own module and the
+    shard driver, under ``root`` (another copy of the package in tests)."""
+    module = Path(inspect.getsourcefile(fn)).resolve().relative_to(_ROOT)
+    return root / module, root / _SHARD_DRIVER
+
+
+def shard_code_hash(fn: ShardFn) -> str:
+    """Code hash of the shards ``fn`` makes (in each shard's job hash and meta.json): a shard is
+    reused unless a module its generator imports changed (:func:`closure_hash`)."""
+    return closure_hash(_ROOT, *shard_sources(fn))
 
 
 def _transition_jobs(scene: SceneConfig, data: DataConfig) -> dict[str, TransitionJob]:
@@ -66,7 +81,7 @@ def generate_transitions(
             job_hash = params_hash(
                 scene, job.shard_size, job.steps_per_setup, job.fractions, job.magnet_fraction
             )
-            code = source_hash(_GENERATOR_SOURCES)
+            code = shard_code_hash(generate_transition_shard)
             plan = ShardPlan(
                 name, generate_transition_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
                 shard_rows=job.shard_rows,
@@ -150,7 +165,7 @@ def generate_trajectories(
         run.log_params({"scene": scene, "data": data, "planner": planner})
         for name, job in jobs.items():
             job_hash = params_hash(scene, planner, job.shard_size, job.obstacle_fraction, job.max_states)
-            code = source_hash((*_GENERATOR_SOURCES, _PACKAGE / "planning"))
+            code = shard_code_hash(generate_trajectory_shard)
             plan = ShardPlan(
                 name, generate_trajectory_shard, job, job.n_shards, f"{job_hash}-{code}", data.seed,
                 shard_rows=job.shard_rows,

@@ -11,7 +11,6 @@ from neuroplan.artifacts import (
     META_NAME,
     atomic_write,
     read_meta,
-    source_hash,
     write_json,
     write_meta,
     write_runtime,
@@ -123,17 +122,3 @@ def test_atomic_write_gives_normal_file_mode(tmp_path: Path) -> None:
         assert kept.stat().st_mode & 0o777 == 0o640
     finally:
         os.umask(mask)
-
-
-def test_source_hash_follows_code_not_location(tmp_path: Path) -> None:
-    a, b = tmp_path / "a" / "pkg", tmp_path / "b" / "pkg"
-    for root in (a, b):
-        (root / "sub").mkdir(parents=True)
-        (root / "mod.py").write_text("x = 1\n")
-        (root / "sub" / "deep.py").write_text("y = 2\n")
-        (root / "notes.txt").write_text("ignored")
-    assert source_hash([a]) == source_hash([b])  # same code elsewhere: same hash
-    (b / "notes.txt").write_text("changed, but not code")
-    assert source_hash([a]) == source_hash([b])
-    (b / "sub" / "deep.py").write_text("y = 3\n")
-    assert source_hash([a]) != source_hash([b])
