@@ -15,6 +15,7 @@ leave out what cannot change an output").
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import re
 from collections.abc import Iterable
@@ -54,9 +55,18 @@ def _absolute(root: Path, path: Path, node: ast.ImportFrom) -> str | None:
     return ".".join([*package, *([node.module] if node.module else [])])
 
 
-def _imported_modules(root: Path, path: Path) -> set[str]:
+def _imported_modules(root: Path, path: Path) -> frozenset[str]:
     """Every ``neuroplan...`` module ``path`` imports or names as a string; ``from X import y``
     contributes ``X.y`` as well (y may be a submodule)."""
+    stat = path.stat()
+    return _parsed_imports(root, path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=4096)
+def _parsed_imports(root: Path, path: Path, mtime_ns: int, size: int) -> frozenset[str]:
+    """:func:`_imported_modules` of one version of a file (``neuroplan deps`` parses each file once,
+    not once per stage)."""
+    del mtime_ns, size  # the cache key: an edited file is parsed again
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
         if isinstance(node, ast.Import):
@@ -68,7 +78,7 @@ def _imported_modules(root: Path, path: Path) -> set[str]:
                 out |= {f"{module}.{a.name}" for a in node.names}
         elif isinstance(node, ast.Constant) and _MODULE_NAME.fullmatch(str(node.value)):
             out.add(str(node.value))
-    return {m for m in out if m.split(".")[0] == PACKAGE}
+    return frozenset(m for m in out if m.split(".")[0] == PACKAGE)
 
 
 def code_closure(

@@ -1,48 +1,166 @@
-"""Every stage's deps in dvc.yaml cover the code it runs (from the import graph, not by hand)."""
+"""Every stage's code deps in dvc.yaml are exactly its import closure (no file missing, none extra),
+the closure leaves out and does not follow the modules that cannot change an output, and those
+modules indeed change no output byte; shards are keyed by their generator's closure."""
 
 from __future__ import annotations
 
-import re
+import json
+import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
-import yaml
+from typer.testing import CliRunner
 
-from neuroplan.pipeline.code_deps import code_closure, missing_deps
+from neuroplan.cli import app
+from neuroplan.config import DataConfig, SceneConfig, TrackingConfig
+from neuroplan.data.trajectories import generate_trajectory_shard
+from neuroplan.data.transitions import generate_transition_shard
+from neuroplan.pipeline.code_deps import NOT_OUTPUT_RELEVANT, closure_hash, code_closure
+from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.data_stages import generate_transitions, shard_sources
+from neuroplan.pipeline.dvc_deps import stage_deps, write_deps
 
 ROOT = Path(__file__).resolve().parents[3]
-STAGES = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
-
-
-def _stage(name: str) -> tuple[Path, list[str]]:
-    """(stage script, declared deps) of a stage; foreach stages use their ``do`` template."""
-    body = STAGES[name].get("do", STAGES[name])
-    script = re.search(r"python (stages/\S+\.py)", body["cmd"]).group(1)
-    return ROOT / script, [str(d) for d in body.get("deps", [])]
+STAGES = {s.stage: s for s in stage_deps(ROOT)}
 
 
 @pytest.mark.parametrize("name", sorted(STAGES))
-def test_stage_deps_cover_its_imports(name: str) -> None:
-    script, deps = _stage(name)
-    missing = missing_deps(ROOT, script, deps)
-    assert missing == [], f"dvc.yaml stage {name!r}: add to deps: {missing}"
+def test_stage_code_deps_are_exactly_its_imports(name: str) -> None:
+    s = STAGES[name]
+    assert not s.missing and not s.extra, s.message() + " (run: neuroplan deps --write)"
 
 
-def test_the_closure_follows_lazy_imports(tmp_path: Path) -> None:
-    pkg = tmp_path / "neuroplan"
-    (pkg / "sub").mkdir(parents=True)
-    (pkg / "__init__.py").write_text("")
-    (pkg / "sub" / "__init__.py").write_text("")
-    (pkg / "sub" / "deep.py").write_text("X = 1\n")
-    (pkg / "lazy.py").write_text("def f():\n    from neuroplan.sub import deep\n")
-    script = tmp_path / "stage.py"
-    script.write_text("from neuroplan import lazy\n")
-    files = {str(p) for p in code_closure(tmp_path, script)}
+def test_every_stage_with_a_script_is_checked() -> None:
+    assert {"transitions", "trajectories", "tm_rectify", "evaluate_tm", "report"} <= set(STAGES)
+
+
+def test_data_stages_do_not_depend_on_the_hybrid_planner() -> None:
+    hybrid = "neuroplan/planning/hybrid.py"
+    assert hybrid not in STAGES["transitions"].declared + STAGES["trajectories"].declared
+    assert hybrid in STAGES["evaluate_tm"].declared
+
+
+def _tree(root: Path, files: dict[str, str]) -> Path:
+    for rel, text in files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text)
+    return root
+
+
+def test_the_closure_follows_lazy_typing_and_string_imports(tmp_path: Path) -> None:
+    _tree(tmp_path, {
+        "neuroplan/__init__.py": "",
+        "neuroplan/sub/__init__.py": "if TYPE_CHECKING:\n    from neuroplan.sub.typed import T\n",
+        "neuroplan/sub/deep.py": "from . import rel\n",
+        "neuroplan/sub/rel.py": "",
+        "neuroplan/sub/typed.py": "",
+        "neuroplan/named.py": "",
+        "neuroplan/lazy.py": "def f():\n    from neuroplan.sub import deep\n    return 'neuroplan.named'\n",
+        "neuroplan/unused.py": "",
+        "stage.py": "from neuroplan import lazy\n",
+    })  # fmt: skip
+    files = {p.as_posix() for p in code_closure(tmp_path, tmp_path / "stage.py")}
     assert files == {
-        "stage.py", "neuroplan/__init__.py", "neuroplan/lazy.py", "neuroplan/sub/__init__.py",
-        "neuroplan/sub/deep.py",
+        "stage.py", "neuroplan/__init__.py", "neuroplan/lazy.py", "neuroplan/named.py",
+        "neuroplan/sub/__init__.py", "neuroplan/sub/deep.py", "neuroplan/sub/rel.py",
+        "neuroplan/sub/typed.py",
     }  # fmt: skip
-    assert missing_deps(tmp_path, script, ["stage.py", "neuroplan/sub"]) == [
-        "neuroplan/__init__.py",
-        "neuroplan/lazy.py",
-    ]
+
+
+def test_excluded_modules_are_neither_listed_nor_followed(tmp_path: Path) -> None:
+    _tree(tmp_path, {
+        "neuroplan/__init__.py": "",
+        "neuroplan/tracking.py": "import neuroplan.only_via_tracking\n",
+        "neuroplan/only_via_tracking.py": "",
+        "neuroplan/executor.py": "",
+        "stage.py": "import neuroplan.tracking\nfrom neuroplan.executor import X\n",
+    })  # fmt: skip
+    files = {p.as_posix() for p in code_closure(tmp_path, tmp_path / "stage.py")}
+    assert files == {"stage.py", "neuroplan/__init__.py"}
+
+
+def test_excluded_modules_bring_nothing_a_stage_does_not_already_depend_on() -> None:
+    # Not following an excluded module is safe only if what it imports reaches the stage anyway.
+    for s in STAGES.values():
+        for excluded in NOT_OUTPUT_RELEVANT:
+            reached = {p.as_posix() for p in code_closure(ROOT, ROOT / excluded)} - {excluded}
+            assert reached <= set(s.declared), f"{s.stage}: {excluded} imports {reached - set(s.declared)}"
+
+
+def test_write_fixes_missing_and_extra_deps_and_keeps_the_rest(tmp_path: Path) -> None:
+    for name in ("dvc.yaml", "stages", "neuroplan"):
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(ROOT / name, tmp_path / name)
+    dvc_yaml = tmp_path / "dvc.yaml"
+    original = dvc_yaml.read_text()
+    broken = original.replace("      - neuroplan/planning/rrt.py\n", "", 1)  # transitions: missing
+    broken = broken.replace(
+        "      - stages/trajectories.py\n", "      - neuroplan\n      - stages/trajectories.py\n"
+    )
+    dvc_yaml.write_text(broken)
+    wrong = {s.stage: s for s in stage_deps(tmp_path) if s.missing or s.extra}
+    assert wrong["transitions"].missing == ["neuroplan/planning/rrt.py"]
+    assert wrong["trajectories"].extra == ["neuroplan"]
+    check = CliRunner().invoke(app, ["deps", "--check", "--project", str(tmp_path)])
+    assert check.exit_code == 1
+    fix = " (fix: neuroplan deps --write)"
+    assert check.stderr.splitlines() == [wrong[n].message() + fix for n in ("transitions", "trajectories")]
+    assert {s.stage for s in write_deps(tmp_path)} == {"transitions", "trajectories"}
+    assert dvc_yaml.read_text() == original  # comments, order and data deps as they were
+
+
+def test_tracking_changes_no_output_byte(tmp_path: Path) -> None:
+    # The transitions stage logs params and metrics to MLflow; with a real sqlite store and with
+    # tracking off it must write the same bytes (the executor's half: test_data_determinism.py).
+    data = replace(DataConfig(), shard_transitions=20, d1_transitions=20, d1_steps_per_setup=5,
+                   d2_transitions=20, test_transitions=20, workers=1)  # fmt: skip
+    written = {}
+    for enabled in (True, False):
+        root = tmp_path / str(enabled)
+        uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+        ctx = StageContext(TrackingConfig(experiment="deps-test", enabled=enabled), uri, root, "h", 1, False)
+        outs = {n: root / n for n in ("d1", "d2", "test")}
+        generate_transitions(SceneConfig(), data, outs, root / "metrics.json", ctx)
+        written[enabled] = {
+            p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+        }
+    assert (tmp_path / "mlflow.db").is_file()  # the tracked run really logged
+    assert len(written[True]) >= 7 and written[True] == written[False]
+    assert json.loads(written[True][Path("metrics.json")])["d1"]["transitions"] == 20
+
+
+def test_shard_hash_follows_only_the_generator_closure(tmp_path: Path) -> None:
+    shutil.copytree(ROOT / "neuroplan", tmp_path / "neuroplan", ignore=shutil.ignore_patterns("__pycache__"))
+    transitions = shard_sources(generate_transition_shard, tmp_path)
+    trajectories = shard_sources(generate_trajectory_shard, tmp_path)
+
+    def hashes() -> tuple[str, str]:
+        return closure_hash(tmp_path, *transitions), closure_hash(tmp_path, *trajectories)
+
+    def edit(rel: str) -> None:
+        path = tmp_path / "neuroplan" / rel
+        path.write_text(path.read_text() + "\n# an edit\n")
+
+    first = hashes()
+    assert first == (closure_hash(ROOT, *shard_sources(generate_transition_shard)),
+                     closure_hash(ROOT, *shard_sources(generate_trajectory_shard)))  # fmt: skip
+    for outside in (
+        "planning/hybrid.py",
+        "models/tm.py",
+        "tracking.py",
+        "executor.py",
+        "reporting/report.py",
+    ):
+        edit(outside)
+        assert hashes() == first, f"an edit to {outside} discards shards"
+    edit("planning/rrt.py")  # the expert: trajectories only
+    second = hashes()
+    assert second[0] == first[0] and second[1] != first[1]
+    edit("sim/scene.py")  # the simulator: both
+    third = hashes()
+    assert third[0] != second[0] and third[1] != second[1]
+    edit("data/shards.py")  # the shard driver (seeds, file layout): both
+    assert all(a != b for a, b in zip(hashes(), third, strict=True))
