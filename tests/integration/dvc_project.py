@@ -74,7 +74,7 @@ class TinyProject:
 
 
 def copy_project(dst: Path) -> None:
-    for name in ("dvc.yaml", "params.yaml"):
+    for name in ("dvc.yaml", "params.yaml", ".dvcignore"):
         shutil.copy2(ROOT / name, dst / name)
     # With the bytecode and the compiled kernels (`make test` compiles the package first): Python
     # and numba check them against each source's size and mtime, which copytree keeps, so no stage

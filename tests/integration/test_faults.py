@@ -94,6 +94,45 @@ def test_unused_param_change_does_not_rerun_transitions(tiny_project: TinyProjec
     _report("d3_size_change", stale=len(stale), transitions_stale=False)
 
 
+def test_touch_and_bytecode_leave_nothing_stale(tiny_project: TinyProject) -> None:
+    # A checkout or `touch` changes every mtime, and `make bytecode` rewrites every .pyc (which
+    # records its source's mtime): the same code, so nothing may rerun (before issue 25: 40 stages).
+    p = tiny_project
+    sources = [*(p.dir / "neuroplan").rglob("*.py"), *(p.dir / "stages").rglob("*.py")]
+    for path in sources:
+        os.utime(path)
+    out = p.run(sys.executable, "-m", "compileall", "-q", "-f", "neuroplan", "stages")
+    assert out.returncode == 0, out.stderr
+    assert any((p.dir / "neuroplan" / "__pycache__").glob("*.pyc"))
+    _assert_clean(p)
+    _report("touch_and_bytecode", files=len(sources), stale_after=0)
+
+
+def _stale_after_edit(p: TinyProject, rel: str) -> set[str]:
+    """Stages ``dvc status`` shows after a docstring-only edit of ``rel`` (then undone)."""
+    path = p.dir / rel
+    original = path.read_bytes()
+    path.write_text(original.decode().replace('"""', '"""An edited docstring. ', 1))
+    try:
+        out = p.run(str(BIN / "dvc"), "status", "--json")
+        return set(json.loads(out.stdout))
+    finally:
+        path.write_bytes(original)
+
+
+def test_a_code_edit_reruns_only_the_stages_that_import_it(tiny_project: TinyProject) -> None:
+    p = tiny_project
+    stages = yaml.safe_load((p.dir / "dvc.yaml").read_text())["stages"]
+    hybrid = "neuroplan/planning/hybrid.py"
+    importers = {n for n, s in stages.items() if hybrid in s.get("do", s).get("deps", [])}
+    stale = _stale_after_edit(p, hybrid)
+    assert {s.split("@")[0] for s in stale} == importers, sorted(stale)
+    assert not stale & {"transitions", "trajectories"}
+    assert _stale_after_edit(p, "neuroplan/tracking.py") == set()  # logging only: no stage reruns
+    _assert_clean(p)
+    _report("code_edit", hybrid_stale=len(stale), tracking_stale=0)
+
+
 # ------------------------------------------------------------------ damaged and missing shards
 
 
