@@ -872,6 +872,7 @@ stages:
       - eval.tol_ee
       - eval.ik_tol
       - eval.hybrid_budget
+      - variants  # which TMs it evaluates (a removed variant's folder stays on disk)
     outs:
       - ${paths.eval}/unscreened
     metrics:
@@ -933,6 +934,7 @@ stages:
       - eval.batch_size
       - eval.seed
       - eval.hybrid_budget
+      - variants  # the variants it times come from params, not from the folders on disk
     outs:
       - ${paths.metrics}/timing.csv:
           cache: false
@@ -966,6 +968,7 @@ stages:
     params:
       - profile
       - eval.episodes
+      - variants  # the rows it reports (a removed variant's metrics stay on disk)
     outs:
       - reports/README.md:
           cache: false

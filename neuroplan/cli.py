@@ -76,15 +76,24 @@ def profile(
     name: str = typer.Argument(..., help="default | tiny | paper (files in profiles/)"),
     out: Path = typer.Option(Path("params.yaml"), "--out", help="params file to write"),
     profiles_dir: Path = typer.Option(Path("profiles"), "--profiles-dir"),
+    variants: Path = typer.Option(
+        None,
+        "--variants",
+        help="your variants, merged over the profile's (default: variants.yaml if present)",
+    ),
 ) -> None:
-    """Write the params of a profile (defaults + profiles/NAME.yaml) to params.yaml."""
+    """Write the params of a profile (defaults + profiles/NAME.yaml + variants.yaml) to params.yaml."""
     import yaml
 
     from neuroplan.artifacts import write_text
-    from neuroplan.config import profile_params
+    from neuroplan.config import USER_VARIANTS, profile_params
+    from neuroplan.errors import ConfigError
 
     def run() -> None:
-        data = profile_params(profiles_dir, name)
+        if variants is not None and not variants.is_file():
+            raise ConfigError(f"--variants {variants}: file not found")
+        user = variants if variants is not None else Path(USER_VARIANTS)
+        data = profile_params(profiles_dir, name, user if user.is_file() else None)
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
         typer.echo(f"wrote {out} (profile {name})")

@@ -451,36 +451,75 @@ def params_hash(*sections: Any) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def deep_merge(base: dict, override: dict) -> dict:
+USER_VARIANTS = "variants.yaml"  # the user's variants: merged over every profile, written by no command
+
+
+def merge_variants(base: dict, override: dict) -> dict:
+    """``base`` variants with ``override`` merged key by key: a variant's fields over the same
+    variant's, a new name added, ``NAME: null`` removes that variant."""
     out = dict(base)
-    for k, v in override.items():
-        out[k] = (
-            deep_merge(out[k], v)
-            if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "variants"
-            else v
-        )
+    for name, spec in override.items():
+        if spec is None:
+            out.pop(name, None)
+        elif isinstance(spec, dict) and isinstance(out.get(name), dict):
+            out[name] = {**out[name], **spec}
+        else:
+            out[name] = spec
     return out
 
 
-def profile_params(profiles_dir: str | Path, name: str) -> dict:
-    """Defaults merged with ``profiles/<name>.yaml`` (variants are replaced whole, not merged)."""
+def deep_merge(base: dict, override: dict) -> dict:
+    out = dict(base)
+    for k, v in override.items():
+        if k == "variants" and isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge_variants(out[k], v)
+        elif isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _yaml_mapping(path: Path, what: str) -> dict:
+    """A YAML file that holds a mapping (empty or comments only: ``{}``); one-line errors."""
+    try:
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of {what}, got {type(data).__name__}")
+    return data
+
+
+def profile_params(profiles_dir: str | Path, name: str, user_variants: str | Path | None = None) -> dict:
+    """Defaults, then ``profiles/<name>.yaml``, then the variants in ``user_variants`` (a
+    ``variants.yaml``: ``NAME: {field: value}``), each merged key by key (:func:`deep_merge`;
+    variants by name and field, ``NAME: null`` drops one)."""
     defaults = to_dict(Params())
     if name == "default":
-        # Round-trip so that every variant is written out in full (DVC tracks each key).
-        return to_dict(params_from_dict(defaults, source="profile default"))
-    path = Path(profiles_dir) / f"{name}.yaml"
-    if not path.is_file():
-        names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
-        raise ConfigError(
-            f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}"
-        )
-    merged = deep_merge(defaults, yaml.safe_load(path.read_text()) or {})
-    merged["profile"] = name
-    # Round-trip through the typed config so that every variant is written out in full.
+        merged = defaults
+    else:
+        path = Path(profiles_dir) / f"{name}.yaml"
+        if not path.is_file():
+            names = sorted(p.stem for p in Path(profiles_dir).glob("*.yaml"))
+            raise ConfigError(
+                f"profile {name!r} not found in {profiles_dir}; available: default, {', '.join(names)}"
+            )
+        merged = deep_merge(defaults, _yaml_mapping(path, "params sections"))
+        merged["profile"] = name
+    if user_variants is not None:
+        merged = deep_merge(merged, {"variants": _yaml_mapping(Path(user_variants), "variants")})
+    # Round-trip through the typed config so that every variant is written out in full (DVC tracks
+    # each key).
     return to_dict(params_from_dict(merged, source=f"profile {name}"))
 
 
 __all__ = [
+    "USER_VARIANTS",
     "DataConfig",
     "EvalConfig",
     "FMConfig",

@@ -11,7 +11,7 @@ if __name__ == "__main__":
         ["tm", "unscreened", "out", "metrics"],
         ["scene", "planner", "eval"],
         lambda p, a, ctx: evaluate_unscreened_stage(
-            a.tm, a.unscreened, p.scene, p.planner, p.eval, a.out, a.metrics, ctx
+            a.tm, a.unscreened, p.scene, p.planner, p.eval, a.out, a.metrics, ctx, list(p.variants)
         ),
         os.environ,
     )

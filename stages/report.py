@@ -21,6 +21,8 @@ if __name__ == "__main__":
         __doc__,
         ["metrics", "reference", "figures", "out"],
         ["eval"],
-        lambda p, a, ctx: report_stage(a.metrics, a.reference, a.figures, a.out, _notes(p, ctx)),
+        lambda p, a, ctx: report_stage(
+            a.metrics, a.reference, a.figures, a.out, _notes(p, ctx), list(p.variants)
+        ),
         os.environ,
     )

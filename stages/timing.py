@@ -10,6 +10,6 @@ if __name__ == "__main__":
         __doc__,
         ["tm", "tm_test", "out"],
         ["scene", "planner", "eval"],
-        lambda p, a, ctx: timing_stage(a.tm, a.tm_test, p.scene, p.planner, p.eval, a.out),
+        lambda p, a, ctx: timing_stage(a.tm, a.tm_test, p.scene, p.planner, p.eval, a.out, list(p.variants)),
         os.environ,
     )

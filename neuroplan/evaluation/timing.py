@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from neuroplan.errors import ArtifactError
 
 COLUMNS = ("planner", "kind", "median_ms", "p95_ms", "max_ms", "n")
 
@@ -46,6 +48,11 @@ def timing_frame(rows: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
-def model_dirs(tm_root: Path) -> dict[str, Path]:
-    """Variant name -> final checkpoint, for every ``<tm_root>/<variant>/final/model.pt``."""
-    return {p.parent.parent.name: p for p in sorted(Path(tm_root).glob("*/final/model.pt"))}
+def model_dirs(tm_root: Path, variants: Iterable[str]) -> dict[str, Path]:
+    """Variant name -> final checkpoint ``<tm_root>/<variant>/final/model.pt``, for the variants in
+    params, in their order (a folder left by a removed variant is not one of them)."""
+    models = {v: Path(tm_root) / v / "final" / "model.pt" for v in variants}
+    for path in models.values():
+        if not path.is_file():
+            raise ArtifactError(f"{path}: missing; train the trajectory models first (dvc repro)")
+    return models

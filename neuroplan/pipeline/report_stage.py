@@ -4,11 +4,16 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from neuroplan.errors import ArtifactError
+
+# Evaluation files of planners that are not variants (``eval/<name>.json``), read when present.
+NON_VARIANT_EVALS = ("baselines", "unscreened")
+VARIANT_FIGURE = "trajectories_{}.png"  # evaluate_tm@V's figure (dvc.yaml)
 
 
 def _load_json(path: Path) -> dict:
@@ -20,10 +25,18 @@ def _load_json(path: Path) -> dict:
         raise ArtifactError(f"{path}: corrupt JSON ({exc.msg}); rerun its stage") from None
 
 
-def table2_frame(eval_dir: Path) -> pd.DataFrame:
-    """Long frame (model, mode, setup, metric, value) from ``eval/<name>.json`` files."""
+def _eval_files(eval_dir: Path, variants: Sequence[str]) -> list[Path]:
+    """``eval/<variant>.json`` of every variant in params (a file left by a removed variant is
+    ignored: DVC never deletes a dropped ``foreach`` item's outputs), then the baselines'."""
+    eval_dir = Path(eval_dir)
+    others = [eval_dir / f"{n}.json" for n in NON_VARIANT_EVALS]
+    return [eval_dir / f"{v}.json" for v in variants] + [p for p in others if p.is_file()]
+
+
+def table2_frame(eval_dir: Path, variants: Sequence[str]) -> pd.DataFrame:
+    """Long frame (model, mode, setup, metric, value) from the ``eval/<name>.json`` files."""
     rows = []
-    for path in sorted(Path(eval_dir).glob("*.json")):
+    for path in _eval_files(eval_dir, variants):
         data = _load_json(path)
         models = {path.stem: data} if "sim" in data else data  # baselines.json holds several planners
         for key in [k for k in models if "hybrid" in models[k]]:  # a TM's "<name>+hybrid" row
@@ -39,10 +52,10 @@ def table2_frame(eval_dir: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["model", "mode", "setup", "metric", "value"])
 
 
-def geometric_frame(eval_dir: Path) -> pd.DataFrame:
+def geometric_frame(eval_dir: Path, variants: Sequence[str]) -> pd.DataFrame:
     """Long frame (variant, setup, metric, value) of the TM geometric metrics."""
     rows = []
-    for path in sorted(Path(eval_dir).glob("*.json")):
+    for path in _eval_files(eval_dir, variants):
         data = _load_json(path)
         for key, value in data.get("geometric", {}).items():
             setup, metric = key.split("/", 1)
@@ -74,9 +87,15 @@ def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
 
 
 def report_stage(
-    metrics_dir: Path, reference_dir: Path, figures_dir: Path, out_dir: Path, notes: dict
+    metrics_dir: Path,
+    reference_dir: Path,
+    figures_dir: Path,
+    out_dir: Path,
+    notes: dict,
+    variants: Sequence[str],
 ) -> Path:
-    """Write the report; ``notes`` carries the run description (profile, counts, machine)."""
+    """Write the report of ``variants`` (params' names; never the folders on disk); ``notes``
+    carries the run description (profile, counts, machine)."""
     from neuroplan.reporting.report import write_report
 
     metrics_dir = Path(metrics_dir)
@@ -94,7 +113,13 @@ def report_stage(
         from neuroplan.reporting.ablations import plot_learning_curves
 
         plot_learning_curves(ablations, Path(figures_dir) / "learning_curves.png")
-    figures = sorted(Path(figures_dir).glob("*.png"))
+    # A figure left by a removed variant stays on disk (DVC deletes no dropped foreach output).
+    ours = {VARIANT_FIGURE.format(v) for v in variants}
+    figures = [
+        f
+        for f in sorted(Path(figures_dir).glob("*.png"))
+        if f.name in ours or not f.match(VARIANT_FIGURE.format("*"))
+    ]
     notes = {**notes, "counts": data_counts}
     signal_json = metrics_dir / "fm_signal.json"
     signal = _load_json(signal_json) if signal_json.is_file() else None
@@ -105,13 +130,14 @@ def report_stage(
         scale[run["data"]["fm"]["samples"]] = run
     if signal is not None and "data" in signal:
         scale[signal["data"]["fm"]["samples"]] = signal
-    obstacle_input = {p.stem: _load_json(p) for p in sorted((metrics_dir / "obstacle_input").glob("*.json"))}
+    inputs = [metrics_dir / "obstacle_input" / f"{v}.json" for v in variants]
+    obstacle_input = {p.stem: _load_json(p) for p in inputs if p.is_file()}
     return write_report(
         out_dir,
         table1_frame(metrics_dir / "fm_im.json"),
-        table2_frame(metrics_dir / "eval"),
+        table2_frame(metrics_dir / "eval", variants),
         timing,
-        geometric_frame(metrics_dir / "eval"),
+        geometric_frame(metrics_dir / "eval", variants),
         figures,
         reference_dir,
         notes,

@@ -4,6 +4,7 @@ RRT-Connect with PyBullet's checker (the expert, today's baseline) and with the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,6 @@ from neuroplan.artifacts import atomic_write
 from neuroplan.codec import STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
-from neuroplan.errors import ArtifactError
 from neuroplan.evaluation.hybrid import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, timing_frame
 from neuroplan.sim.collision_check import SphereChecker
@@ -52,8 +52,10 @@ def timing_stage(
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
     out_csv: Path,
+    variants: Sequence[str],
 ):
-    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n)."""
+    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n) of
+    ``variants`` (params' names) and the baselines."""
     from neuroplan.data.trajectories import expert_waypoints
     from neuroplan.models.tm_inference import load_tm
     from neuroplan.planning import interpolate
@@ -63,9 +65,7 @@ def timing_stage(
     theta_goal = read_theta_goal(tm_test_path)
     s0, sT = test.endpoints()
     n = min(eval_cfg.timing_queries, len(test))
-    models = model_dirs(tm_root)
-    if not models:
-        raise ArtifactError(f"{tm_root}: no */final/model.pt checkpoints; train the trajectory models first")
+    models = model_dirs(tm_root, variants)
     loaded = {name: load_tm(path) for name, path in models.items()}
     rows = []
     for name, model in loaded.items():

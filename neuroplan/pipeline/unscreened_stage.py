@@ -10,7 +10,7 @@ RRT-Connect and interpolation on all of its setups, executed in Cfg mode; metric
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,6 @@ import pandas as pd
 from neuroplan.artifacts import write_json, write_meta
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
-from neuroplan.errors import ArtifactError
 from neuroplan.names import UNSCREENED
 from neuroplan.pipeline.context import StageContext
 from neuroplan.pipeline.eval_stages import (
@@ -36,7 +35,7 @@ CFG_ONLY = ("cfg",)
 
 
 def _tm_frames(
-    tm_root: Path,
+    models: dict[str, Path],
     specs_for: Callable[..., list],
     scene_cfg: SceneConfig,
     planner_cfg: PlannerConfig,
@@ -45,13 +44,9 @@ def _tm_frames(
     s0: np.ndarray,
     sT: np.ndarray,
 ) -> dict[str, pd.DataFrame]:
-    """Cfg episodes of every TM under ``tm_root`` and of its ``+hybrid`` planner."""
-    from neuroplan.evaluation.timing import model_dirs
+    """Cfg episodes of every TM in ``models`` (variant -> checkpoint) and of its ``+hybrid`` planner."""
     from neuroplan.models.tm_inference import load_tm, plan
 
-    models = model_dirs(tm_root)
-    if not models:
-        raise ArtifactError(f"{tm_root}: no */final/model.pt checkpoints; train the trajectory models first")
     frames = {}
     for name, path in models.items():
         pred = plan(load_tm(path), s0, sT)  # (N, T-1, 29)
@@ -69,13 +64,18 @@ def evaluate_unscreened_stage(
     out_dir: Path,
     metrics_path: Path,
     ctx: StageContext,
+    variants: Sequence[str],
 ) -> dict:
-    """Every planner on every unscreened setup, Cfg mode; episodes Parquet and metrics JSON."""
+    """Every planner (each of ``variants``, params' names, alone and +hybrid, and the baselines) on
+    every unscreened setup, Cfg mode; episodes Parquet and metrics JSON."""
+    from neuroplan.evaluation.timing import model_dirs
+
     test = read_trajectories(data_path)
     theta_goal = read_theta_goal(data_path)
     chosen = {UNSCREENED: np.arange(len(test))}
     specs_for = functools.partial(episode_specs, test, theta_goal, chosen)
-    frames = _tm_frames(tm_root, specs_for, scene_cfg, planner_cfg, eval_cfg, ctx, *test.endpoints())
+    models = model_dirs(tm_root, variants)
+    frames = _tm_frames(models, specs_for, scene_cfg, planner_cfg, eval_cfg, ctx, *test.endpoints())
     frames |= baseline_frames(specs_for(), scene_cfg, planner_cfg, eval_cfg, ctx, CFG_ONLY)
     metrics = {name: {"sim": summarise_episodes(frame)} for name, frame in frames.items()}
     write_episodes(pd.concat(frames.values(), ignore_index=True), out_dir)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,7 @@ import yaml
 from typer.testing import CliRunner
 
 from neuroplan.cli import app
-from neuroplan.config import load_params, params_from_dict, profile_params, to_dict
+from neuroplan.config import USER_VARIANTS, load_params, params_from_dict, profile_params, to_dict
 from neuroplan.errors import ConfigError
 
 BAD = [
@@ -138,7 +139,8 @@ def test_unknown_profile(project_root: Path) -> None:
 def test_committed_params_yaml_is_the_default_profile(project_root: Path) -> None:
     """params.yaml must never drift from ``neuroplan profile default``."""
     committed = to_dict(load_params(project_root / "params.yaml"))
-    default = to_dict(params_from_dict(profile_params(project_root / "profiles", "default")))
+    user = project_root / USER_VARIANTS
+    default = to_dict(params_from_dict(profile_params(project_root / "profiles", "default", user)))
     assert committed == default
 
 
@@ -148,6 +150,49 @@ def test_added_variant_validates(project_root: Path) -> None:
     p = params_from_dict(data)
     assert p.variants["TM7"].d_gru == 24
     assert p.variants["TM7"].rectify_epochs == p.variants["TM1"].rectify_epochs
+
+
+def test_a_profile_overrides_variants_key_by_key(tmp_path: Path) -> None:
+    (tmp_path / "short.yaml").write_text("variants:\n  TM1: {rectify_epochs: 3}\n  TM2: null\n")
+    p = params_from_dict(profile_params(tmp_path, "short"))
+    default = params_from_dict(profile_params(tmp_path, "default"))
+    assert p.variants["TM1"] == replace(default.variants["TM1"], rectify_epochs=3)  # the rest kept
+    assert "TM2" not in p.variants  # `null` drops a variant
+    assert {k: v for k, v in p.variants.items() if k != "TM1"} == {
+        k: v for k, v in default.variants.items() if k not in ("TM1", "TM2")
+    }
+
+
+def _profile(project_root: Path, out: Path, user: Path) -> dict:
+    args = ["profile", "tiny", "--out", str(out), "--profiles-dir", str(project_root / "profiles")]
+    result = CliRunner().invoke(app, [*args, "--variants", str(user)])
+    assert result.exit_code == 0, result.output
+    return yaml.safe_load(out.read_text())["variants"]
+
+
+def test_a_variant_added_in_the_user_file_reaches_params_and_goes_with_it(
+    tmp_path: Path, project_root: Path
+) -> None:
+    user = tmp_path / USER_VARIANTS
+    user.write_text("TM7: {n_gru: 1, d_gru: 24, rectify_epochs: 2}\nTM5: null\n")
+    mine = user.read_bytes()
+    variants = _profile(project_root, tmp_path / "params.yaml", user)
+    assert variants["TM7"]["d_gru"] == 24 and variants["TM7"]["prior_epochs"] == 0  # defaults filled in
+    assert "TM5" not in variants and "TM1" in variants
+    assert user.read_bytes() == mine  # no command writes the user's file
+    user.write_text("# TM7 removed\n")
+    variants = _profile(project_root, tmp_path / "params.yaml", user)
+    tiny = profile_params(project_root / "profiles", "tiny")["variants"]
+    assert variants == tiny  # back to the profile's own variants
+
+
+def test_a_bad_user_variants_file_is_one_line(tmp_path: Path, project_root: Path) -> None:
+    for text, message in (("- TM7\n", "expected a mapping of variants"), ("TM7: {d_gru: 0}\n", "TM7")):
+        (tmp_path / "v.yaml").write_text(text)
+        with pytest.raises(ConfigError, match=message):
+            profile_params(project_root / "profiles", "tiny", tmp_path / "v.yaml")
+    result = CliRunner().invoke(app, ["profile", "tiny", "--variants", str(tmp_path / "none.yaml")])
+    assert result.exit_code == 1 and "file not found" in result.output
 
 
 def test_cli_profile_writes_loadable_file(tmp_path: Path, project_root: Path) -> None:

@@ -61,7 +61,7 @@ def test_hybrid_rows_and_the_unscreened_block_reach_table2(tmp_path: Path) -> No
         name: {"sim": {"cfg": {UNSCREENED: _sim(c)}}} for name, c in (("TM1", 60.0), ("TM1+hybrid", 0.0))
     }
     (eval_dir / "unscreened.json").write_text(json.dumps(unscreened))
-    frame = table2_frame(eval_dir)
+    frame = table2_frame(eval_dir, ["TM1"])
     c = frame[frame.metric == "c"].set_index(["model", "setup"])["value"]
     assert c[("TM1", "obstacle")] == 40.0 and c[("TM1+hybrid", "obstacle")] == 0.0
     assert c[("TM1", UNSCREENED)] == 60.0 and c[("TM1+hybrid", UNSCREENED)] == 0.0
