@@ -43,5 +43,5 @@ def test_timing_and_unscreened_take_the_params_variants(tmp_path: Path) -> None:
         (tmp_path / name / "final").mkdir(parents=True)
         (tmp_path / name / "final" / "model.pt").write_bytes(b"")
     assert list(model_dirs(tmp_path, ["TM1"])) == ["TM1"]
-    with pytest.raises(ArtifactError, match="TM2/final/model.pt: missing"):
+    with pytest.raises(ArtifactError, match=r"TM2/final/model\.pt: missing"):
         model_dirs(tmp_path, ["TM1", "TM2"])
