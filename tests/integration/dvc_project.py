@@ -74,7 +74,7 @@ class TinyProject:
 
 
 def copy_project(dst: Path) -> None:
-    for name in ("dvc.yaml", "params.yaml", ".dvcignore"):
+    for name in ("dvc.yaml", "params.yaml", ".dvcignore", "variants.yaml"):
         shutil.copy2(ROOT / name, dst / name)
     # With the bytecode and the compiled kernels (`make test` compiles the package first): Python
     # and numba check them against each source's size and mtime, which copytree keeps, so no stage
@@ -156,19 +156,21 @@ class Followups(TinyProject):
 
     second: Repro | None = None  # a second `dvc repro`: must run nothing
     status_after_second: str = ""
-    tm7: Repro | None = None  # `dvc repro` after adding a TM7 variant to params.yaml only
+    tm7: Repro | None = None  # `dvc repro` after adding a TM7 variant to variants.yaml only
 
 
 def run_followups(c: TinyProject) -> Followups:
-    """A second repro, ``dvc status``, then TM7 (TM1 with a wider GRU) and a repro, in the clone ``c``
-    (:func:`clone_project`, made before anything else touches the original): the fault tests can
-    meanwhile use the original on the other core."""
+    """A second repro, ``dvc status``, then TM7 (TM1 with a wider GRU, in variants.yaml) and a repro,
+    in the clone ``c`` (:func:`clone_project`, made before anything else touches the original): the
+    fault tests can meanwhile use the original on the other core."""
     second = c.dvc("repro")
     status = c.status()
-    params = yaml.safe_load((c.dir / "params.yaml").read_text())
-    tm1 = params["variants"]["TM1"]
-    params["variants"]["TM7"] = {**tm1, "d_gru": tm1["d_gru"] + 8}
-    (c.dir / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    tm1 = yaml.safe_load((c.dir / "params.yaml").read_text())["variants"]["TM1"]
+    # The one place a user adds a variant; `neuroplan profile` merges it into params.yaml.
+    (c.dir / "variants.yaml").write_text(yaml.safe_dump({"TM7": {**tm1, "d_gru": tm1["d_gru"] + 8}}))
+    profile = c.run(str(BIN / "neuroplan"), "profile", "tiny")
+    if profile.returncode != 0:
+        raise RuntimeError(f"neuroplan profile tiny failed: {profile.stderr}")
     tm7 = c.dvc("repro")
     done = {"second": second, "status_after_second": status, "tm7": tm7}
     return Followups(c.dir, c.env, c.tracking_uri, c.first, **done)

@@ -3,7 +3,7 @@
 The session fixture ``tiny_project`` (tests/integration/conftest.py) runs the first full repro; its
 follow-ups (``pipeline_followups``, on a clone of that project, beside the fault tests) add the two
 more the checks need -- a second run that must be a no-op, and a run after adding a TM7 variant in
-params.yaml only -- and the tests read what they left behind in the clone.
+variants.yaml only -- and the tests read what they left behind in the clone.
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def test_second_repro_is_a_no_op(project: Followups) -> None:
     assert "up to date" in project.status_after_second.lower(), project.status_after_second
 
 
-# ---------------------------------------------------------------- a TM7 variant added in params.yaml only
+# ---------------------------------------------------------------- a TM7 variant added in variants.yaml only
 
 
 def test_new_variant_trains_without_rerunning_data(project: Followups) -> None:
