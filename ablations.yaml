@@ -194,3 +194,31 @@ settings:
     variant: TM2
     params: {tm: {seed: 2}}
     group: TM2 spread (default data)
+  # Does a TM use the box's pose? (issue 26; docs/EXPERIMENTS.md "Box anywhere".) TM5's supervised
+  # regime with the small GRU of TM1/TM6 (1x64: the cheapest TM, so several seeds fit on 2 cores),
+  # trained on the "anywhere" family (scene.obstacle_placement) or the paper's, each seed tested on
+  # both families with the true box, another episode's and none (report: "Pose use over seeds").
+  any_s_quat:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: box anywhere (TM5 1x64)
+  any_s_line:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: box anywhere (TM5 1x64)
+  mid_s_quat:
+    variant: TM5
+    params: {variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: box anywhere (TM5 1x64)
+  mid_s_line:
+    variant: TM5
+    params: {tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: box anywhere (TM5 1x64)

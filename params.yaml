@@ -19,6 +19,7 @@ scene:
   - 0.2
   obstacle_drop: 0.07
   obstacle_jitter: 0.05
+  obstacle_placement: midpoint
   goal_radius:
   - 0.45
   - 0.75
@@ -120,6 +121,7 @@ variants:
     rectify_epochs: 80
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM2:
     n_gru: 2
     d_gru: 256
@@ -128,6 +130,7 @@ variants:
     rectify_epochs: 80
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM3:
     n_gru: 2
     d_gru: 256
@@ -136,6 +139,7 @@ variants:
     rectify_epochs: 60
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM4:
     n_gru: 2
     d_gru: 256
@@ -144,6 +148,7 @@ variants:
     rectify_epochs: 60
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM5:
     n_gru: 2
     d_gru: 256
@@ -152,6 +157,7 @@ variants:
     rectify_epochs: 0
     rectify_prior_scale: 0.0
     w_col: 0.0
+    family: midpoint
   TM6:
     n_gru: 1
     d_gru: 64
@@ -160,6 +166,28 @@ variants:
     rectify_epochs: 160
     rectify_prior_scale: 0.0
     w_col: 5.0
+    family: midpoint
+  TM5A:
+    n_gru: 2
+    d_gru: 256
+    supervised_epochs: 80
+    prior_epochs: 0
+    rectify_epochs: 0
+    rectify_prior_scale: 0.0
+    w_col: 0.0
+    family: anywhere
+  TM6A:
+    n_gru: 1
+    d_gru: 64
+    supervised_epochs: 0
+    prior_epochs: 0
+    rectify_epochs: 160
+    rectify_prior_scale: 0.0
+    w_col: 5.0
+    family: anywhere
+families:
+- midpoint
+- anywhere
 eval:
   episodes: 200
   max_repeats: 20

@@ -244,9 +244,7 @@ def scene_render(
 
 @app.command()
 def inspect(
-    path: Path = typer.Argument(
-        ..., help="a dataset folder (data/transitions/d1, data/trajectories/d3, ...)"
-    ),
+    path: Path = typer.Argument(..., help="a dataset folder (data/transitions/d1, data/d3/midpoint, ...)"),
 ) -> None:
     """Summarise a dataset: counts per category, ratios, length histogram."""
     from neuroplan.data.summary import summarise
@@ -286,7 +284,7 @@ def plan(
 @app.command()
 def show(
     model: Path = typer.Option(..., "--model", help="trajectory-model checkpoint"),
-    dataset: Path = typer.Option(Path("data/trajectories/tm_test"), "--dataset"),
+    dataset: Path = typer.Option(Path("data/tm_test/midpoint"), "--dataset"),
     out: Path = typer.Option(Path("trajectories.png"), "--out"),
     n: int = typer.Option(8, "--n", help="trajectories per panel"),
     params: Path = PARAMS,
@@ -311,8 +309,10 @@ def ablate(
     out: Path = typer.Option(Path("reports/metrics/ablations"), "--out", help="one JSON per setting"),
     skip_done: bool = typer.Option(False, "--skip-done", help="keep settings whose JSON exists"),
     device: str = typer.Option(None, "--device", help="torch device (default: CUDA if available)"),
-    d3: Path = typer.Option(Path("data/trajectories/d3"), "--d3", help="the pipeline's D3"),
-    tm_test: Path = typer.Option(Path("data/trajectories/tm_test"), "--tm-test", help="evaluation setups"),
+    d3: Path = typer.Option(Path("data/d3"), "--d3", help="the pipeline's D3 sets, one folder per family"),
+    tm_test: Path = typer.Option(
+        Path("data/tm_test"), "--tm-test", help="the pipeline's TM test sets, per family"
+    ),
     models: Path = typer.Option(Path("data/models"), "--models", help="folder holding fm/ and im/"),
 ) -> None:
     """Train and evaluate ablation settings (docs/EXPERIMENTS.md); the report tabulates the results."""
@@ -320,7 +320,8 @@ def ablate(
 
     from neuroplan.config import load_params, params_hash
     from neuroplan.errors import ConfigError
-    from neuroplan.pipeline.ablation import d3_sources, load_ablations, run_ablation
+    from neuroplan.pipeline.ablation import data_sources, ensure_data, load_ablations
+    from neuroplan.pipeline.ablation_run import run_ablation
     from neuroplan.pipeline.context import StageContext
 
     def run() -> None:
@@ -333,19 +334,19 @@ def ablate(
                 f"ablation {unknown[0]!r}: not in {settings}; defined: {', '.join(spec.settings)}"
             )
         chosen = [spec.settings[n] for n in names] if names else list(spec.settings.values())
-        sources = d3_sources(
-            base, list(spec.settings.values()), Path("data/trajectories/d3"), Path("data/ablations")
-        )
+        if skip_done:
+            chosen = [s for s in chosen if not (out / f"{s.name}.json").is_file()]
+        sources, plans = data_sources(base, chosen, d3, tm_test, Path("data/ablations"))
         ctx = StageContext(
             p.tracking, os.environ.get("MLFLOW_TRACKING_URI"), Path.cwd(), params_hash(p), device=device
         )
         ctx.preflight()
+        for plan in plans:
+            ensure_data(plan, ctx)
         for s in chosen:
-            if skip_done and (out / f"{s.name}.json").is_file():
-                continue
-            d3_dir, generate = sources[s.name]
-            r = run_ablation(s, base, d3_dir, generate, tm_test, models, spec.episodes, out, ctx)
+            r = run_ablation(s, base, sources[s.name], models, spec.episodes, out, ctx)
+            spread = f", seeds {r['seeds']}: SD c {r['c_sd']:.1f}" if len(r["seeds"]) > 1 else ""
             typer.echo(f"{s.name}: c {r['c']:.1f} ± {r['c_se']:.1f} %, m {r['m']:.1f} ± {r['m_se']:.1f} % "
-                       f"({r['episodes']} obstacle episodes, D3 {r['d3_trajectories']})")  # fmt: skip
+                       f"({r['episodes']} obstacle episodes, D3 {r['d3_trajectories']}{spread})")  # fmt: skip
 
     _guard(run)

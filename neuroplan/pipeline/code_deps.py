@@ -21,6 +21,8 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
+from neuroplan.errors import ConfigError
+
 PACKAGE = "neuroplan"
 # A dvc.yaml dep under one of these folders is code (a file the closure decides); any other dep is
 # data or a reference file and is left as written.
@@ -67,8 +69,14 @@ def _parsed_imports(root: Path, path: Path, mtime_ns: int, size: int) -> frozens
     """:func:`_imported_modules` of one version of a file (``neuroplan deps`` parses each file once,
     not once per stage)."""
     del mtime_ns, size  # the cache key: an edited file is parsed again
+    try:
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    except SyntaxError as exc:
+        raise ConfigError(
+            f"{path}:{exc.lineno}: not valid Python ({exc.msg}); its imports cannot be read"
+        ) from None
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):

@@ -9,13 +9,16 @@ variants.yaml only -- and the tests read what they left behind in the clone.
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro
 
-VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6")  # TM6: collision-aware rectification
+# TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml)
+VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6", "TM5A")
+FAMILIES = ("midpoint", "anywhere")
 DATA_STAGES = (
     "transitions",
     "trajectories",
@@ -68,19 +71,18 @@ def test_every_stage_output_exists(project: Followups) -> None:
     d = project.dir
     expected = [
         *(f"data/transitions/{n}/meta.json" for n in ("d1", "d2", "test")),
-        *(f"data/trajectories/{n}/meta.json" for n in ("d3", "tm_test")),
+        *(f"data/{n}/{f}/meta.json" for n in ("d3", "tm_test", "unscreened") for f in FAMILIES),
         "data/models/fm/model.pt",
         "data/models/im/model.pt",
         *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
         *(f"reports/metrics/obstacle_input/{v}.json" for v in VARIANTS),
         *(f"reports/figures/trajectories_{v}.png" for v in VARIANTS),
-        "reports/metrics/eval/baselines.json",
+        *(f"reports/metrics/eval/baselines/{f}.json" for f in FAMILIES),
+        *(f"reports/metrics/trajectories/{f}.json" for f in FAMILIES),
         "reports/metrics/eval/unscreened.json",
-        "data/trajectories/unscreened/meta.json",
         "data/eval/unscreened/episodes.parquet",
         "reports/metrics/transitions.json",
-        "reports/metrics/trajectories.json",
         "reports/metrics/fm.json",
         "reports/metrics/im.json",
         "reports/metrics/fm_im.json",
@@ -121,11 +123,19 @@ def test_metrics_files_hold_numbers(project: Followups) -> None:
     assert tm1["geometric"]
     assert set(tm1["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
     counterfactual = json.loads((d / "obstacle_input/TM1.json").read_text())
-    assert set(counterfactual) == {"true", "swapped", "none"}
-    # The true box gives Table 2's obstacle Cfg episodes exactly (same plans, same simulator).
-    assert counterfactual["true"] == tm1["sim"]["cfg"]["obstacle"]
-    baselines = json.loads((d / "eval/baselines.json").read_text())
-    assert set(baselines) == {"rrt_connect", "interpolation"}
+    assert set(counterfactual) == set(FAMILIES)  # every TM is tested on every family
+    assert all(set(c) == {"true", "swapped", "none"} for c in counterfactual.values())
+    # The true box of its own family gives Table 2's obstacle Cfg episodes exactly (same plans, same
+    # simulator), for a midpoint-trained and an anywhere-trained TM alike.
+    assert counterfactual["midpoint"]["true"] == tm1["sim"]["cfg"]["obstacle"]
+    tm5a = json.loads((d / "eval/TM5A.json").read_text())
+    assert (
+        json.loads((d / "obstacle_input/TM5A.json").read_text())["anywhere"]["true"]
+        == tm5a["sim"]["cfg"]["obstacle"]
+    )
+    for family in FAMILIES:
+        baselines = json.loads((d / f"eval/baselines/{family}.json").read_text())
+        assert set(baselines) == {"rrt_connect", "interpolation"}
     unscreened = json.loads((d / "eval/unscreened.json").read_text())
     planners = {*VARIANTS, *(f"{v}+hybrid" for v in VARIANTS), "rrt_connect", "interpolation"}
     assert planners <= set(unscreened)  # every trained variant; a TM7 trained by another test may join
@@ -211,15 +221,55 @@ def test_mlflow_runs_are_tagged(project: Followups) -> None:
         assert {"stage", "params_hash"} <= set(run.data.tags), run.data.tags
     stages = {r.data.tags["stage"] for r in runs}
     assert {"transitions", "trajectories", "train_fm", "train_im", "train_tm", "evaluate_fm_im"} <= stages
+    assert all(r.info.status == "FINISHED" for r in runs), {r.info.run_name: r.info.status for r in runs}
     tm_runs = [r for r in runs if r.data.tags["stage"] == "train_tm"]
     assert all(r.data.tags.get("variant") for r in tm_runs)
     for v in (*VARIANTS, "TM7"):
-        mine = [r for r in tm_runs if r.data.tags["variant"] == v]
-        assert mine, v
-        with_sim = [r for r in mine if any(k.startswith("sim/") for k in r.data.metrics)]
-        assert with_sim, f"{v}: no train_tm run carries the simulator metrics of evaluate_tm"
-        assert any(k.startswith("geo/") for k in with_sim[0].data.metrics)
-        assert "evaluate_tm.params_hash" in with_sim[0].data.tags
+        details = [r for r in runs if r.info.run_name == f"{v} · evaluate_tm"]
+        assert len(details) == 1, f"{v}: {len(details)} evaluate_tm runs"
+        assert any(k.startswith("sim/") for k in details[0].data.metrics)
+        assert any(k.startswith("geo/") for k in details[0].data.metrics)
+
+
+def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> None:
+    """One run per variant carries its Table 2 numbers (short names, docs/TRACKING.md) and its timing,
+    found through the tracking store's query API exactly as a user would; the phases are its children."""
+    import mlflow
+    import pandas as pd
+
+    from neuroplan.artifacts import file_sha256
+
+    before = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(project.tracking_uri)
+    try:
+        exp = mlflow.get_experiment_by_name("neuroplan")
+        assert exp.tags["mlflow.experimentKind"] == "custom_model_development"  # not the GenAI view
+        runs = mlflow.search_runs(experiment_names=["neuroplan"], filter_string="tags.run_kind = 'variant'")
+        children = mlflow.search_runs(experiment_names=["neuroplan"], filter_string="tags.run_kind = 'phase'")
+    finally:
+        mlflow.set_tracking_uri(before)
+    timing = pd.read_csv(project.dir / "reports/metrics/timing.csv")
+    for v in (*VARIANTS, "TM7"):
+        mine = runs[runs["tags.variant"] == v]
+        assert list(mine["tags.mlflow.runName"]) == [v], (
+            f"{v}: variant runs {list(mine['tags.mlflow.runName'])}"
+        )
+        run = mine.iloc[0]
+        assert run["tags.model_sha256"] == file_sha256(project.dir / f"data/tm/{v}/final/model.pt")
+        report = json.loads((project.dir / f"reports/metrics/eval/{v}.json").read_text())
+        for block, prefix in ((report["sim"], ""), (report["hybrid"]["sim"], "hyb_")):
+            for mode, short_mode in (("cfg", "cfg"), ("ee_ik", "ik")):
+                for setup, short_setup in (("no_obstacle", "free"), ("obstacle", "obs")):
+                    for metric in ("c", "m"):
+                        key = f"metrics.{prefix}{metric}_{short_mode}_{short_setup}"
+                        want = block[mode][setup][metric]  # NaN (not logged) if nothing was planned
+                        assert run.get(key, math.nan) == pytest.approx(want, nan_ok=True), (v, key)
+        single = timing[(timing.planner == v) & (timing.kind == "single")].median_ms.iloc[0]
+        assert run["metrics.ms_tm"] == pytest.approx(single, rel=1e-3)  # the CSV keeps 4 digits
+        phases = children[children["tags.mlflow.parentRunId"] == run["run_id"]]
+        assert sorted(phases["tags.mlflow.runName"]) == sorted(
+            f"{v} · {p}" for p in ("priors", "rectify", "supervised")
+        )
 
 
 # ---------------------------------------------------------------- second repro: nothing to do

@@ -5,6 +5,7 @@ modules indeed change no output byte; shards are keyed by their generator's clos
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +17,7 @@ from neuroplan.cli import app
 from neuroplan.config import DataConfig, SceneConfig, TrackingConfig
 from neuroplan.data.trajectories import generate_trajectory_shard
 from neuroplan.data.transitions import generate_transition_shard
+from neuroplan.errors import ConfigError
 from neuroplan.pipeline.code_deps import NOT_OUTPUT_RELEVANT, closure_hash, code_closure
 from neuroplan.pipeline.context import StageContext
 from neuroplan.pipeline.data_stages import generate_transitions, shard_sources
@@ -97,9 +99,8 @@ def test_write_fixes_missing_and_extra_deps_and_keeps_the_rest(tmp_path: Path) -
     dvc_yaml = tmp_path / "dvc.yaml"
     original = dvc_yaml.read_text()
     broken = original.replace("      - neuroplan/planning/rrt.py\n", "", 1)  # transitions: missing
-    broken = broken.replace(
-        "      - stages/trajectories.py\n", "      - neuroplan\n      - stages/trajectories.py\n"
-    )
+    script = re.search(r"\n( +)- stages/trajectories\.py\n", broken)  # a foreach stage: deeper
+    broken = broken.replace(script.group(0), f"\n{script.group(1)}- neuroplan{script.group(0)}", 1)
     dvc_yaml.write_text(broken)
     wrong = {s.stage: s for s in stage_deps(tmp_path) if s.missing or s.extra}
     assert wrong["transitions"].missing == ["neuroplan/planning/rrt.py"]
@@ -164,3 +165,16 @@ def test_shard_hash_follows_only_the_generator_closure(tmp_path: Path) -> None:
     assert third[0] != second[0] and third[1] != second[1]
     edit("data/shards.py")  # the shard driver (seeds, file layout): both
     assert all(a != b for a, b in zip(hashes(), third, strict=True))
+
+
+def test_a_file_that_does_not_parse_is_one_line(tmp_path: Path) -> None:
+    _tree(
+        tmp_path,
+        {
+            "neuroplan/__init__.py": "",
+            "neuroplan/bad.py": "<<<<<<< HEAD\n",
+            "stage.py": "import neuroplan.bad\n",
+        },
+    )
+    with pytest.raises(ConfigError, match=r"neuroplan/bad\.py:1: not valid Python"):
+        code_closure(tmp_path, tmp_path / "stage.py")

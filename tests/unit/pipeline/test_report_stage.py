@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from neuroplan.config import params_from_dict, profile_params
+from neuroplan.config import PAPER_FAMILY, Params, params_from_dict, profile_params
 from neuroplan.errors import ArtifactError
 from neuroplan.evaluation.timing import model_dirs
 from neuroplan.pipeline.report_stage import geometric_frame, table2_frame
@@ -17,6 +17,10 @@ from neuroplan.pipeline.report_stage import geometric_frame, table2_frame
 def _eval_json(c: float) -> dict:
     sim = {"cfg": {"obstacle": {"episodes": 2, "c": c}}}
     return {"sim": sim, "hybrid": {"sim": sim}, "geometric": {"obstacle/len": c, "obstacle/n": 2}}
+
+
+def _families(p: Params) -> dict[str, str]:
+    return {name: v.family for name, v in p.variants.items()}  # as stages/report.py passes them
 
 
 def test_a_removed_variant_leaves_the_report(tmp_path: Path, project_root: Path) -> None:
@@ -29,10 +33,13 @@ def test_a_removed_variant_leaves_the_report(tmp_path: Path, project_root: Path)
     eval_dir.mkdir()
     for i, name in enumerate(with_tm7.variants):  # every variant evaluated once, TM7 included
         (eval_dir / f"{name}.json").write_text(json.dumps(_eval_json(float(i))))
-    (eval_dir / "baselines.json").write_text(json.dumps({"rrt_connect": {"sim": _eval_json(0.0)["sim"]}}))
-    listed = set(table2_frame(eval_dir, list(with_tm7.variants)).model)
+    (eval_dir / "baselines").mkdir()
+    (eval_dir / "baselines" / PAPER_FAMILY).with_suffix(".json").write_text(
+        json.dumps({"rrt_connect": {"sim": _eval_json(0.0)["sim"]}})
+    )
+    listed = set(table2_frame(eval_dir, _families(with_tm7), PAPER_FAMILY).model)
     assert {"TM7", "TM7+hybrid", "rrt_connect"} <= listed
-    listed = set(table2_frame(eval_dir, list(without.variants)).model)  # TM7.json is still there
+    listed = set(table2_frame(eval_dir, _families(without), PAPER_FAMILY).model)  # TM7.json is still there
     assert "TM7" not in listed and "TM7+hybrid" not in listed
     assert listed == {*without.variants, *(f"{v}+hybrid" for v in without.variants), "rrt_connect"}
     assert set(geometric_frame(eval_dir, list(without.variants)).variant) == set(without.variants)
