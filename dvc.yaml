@@ -38,12 +38,15 @@ stages:
       - neuroplan/data/trajectories.py
       - neuroplan/data/transitions.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/code_deps.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/data_stages.py
       - neuroplan/pipeline/entry.py
-      - neuroplan/planning
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
@@ -57,7 +60,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/transitions.py
     params:
       - scene
@@ -102,12 +104,15 @@ stages:
         - neuroplan/data/trajectories.py
         - neuroplan/data/transitions.py
         - neuroplan/errors.py
-        - neuroplan/executor.py
         - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/code_deps.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/data_stages.py
         - neuroplan/pipeline/entry.py
-        - neuroplan/planning
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/seeding.py
         - neuroplan/sim/__init__.py
         - neuroplan/sim/collision_check.py
@@ -121,7 +126,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/trajectories.py
       params:
         - scene
@@ -157,7 +161,6 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -170,7 +173,6 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/history.py
       - neuroplan/pipeline/model_stages.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -206,7 +208,6 @@ stages:
       - neuroplan/data/schema.py
       - neuroplan/data/tables.py
       - neuroplan/errors.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -219,7 +220,6 @@ stages:
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/history.py
       - neuroplan/pipeline/model_stages.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -256,7 +256,6 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/fm_im.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -271,7 +270,6 @@ stages:
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/tables.py
-      - neuroplan/tracking.py
       - stages/evaluate_fm_im.py
       - ${paths.fm}
       - ${paths.im}
@@ -306,7 +304,6 @@ stages:
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/execution.py
       - neuroplan/evaluation/fm_signal.py
-      - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
       - neuroplan/models/fm.py
@@ -336,7 +333,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - neuroplan/training/__init__.py
       - neuroplan/training/fm_im.py
       - neuroplan/training/loop.py
@@ -374,8 +370,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -384,8 +386,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.d3}/${item.family}
         - ${paths.tm_test}/${item.family}
@@ -436,8 +443,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -446,8 +459,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.tm}/${key}/supervised
         - ${paths.d3}/${item.family}
@@ -497,8 +515,14 @@ stages:
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
@@ -507,8 +531,13 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
-        - neuroplan/tracking.py
-        - neuroplan/training
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
         - stages/train_tm.py
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
@@ -549,15 +578,28 @@ stages:
         - neuroplan/evaluation/geometric.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
-        - neuroplan/planner
-        - neuroplan/planning
+        - neuroplan/planner/__init__.py
+        - neuroplan/planner/api.py
+        - neuroplan/planner/checker.py
+        - neuroplan/planner/self_check.py
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/hybrid.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
@@ -573,7 +615,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/evaluate_tm.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}/${item.family}
@@ -618,16 +659,29 @@ stages:
         - neuroplan/evaluation/obstacle_input.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
         - neuroplan/pipeline/obstacle_input_stage.py
-        - neuroplan/planner
-        - neuroplan/planning
+        - neuroplan/planner/__init__.py
+        - neuroplan/planner/api.py
+        - neuroplan/planner/checker.py
+        - neuroplan/planner/self_check.py
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/hybrid.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
@@ -643,7 +697,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/obstacle_input.py
         - ${paths.tm}/${key}/final
         - ${paths.tm_test}
@@ -677,17 +730,30 @@ stages:
         - neuroplan/evaluation/episodes.py
         - neuroplan/evaluation/execution.py
         - neuroplan/evaluation/geometric.py
-        - neuroplan/evaluation/hybrid.py
         - neuroplan/evaluation/polyline.py
         - neuroplan/evaluation/sim_metrics.py
-        - neuroplan/executor.py
-        - neuroplan/models
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
         - neuroplan/names.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
         - neuroplan/pipeline/eval_stages.py
-        - neuroplan/planning
+        - neuroplan/planner/__init__.py
+        - neuroplan/planner/api.py
+        - neuroplan/planner/checker.py
+        - neuroplan/planner/self_check.py
+        - neuroplan/planning/__init__.py
+        - neuroplan/planning/hybrid.py
+        - neuroplan/planning/interpolation.py
+        - neuroplan/planning/rrt.py
+        - neuroplan/planning/smoothing.py
         - neuroplan/reporting/__init__.py
         - neuroplan/reporting/trajectory_figures.py
         - neuroplan/seeding.py
@@ -703,7 +769,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/evaluate_baselines.py
         - ${paths.tm_test}/${item}
       params:
@@ -737,7 +802,6 @@ stages:
         - neuroplan/errors.py
         - neuroplan/evaluation/__init__.py
         - neuroplan/evaluation/unscreened.py
-        - neuroplan/executor.py
         - neuroplan/pipeline/__init__.py
         - neuroplan/pipeline/context.py
         - neuroplan/pipeline/entry.py
@@ -755,7 +819,6 @@ stages:
         - neuroplan/sim/sphere_kernels.py
         - neuroplan/sim/world.py
         - neuroplan/sim/wrist.py
-        - neuroplan/tracking.py
         - stages/unscreened.py
       params:
         - scene
@@ -784,16 +847,29 @@ stages:
       - neuroplan/evaluation/polyline.py
       - neuroplan/evaluation/sim_metrics.py
       - neuroplan/evaluation/timing.py
-      - neuroplan/executor.py
-      - neuroplan/models
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/models/tm_inference.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/eval_stages.py
       - neuroplan/pipeline/unscreened_stage.py
-      - neuroplan/planner
-      - neuroplan/planning
+      - neuroplan/planner/__init__.py
+      - neuroplan/planner/api.py
+      - neuroplan/planner/checker.py
+      - neuroplan/planner/self_check.py
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/hybrid.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/reporting/__init__.py
       - neuroplan/reporting/trajectory_figures.py
       - neuroplan/seeding.py
@@ -809,7 +885,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/evaluate_unscreened.py
       - ${paths.tm}
       - ${paths.unscreened}/${paths.paper_family}
@@ -822,6 +897,7 @@ stages:
       - eval.tol_ee
       - eval.ik_tol
       - eval.hybrid_budget
+      - variants  # which TMs it evaluates (a removed variant's folder stays on disk)
     outs:
       - ${paths.eval}/unscreened
     metrics:
@@ -842,15 +918,28 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/timing.py
-      - neuroplan/executor.py
-      - neuroplan/models
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/models/tm.py
+      - neuroplan/models/tm_inference.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/timing_stage.py
-      - neuroplan/planner
-      - neuroplan/planning
+      - neuroplan/planner/__init__.py
+      - neuroplan/planner/api.py
+      - neuroplan/planner/checker.py
+      - neuroplan/planner/self_check.py
+      - neuroplan/planning/__init__.py
+      - neuroplan/planning/hybrid.py
+      - neuroplan/planning/interpolation.py
+      - neuroplan/planning/rrt.py
+      - neuroplan/planning/smoothing.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py
@@ -864,7 +953,6 @@ stages:
       - neuroplan/sim/sphere_kernels.py
       - neuroplan/sim/world.py
       - neuroplan/sim/wrist.py
-      - neuroplan/tracking.py
       - stages/timing.py
       - ${paths.tm}
       - ${paths.tm_test}/${paths.paper_family}
@@ -875,6 +963,7 @@ stages:
       - eval.batch_size
       - eval.seed
       - eval.hybrid_budget
+      - variants  # the variants it times come from params, not from the folders on disk
     outs:
       - ${paths.metrics}/timing.csv:
           cache: false
@@ -890,26 +979,26 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/obstacle_input.py
-      - neuroplan/executor.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/report_stage.py
       - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/ablation_pose.py
       - neuroplan/reporting/ablations.py
       - neuroplan/reporting/fm_signal.py
       - neuroplan/reporting/obstacle_input.py
       - neuroplan/reporting/reference.py
       - neuroplan/reporting/report.py
       - neuroplan/reporting/tables.py
-      - neuroplan/tracking.py
       - stages/report.py
       - ${paths.metrics}
       - ${paths.reference}
     params:
       - profile
       - eval.episodes
+      - variants  # the rows it reports (a removed variant's metrics stay on disk)
     outs:
       - reports/README.md:
           cache: false

@@ -124,12 +124,17 @@ def profile(
         "--restore",
         help="with `default`: also restore reports/ and dvc.lock from git HEAD (staged changes too)",
     ),
+    variants: Path = typer.Option(
+        None,
+        "--variants",
+        help="your variants, merged over the profile's (default: variants.yaml if present)",
+    ),
 ) -> None:
-    """Write the params of a profile (defaults + profiles/NAME.yaml) to params.yaml."""
+    """Write the params of a profile (defaults + profiles/NAME.yaml + variants.yaml) to params.yaml."""
     import yaml
 
     from neuroplan.artifacts import write_text
-    from neuroplan.config import profile_params
+    from neuroplan.config import USER_VARIANTS, profile_params
     from neuroplan.errors import ConfigError
 
     def run() -> None:
@@ -137,8 +142,11 @@ def profile(
             raise ConfigError(
                 f"--restore: only with the default profile (its results are the committed ones), not {name!r}"
             )
+        if variants is not None and not variants.is_file():
+            raise ConfigError(f"--variants {variants}: file not found")
         _check_output_path(out)
-        data = profile_params(profiles_dir, name)
+        user = variants if variants is not None else Path(USER_VARIANTS)
+        data = profile_params(profiles_dir, name, user if user.is_file() else None)
         if restore:
             _restore_committed()
         header = f"# neuroplan params, profile '{name}' (written by `neuroplan profile {name}`)\n"
@@ -168,6 +176,33 @@ def check(params: Path = PARAMS) -> None:
 
     _guard(lambda: load_params(params))
     typer.echo(f"{params}: ok")
+
+
+@app.command()
+def deps(
+    write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's code deps from the imports"),
+    check_only: bool = typer.Option(False, "--check", help="exit 1 if a stage's code deps differ"),
+    project: Path = typer.Option(Path("."), "--project", help="folder holding dvc.yaml"),
+) -> None:
+    """Each stage's code deps from its script's import closure (files; logging and executors left out)."""
+    from neuroplan.errors import ConfigError
+    from neuroplan.pipeline.dvc_deps import stage_deps, write_deps
+
+    def run() -> None:
+        if write == check_only:
+            raise ConfigError("give exactly one of --check and --write")
+        if write:
+            changed = write_deps(project)
+            typer.echo(f"dvc.yaml: rewrote the code deps of {len(changed)} stage(s)")
+            return
+        wrong = [s for s in stage_deps(project) if s.missing or s.extra]
+        for s in wrong:
+            typer.echo(s.message() + " (fix: neuroplan deps --write)", err=True)
+        if wrong:
+            raise typer.Exit(1)
+        typer.echo("dvc.yaml: every stage's code deps match its imports")
+
+    _guard(run)
 
 
 @app.command()

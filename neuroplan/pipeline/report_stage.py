@@ -4,11 +4,15 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import pandas as pd
 
 from neuroplan.errors import ArtifactError
+
+UNSCREENED_EVAL = "unscreened.json"  # every planner on the unscreened set (eval/), not a variant
+VARIANT_FIGURE = "trajectories_{}.png"  # evaluate_tm@V's figure (dvc.yaml)
 
 
 def _load_json(path: Path) -> dict:
@@ -20,12 +24,20 @@ def _load_json(path: Path) -> dict:
         raise ArtifactError(f"{path}: corrupt JSON ({exc.msg}); rerun its stage") from None
 
 
+def _variant_evals(eval_dir: Path, variants: Iterable[str]) -> list[Path]:
+    """``eval/<variant>.json`` of the variants in params, in their order: never the files on disk
+    (DVC deletes no removed ``foreach`` item's outputs, so a dropped variant's file stays)."""
+    return [Path(eval_dir) / f"{v}.json" for v in variants]
+
+
 def table2_frame(eval_dir: Path, family_of: dict[str, str], paper_family: str) -> pd.DataFrame:
     """Long frame (family, model, mode, setup, metric, value) from the TMs' ``eval/<name>.json``
-    (each on its training family, ``family_of``), the baselines' ``eval/baselines/<family>.json`` and
-    ``eval/unscreened.json`` (every planner, on the paper's family)."""
+    (the variants of ``family_of``, each on its training family), the baselines'
+    ``eval/baselines/<family>.json`` and ``eval/unscreened.json`` (every planner, on the paper's family)."""
     rows = []
-    files = [(p, family_of.get(p.stem, paper_family)) for p in sorted(Path(eval_dir).glob("*.json"))]
+    files = [(p, family_of[p.stem]) for p in _variant_evals(eval_dir, family_of)]
+    unscreened = Path(eval_dir) / UNSCREENED_EVAL
+    files += [(unscreened, paper_family)] if unscreened.is_file() else []
     files += [(p, p.stem) for p in sorted((Path(eval_dir) / "baselines").glob("*.json"))]
     for path, family in files:
         data = _load_json(path)
@@ -50,10 +62,10 @@ def table2_frame(eval_dir: Path, family_of: dict[str, str], paper_family: str) -
     return pd.DataFrame(rows, columns=["family", "model", "mode", "setup", "metric", "value"])
 
 
-def geometric_frame(eval_dir: Path) -> pd.DataFrame:
-    """Long frame (variant, setup, metric, value) of the TM geometric metrics."""
+def geometric_frame(eval_dir: Path, variants: Iterable[str]) -> pd.DataFrame:
+    """Long frame (variant, setup, metric, value) of the TM geometric metrics of ``variants``."""
     rows = []
-    for path in sorted(Path(eval_dir).glob("*.json")):
+    for path in _variant_evals(eval_dir, variants):
         data = _load_json(path)
         for key, value in data.get("geometric", {}).items():
             setup, metric = key.split("/", 1)
@@ -99,7 +111,8 @@ def report_stage(
     paper_family: str,
 ) -> Path:
     """Write the report; ``notes`` carries the run description (profile, counts, machine);
-    ``family_of``: each variant's training family; the paper's own Table 2 is ``paper_family``'s."""
+    ``family_of``: each variant in params (the report's variants: never the folders on disk) and its
+    training family; the paper's own Table 2 is ``paper_family``'s."""
     from neuroplan.reporting.report import write_report
 
     metrics_dir = Path(metrics_dir)
@@ -118,7 +131,13 @@ def report_stage(
         from neuroplan.reporting.ablations import plot_learning_curves
 
         plot_learning_curves(ablations, Path(figures_dir) / "learning_curves.png")
-    figures = sorted(Path(figures_dir).glob("*.png"))
+    # A figure left by a removed variant stays on disk (DVC deletes no dropped foreach output).
+    ours = {VARIANT_FIGURE.format(v) for v in family_of}
+    figures = [
+        f
+        for f in sorted(Path(figures_dir).glob("*.png"))
+        if f.name in ours or not f.match(VARIANT_FIGURE.format("*"))
+    ]
     notes = {**notes, "counts": data_counts}
     signal_json = metrics_dir / "fm_signal.json"
     signal = _load_json(signal_json) if signal_json.is_file() else None
@@ -129,7 +148,8 @@ def report_stage(
         scale[run["data"]["fm"]["samples"]] = run
     if signal is not None and "data" in signal:
         scale[signal["data"]["fm"]["samples"]] = signal
-    obstacle_input = {p.stem: _load_json(p) for p in sorted((metrics_dir / "obstacle_input").glob("*.json"))}
+    inputs = [metrics_dir / "obstacle_input" / f"{v}.json" for v in family_of]
+    obstacle_input = {p.stem: _load_json(p) for p in inputs if p.is_file()}
     table2 = table2_frame(metrics_dir / "eval", family_of, paper_family)
     others = {
         f: d.drop(columns="family") for f, d in table2.groupby("family", sort=True) if f != paper_family
@@ -139,7 +159,7 @@ def report_stage(
         table1_frame(metrics_dir / "fm_im.json"),
         table2[table2["family"] == paper_family].drop(columns="family"),
         timing,
-        geometric_frame(metrics_dir / "eval"),
+        geometric_frame(metrics_dir / "eval", family_of),
         figures,
         reference_dir,
         notes,
