@@ -47,7 +47,12 @@ ablations: $(STAMP)
 	$(BIN)/neuroplan ablate --skip-done
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro report
 
-# compare_runs.py and same_rows.py compare two given runs or files: tools, not benchmarks.
-BENCH_TOOLS := benchmarks/compare_runs.py benchmarks/same_rows.py
+# Every script in benchmarks/ in its quick mode (--quick: tiny sizes, seconds each; it checks that the
+# code paths run and print their tables, its numbers mean little), on this checkout's package, stopping
+# at the first failure; tests/unit/test_benchmarks.py runs the same. The comparison tools run on inputs
+# of their own (compare_runs.py: HEAD with itself; same_rows.py: two tiny folders it makes). A full
+# measurement: call a script directly, e.g. `.venv/bin/python benchmarks/datagen.py --processes 1 2`.
 bench: $(STAMP)
-	set -e; for b in $(filter-out $(BENCH_TOOLS),$(wildcard benchmarks/*.py)); do $(BIN)/python $$b; done
+	@for b in $(sort $(wildcard benchmarks/*.py)); do \
+		echo "== $$b --quick"; PYTHONPATH="$(CURDIR)" $(BIN)/python $$b --quick || exit 1; \
+	done

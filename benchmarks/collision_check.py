@@ -1,6 +1,6 @@
 """Sphere checker vs PyBullet: batched checks/s, false negatives and false positives near the box.
 
-Run: ``.venv/bin/python benchmarks/collision_check.py [--n 100000] [--throughput-n 1000000]``.
+Run: ``.venv/bin/python benchmarks/collision_check.py [--n 100000] [--throughput-n 1000000] [--quick]``.
 Prints two tables. The accuracy draw puts a box right at a random point of a random configuration
 (``neuroplan.sim.checker_validation.sample_near_box``), so about half of the cases touch it: a hard
 set on which a missed contact would show. Truth is PyBullet's robot-box closest points.
@@ -22,9 +22,11 @@ from neuroplan.sim.queries import QueryWorld
 
 EDGE_STATES = 50  # states of one RRT edge of 0.5 rad checked at 0.01 rad: one batched call
 PYBULLET_SAMPLES = 5000
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"n": 200, "throughput_n": 500, "repeats": 1, "calls": 100}
 
 
-def _best_rate(fn: Callable[[], object], n: int, repeats: int = 3) -> float:
+def _best_rate(fn: Callable[[], object], n: int, repeats: int) -> float:
     """Configurations per second of ``fn`` (which checks ``n``), best of ``repeats``."""
     best = np.inf
     for _ in range(repeats):
@@ -34,8 +36,11 @@ def _best_rate(fn: Callable[[], object], n: int, repeats: int = 3) -> float:
     return n / best
 
 
-def throughput(cfg: SceneConfig, n: int, rng: np.random.Generator) -> list[tuple[str, float]]:
-    """(row, configurations/s) of the sphere checker and of PyBullet's per-configuration queries."""
+def throughput(
+    cfg: SceneConfig, n: int, rng: np.random.Generator, calls: int, repeats: int
+) -> list[tuple[str, float]]:
+    """(row, configurations/s) of the sphere checker on a batch of ``n`` and on ``calls`` small
+    calls, and of PyBullet's per-configuration queries, best of ``repeats``."""
     thetas = rng.uniform(THETA_LOWER, THETA_UPPER, size=(n, 7))
     box_xyz, box_quat = np.array([0.5, 0.1, 0.2]), np.array([0.0, 0.0, 0.38, 0.925])
     per_xyz = box_xyz + rng.uniform(-0.1, 0.1, size=(n, 3))
@@ -46,30 +51,29 @@ def throughput(cfg: SceneConfig, n: int, rng: np.random.Generator) -> list[tuple
         rows.append(
             (
                 f"sphere checker, batch {n:,}, one box, {threads} thread(s)",
-                _best_rate(lambda c=c: c.collides(thetas, box_xyz, box_quat), n),
+                _best_rate(lambda c=c: c.collides(thetas, box_xyz, box_quat), n, repeats),
             )
         )
         rows.append(
             (
                 f"sphere checker, batch {n:,}, a box per configuration, {threads} thread(s)",
-                _best_rate(lambda c=c: c.collides(thetas, per_xyz, per_quat), n),
+                _best_rate(lambda c=c: c.collides(thetas, per_xyz, per_quat), n, repeats),
             )
         )
         c.close()
     c = SphereChecker(cfg, cfg.clearance, threads=1)
     valid = c.validity(box_xyz, box_quat)
-    calls = 2000
     edge = thetas[:EDGE_STATES]
     rows.append(
         (
             f"sphere checker, {calls} calls of {EDGE_STATES} (one RRT edge each)",
-            _best_rate(lambda: [valid(edge) for _ in range(calls)], calls * EDGE_STATES),
+            _best_rate(lambda: [valid(edge) for _ in range(calls)], calls * EDGE_STATES, repeats),
         )
     )
     rows.append(
         (
             f"sphere checker, {calls} calls of 1",
-            _best_rate(lambda: [valid(edge[:1]) for _ in range(calls)], calls),
+            _best_rate(lambda: [valid(edge[:1]) for _ in range(calls)], calls, repeats),
         )
     )
     qw = QueryWorld(cfg)
@@ -120,12 +124,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--n", type=int, default=100_000, help="accuracy cases checked by PyBullet")
     parser.add_argument("--throughput-n", type=int, default=1_000_000, help="batch size for checks/s")
+    parser.add_argument("--calls", type=int, default=2000, help="small checker calls timed")
+    parser.add_argument("--repeats", type=int, default=3, help="timings per checker row (best kept)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     cfg = SceneConfig()
     rng = np.random.default_rng(np.random.SeedSequence(args.seed))
     print("| checker | configurations/s |\n|---|---:|")
-    for name, rate in throughput(cfg, args.throughput_n, rng):
+    for name, rate in throughput(cfg, args.throughput_n, rng, args.calls, args.repeats):
         print(f"| {name} | {rate:,.0f} |")
     print()
     rows = accuracy(cfg, args.n, rng)

@@ -7,7 +7,8 @@ in units of the difference's standard error, sqrt(se_a^2 + se_b^2). Between two 
 code and data (another CPU, another seed) ``|z|`` above ~2 is more than the episodes' sampling
 noise: the planner itself came out different.
 
-Run: ``.venv/bin/python benchmarks/compare_runs.py REV_A REV_B [--setup obstacle] [--mode cfg]``
+Run: ``.venv/bin/python benchmarks/compare_runs.py REV_A REV_B [--setup obstacle] [--mode cfg]``, or
+``--quick`` (``make bench``): the committed run against itself, ``HEAD HEAD`` (every z is 0).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from rich.table import Table
 from neuroplan.reporting.obstacle_input import RATES, rate_se  # collision and reach, % of episodes
 
 EVAL_DIR = "reports/metrics/eval"
+QUICK = {"rev_a": "HEAD", "rev_b": "HEAD"}  # --quick: every step runs on the committed results
 
 
 def _files(rev: str) -> list[str]:
@@ -88,11 +90,17 @@ def compare(rev_a: str, rev_b: str, setup: str | None, mode: str | None) -> Tabl
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("rev_a")
-    parser.add_argument("rev_b")
+    parser.add_argument("rev_a", nargs="?")
+    parser.add_argument("rev_b", nargs="?")
     parser.add_argument("--setup", default=None, help="obstacle, no_obstacle or obstacle_unscreened")
     parser.add_argument("--mode", choices=("cfg", "ee_ik"), default=None)
+    parser.add_argument("--quick", action="store_true", help="REV_A and REV_B default to HEAD")
     args = parser.parse_args()
+    if args.quick:  # revisions given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
+    if args.rev_b is None:
+        parser.error("two revisions are required: REV_A REV_B (or --quick)")
     Console(width=200).print(compare(args.rev_a, args.rev_b, args.setup, args.mode))
 
 

@@ -23,6 +23,7 @@ on the same shards, one row each.
 Run: ``.venv/bin/python benchmarks/datagen.py [--transitions 2000] [--trajectories 40]
 [--workers 2] [--processes 1 2] [--executor local ray] [--only d1 d2] [--repeat 5] [--checker spheres]
 [--candidates 4]``; the last two set the expert's ``planner.checker`` / ``planner.candidates``.
+``--quick``: tiny sizes, one run of each dataset.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ PAPER = {"d1": 500_000, "d2": 500_000, "test": 30_000, "d3": 12_000, "tm_test": 
 # The issue's targets: D1+D2 (1M transitions) in 15 min, D3 + TM test set in 30 min.
 GROUPS = {"transitions": ("d1", "d2"), "trajectories": ("d3", "tm_test")}
 TARGET_S = {"transitions": 15 * 60, "trajectories": 30 * 60}
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"transitions": 50, "trajectories": 1}
 
 
 WORKER_SECONDS = "bench_worker_seconds"  # the stats key of a shard's own seconds (this benchmark's)
@@ -187,7 +190,11 @@ def main() -> None:
     parser.add_argument(
         "--repeat", type=int, default=1, help="runs of each measurement; the table shows their median"
     )
+    parser.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     if args.repeat < 1:
         parser.error("--repeat must be at least 1")
     runs, rejected = _measure(args)

@@ -8,7 +8,7 @@ table (each part wrapped in a clock, ~0.3 us per call, one more unprofiled run) 
 microseconds per transition, and the unprofiled rate is the figure to compare with
 ``benchmarks/datagen.py``.
 
-Run: ``.venv/bin/python benchmarks/datagen_profile.py [--transitions 3000] [--steps-per-setup 1]``
+Run: ``.venv/bin/python benchmarks/datagen_profile.py [--transitions 3000] [--steps-per-setup 1] [--quick]``
 """
 
 from __future__ import annotations
@@ -42,6 +42,8 @@ PARTS = (
     ("state read-out", "state"),
     ("Parquet table", "transitions_table"),
 )
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"transitions": 40}
 
 
 def _job(n: int, steps: int) -> TransitionJob:
@@ -119,7 +121,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--transitions", type=int, default=3000)
     ap.add_argument("--steps-per-setup", type=int, default=1, help="1 = D2; D1 uses several")
+    ap.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = ap.parse_args()
+    if args.quick:  # flags given explicitly still win
+        ap.set_defaults(**QUICK)
+        args = ap.parse_args()
     job = _job(args.transitions, args.steps_per_setup)
     generate_transition_shard(_job(50, args.steps_per_setup), 0, np.random.SeedSequence(0))  # warm-up
     start = time.perf_counter()

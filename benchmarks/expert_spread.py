@@ -6,7 +6,8 @@ path's EE points are resampled to 40 points by arc length, and the setup's sprea
 EE distance between two of its paths at the same arc-length fraction. Prints the median and mean
 spread and the share of setups above 10 and 20 cm, for each ``--candidates`` x ``--shortcuts``.
 
-Run: ``.venv/bin/python benchmarks/expert_spread.py [--setups 20] [--candidates 1 4] [--shortcuts 60 200]``.
+Run: ``.venv/bin/python benchmarks/expert_spread.py [--setups 20] [--candidates 1 4] [--shortcuts 60 200]``
+or ``--quick``.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from neuroplan.sim import Scene, sample_setup
 
 SEEDS = (0, 500, 700)  # per setup k: expert seeds 1000 k + these
 POINTS = 40
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"setups": 1, "candidates": [1], "shortcuts": [60]}
 
 
 def _resample(path: np.ndarray) -> np.ndarray:
@@ -56,7 +59,11 @@ def main() -> None:
     parser.add_argument("--setups", type=int, default=20)
     parser.add_argument("--candidates", type=int, nargs="+", default=[1, 4])
     parser.add_argument("--shortcuts", type=int, nargs="+", default=[60, 200])
+    parser.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     print("| candidates | shortcuts | setups | median cm | mean cm | > 10 cm | > 20 cm | seconds |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     with Scene(SceneConfig()) as scene:

@@ -1,6 +1,6 @@
 """Planning time per query: RRT-Connect with the PyBullet checker vs the sphere checker vs the hybrid.
 
-Run: ``.venv/bin/python benchmarks/hybrid.py [--setups 60] [--seed 0]``. Prints one table.
+Run: ``.venv/bin/python benchmarks/hybrid.py [--setups 60] [--seed 0] [--quick]``. Prints one table.
 
 On obstacle setups from ``neuroplan.sim.sampling.sample_setup`` (the data generator's draw, no
 planner screening), each query is timed for
@@ -46,6 +46,8 @@ from neuroplan.sim.collision_check import SphereChecker, ValidityBatch
 PROPOSAL_WAYPOINTS = 12  # straight-line proposal: as many waypoints as a short TM output
 Planner = Callable[[Setup, int], tuple[np.ndarray | None, str]]
 ValidityFor = Callable[[Setup], ValidityBatch]
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"setups": 1}
 
 
 def sphere_validity(checker: SphereChecker) -> ValidityFor:
@@ -157,7 +159,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--setups", type=int, default=60, help="obstacle setups (queries)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     out = run(args.setups, args.seed)
     print(
         "| planner | median ms | p95 ms | max ms | success | contact-free (PyBullet) | fully free "
@@ -168,10 +174,12 @@ def main() -> None:
         ms = np.array(r["time"]) * 1e3
         n, solved = len(ms), len(r["box_free"])
         statuses = ", ".join(f"{s} {c}" for s, c in sorted(Counter(r["status"]).items()))
+        closest = np.array(r["closest"]) * 1e3  # empty when nothing was solved (few setups)
+        near = f"{np.median(closest):.1f} / {closest.min():.1f}" if solved else "-"
         print(
             f"| {name} | {np.median(ms):.1f} | {np.percentile(ms, 95):.1f} | {ms.max():.1f} | "
             f"{solved}/{n} | {sum(r['box_free'])}/{solved} | {sum(r['free'])}/{solved} | "
-            f"{np.median(r['closest']) * 1e3:.1f} / {min(r['closest']) * 1e3:.1f} | {statuses} |"
+            f"{near} | {statuses} |"
         )
 
 

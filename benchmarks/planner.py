@@ -2,7 +2,7 @@
 batched against single calls (issue 28's targets).
 
 Run: ``.venv/bin/python benchmarks/planner.py --model data/tm/TM1/final [--queries 200] [--profile]``
-or ``--quick`` (20 queries; without ``--model`` a random-weight tiny TM, so only the mechanics are
+or ``--quick`` (2 queries; without ``--model`` a random-weight tiny TM, so only the mechanics are
 timed). Prints one table, the targets and (``--profile``) where the single calls spend their time.
 
 On fresh obstacle setups (``sample_setup``, seeds no dataset uses), each query is timed, one after
@@ -37,6 +37,8 @@ from neuroplan.planner.checker import sphere_rrt_waypoints
 from neuroplan.sim import Scene, Setup, sample_setup
 
 SEED = 2828  # setups: SeedSequence([SEED, i]); the datasets use the params' data seed
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"queries": 2}
 
 
 def _setups(cfg: SceneConfig, n: int) -> list[Setup]:
@@ -138,14 +140,17 @@ def main() -> None:
         help="params.yaml: planner, budget; scene if the checkpoint has none",
     )
     parser.add_argument("--queries", type=int, default=200)
-    parser.add_argument("--quick", action="store_true", help="20 queries; a random tiny TM without --model")
+    parser.add_argument("--quick", action="store_true", help="2 queries; a random tiny TM without --model")
     parser.add_argument("--profile", action="store_true", help="cProfile the single calls")
     parser.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads (1: latency)")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     import torch
 
     torch.set_num_threads(args.torch_threads)
-    n = 20 if args.quick else args.queries
+    n = args.queries
     params = load_params(args.params) if args.params else None
     scene = params.scene if params else None
     planner_cfg, budget = (params.planner, params.eval.hybrid_budget) if params else (PlannerConfig(), 1.0)

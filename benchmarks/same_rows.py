@@ -6,17 +6,23 @@ every file; the rows must not change. For every dataset found in both folders (`
 the first differing row and column of each differing shard.
 
 Run: ``.venv/bin/python benchmarks/same_rows.py NEW_DATA_DIR OLD_DATA_DIR`` (e.g. ``data`` and a copy
-of it made before the change); exits 1 if any dataset differs.
+of it made before the change); exits 1 if any dataset differs. ``--quick`` (``make bench``) needs no
+folders: it makes a tiny D2-style dataset twice with the real generator, under two job hashes (so
+every file differs, in its metadata), and compares the two.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+QUICK_DATASET = Path("transitions") / "d2"  # --quick: where its two folders hold their shards
+QUICK_ROWS = 20  # --quick: transitions per shard, two shards per folder
 
 
 def _table(path: Path) -> pa.Table:
@@ -61,11 +67,35 @@ def compare(new_dir: Path, old_dir: Path) -> bool:
     return same
 
 
+def quick_folders(tmp: Path) -> tuple[Path, Path]:
+    """(new, old): data folders under ``tmp`` holding the same tiny dataset, made twice by the real
+    transition generator with the same seed but different job hashes."""
+    from neuroplan.config import DataConfig, SceneConfig
+    from neuroplan.data.shards import ShardPlan, run_shards
+    from neuroplan.data.transitions import TransitionJob, category_fractions, generate_transition_shard
+
+    data = DataConfig()
+    mixed = category_fractions(data.obstacle_fraction, data.colliding_fraction)
+    job = TransitionJob(SceneConfig(), 2 * QUICK_ROWS, QUICK_ROWS, 1, mixed, data.magnet_fraction)
+    new, old = tmp / "new", tmp / "old"
+    for folder in (new, old):
+        job_hash = f"quick-{folder.name}"
+        plan = ShardPlan("d2", generate_transition_shard, job, job.n_shards, job_hash, data.seed)
+        run_shards(plan, folder / QUICK_DATASET, workers=1, show_progress=False)
+    return new, old
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("new", type=Path)
-    ap.add_argument("old", type=Path)
+    ap.add_argument("new", type=Path, nargs="?")
+    ap.add_argument("old", type=Path, nargs="?")
+    ap.add_argument("--quick", action="store_true", help="compare two tiny folders it makes itself")
     args = ap.parse_args()
+    if args.quick:
+        with tempfile.TemporaryDirectory(prefix="neuroplan_same_rows_") as tmp:
+            sys.exit(0 if compare(*quick_folders(Path(tmp))) else 1)
+    if args.old is None:
+        ap.error("two data folders are required: NEW_DATA_DIR OLD_DATA_DIR (or --quick)")
     for folder in (args.new, args.old):
         if not any(folder.glob("*/*/part-*.parquet")):
             sys.exit(f"error: {folder} holds no dataset shards (<kind>/<name>/part-*.parquet)")

@@ -1,6 +1,6 @@
 """Single-core throughput of the simulation scene: env steps/s, static collision checks/s, FK/s, IK/s.
 
-Run: ``.venv/bin/python benchmarks/sim_throughput.py [--seconds 2]``. Prints a table.
+Run: ``.venv/bin/python benchmarks/sim_throughput.py [--seconds 2] [--quick]``. Prints a table.
 """
 
 from __future__ import annotations
@@ -13,6 +13,9 @@ import numpy as np
 
 from neuroplan.config import SceneConfig
 from neuroplan.sim import Scene, sample_setup
+
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"seconds": 0.05}
 
 
 def _rate(fn: Callable[[int], object], seconds: float) -> tuple[float, int]:
@@ -28,7 +31,11 @@ def _rate(fn: Callable[[int], object], seconds: float) -> tuple[float, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=2.0, help="wall time per measurement")
+    parser.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = parser.parse_args()
+    if args.quick:  # flags given explicitly still win
+        parser.set_defaults(**QUICK)
+        args = parser.parse_args()
     cfg = SceneConfig()
     rng = np.random.default_rng(0)
     rows: list[tuple[str, float, int]] = []

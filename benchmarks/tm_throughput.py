@@ -6,7 +6,8 @@ For each TM size -- small 1x64, large 2x256 (default profile) and paper 2x768 --
   untrained: only the arithmetic matters) -> trajectories/s;
 - planning latency for 1 query and for a batch of ``--batch`` queries (median / p95 over repeats).
 
-Usage: ``.venv/bin/python benchmarks/tm_throughput.py [--trajectories 256] [--repeats 30] [--device cpu]``
+Usage: ``.venv/bin/python benchmarks/tm_throughput.py [--trajectories 256] [--repeats 30] [--device cpu]
+[--quick]``
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from neuroplan.models.tm_inference import plan
 from neuroplan.training.tm import fit_tm_phase, new_tm
 
 SIZES = {"small 1x64": (1, 64), "large 2x256": (2, 256), "paper 2x768": (2, 768)}
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"trajectories": 4, "repeats": 2, "batch": 4, "sizes": "small 1x64"}
 
 
 def synthetic_d3(n: int, length: int, seed: int = 0) -> Trajectories:
@@ -68,7 +71,11 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=200, help="batched planning size")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--sizes", default=",".join(SIZES), help="comma-separated subset of: " + ", ".join(SIZES))
+    ap.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = ap.parse_args()
+    if args.quick:  # flags given explicitly still win
+        ap.set_defaults(**QUICK)
+        args = ap.parse_args()
     torch.manual_seed(0)
     tm_cfg = TMConfig()
     fm = ForwardModel(FMConfig()).to(args.device)

@@ -4,7 +4,7 @@ Times the same step the trainer runs (row gather, forward, loss, backward, grad-
 on synthetic data, for the default FMConfig / IMConfig sizes and the paper's reference sizes, on CPU
 and (when available) CUDA::
 
-    .venv/bin/python benchmarks/train_throughput.py [--epochs 100] [--samples 500000] [--seconds 3]
+    .venv/bin/python benchmarks/train_throughput.py [--epochs 100] [--samples 500000] [--seconds 3] [--quick]
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from neuroplan.config import FMConfig, IMConfig
 from neuroplan.models import ForwardModel, InverseModel, action_loss, state_loss
 
 POOL = 65536  # synthetic rows the batches are gathered from
+# --quick (`make bench`): every step runs, in seconds; the numbers mean little
+QUICK = {"seconds": 0.1, "batch_size": 16}
 
 
 def _synthetic(seed: int) -> tuple[Tensor, Tensor, Tensor]:
@@ -88,7 +90,11 @@ def main() -> None:
     p.add_argument("--batch-size", type=int, default=None, help="default: the configs' train.batch_size")
     p.add_argument("--seconds", type=float, default=3.0, help="timed seconds per measurement")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    p.add_argument("--quick", action="store_true", help=f"tiny sizes: {QUICK}")
     args = p.parse_args()
+    if args.quick:  # flags given explicitly still win
+        p.set_defaults(**QUICK)
+        args = p.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     fm_def, im_def = FMConfig(), IMConfig()
