@@ -22,10 +22,19 @@ from neuroplan.errors import ConfigError
 
 
 def _f(
-    default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None
+    default: Any,
+    help: str,
+    ge: float | None = None,
+    le: float | None = None,
+    gt: float | None = None,
+    omit_default: bool = False,
 ) -> Any:
-    """A field with a help text and an optional numeric range."""
-    meta = {"help": help, "ge": ge, "le": le, "gt": gt}
+    """A field with a help text and an optional numeric range.
+
+    ``omit_default``: :func:`to_dict` leaves the field out while it holds its default, so a field
+    added later does not change the hash (and the outputs) of configs that do not use it.
+    """
+    meta = {"help": help, "ge": ge, "le": le, "gt": gt, "omit_default": omit_default}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: json.loads(json.dumps(default)), metadata=meta)
     if dataclasses.is_dataclass(default):
@@ -138,6 +147,18 @@ class FMConfig:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """The contact head (neuroplan/models/contact.py): p(the commanded next configuration comes
+    within ``margin`` of the box), labelled by PyBullet's distance."""
+
+    hidden: list = _f([128, 128], "hidden widths")
+    activation: Literal["tanh", "relu", "gelu"] = _f("relu", "hidden activation")
+    margin: float = _f(0.005, "contact: robot-box distance at most this (m)", ge=0, le=0.05)
+    per_query: int = _f(24, "labelled configurations per D3 query (lines and bent paths)", ge=1)
+    train: TrainConfig = _f(TrainConfig(epochs=40, patience=8, batch_size=512), "optimisation")
+
+
+@dataclass(frozen=True)
 class IMConfig:
     hidden: list = _f([512, 512, 512], "hidden widths")
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
@@ -199,6 +220,16 @@ class VariantConfig:
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
+    # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/rectification.py)
+    # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
+    rectification: Literal["recursive", "one_step", "fm_track"] = _f(
+        "recursive",
+        "rectified target: the paper's FM/IM recursion, or a joint-keeping one",
+        omit_default=True,
+    )
+    collision_head: Literal["fm", "contact"] = _f(
+        "fm", "whose p(collision) w_col weighs: the FM's head or the contact head", omit_default=True
+    )
 
     def phase_epochs(self, phase: str) -> int:
         """Epochs of ``phase`` (one of ``TM_PHASES``)."""
@@ -437,7 +468,11 @@ def to_dict(obj: Any) -> Any:
     """Plain-YAML view of a config object (tuples become lists, mapping keys strings), so that
     comparisons and hashes are stable; checkpoints and MLflow use it too."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {
+            f.name: to_dict(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)
+            if not (f.metadata.get("omit_default") and getattr(obj, f.name) == f.default)
+        }
     if isinstance(obj, typing.Mapping):
         return {str(k): to_dict(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -481,6 +516,7 @@ def profile_params(profiles_dir: str | Path, name: str) -> dict:
 
 
 __all__ = [
+    "ContactConfig",
     "DataConfig",
     "EvalConfig",
     "FMConfig",

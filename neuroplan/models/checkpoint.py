@@ -8,7 +8,8 @@ File content (a plain dict, nothing pickled beyond tensors and Python scalars/co
      "extra": {...},               # epoch, val_loss, anything plain
      "torch_version": str}
 
-Models are rebuilt from ``model_cfg`` by a builder: ``"fm"`` and ``"im"`` are built in; any other
+Models are rebuilt from ``model_cfg`` by a builder: ``"fm"``, ``"im"`` and ``"contact"`` (its
+``model_cfg`` is ``{"contact": ContactConfig, "scene": SceneConfig}``) are built in; any other
 kind (the trajectory model) passes ``build=`` to :func:`load_checkpoint`.
 """
 
@@ -43,7 +44,16 @@ def _build_im(cfg: dict) -> nn.Module:
     return InverseModel(build(IMConfig, cfg, "im"))
 
 
-BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im}
+def _build_contact(cfg: dict) -> nn.Module:
+    from neuroplan.config import ContactConfig, SceneConfig
+    from neuroplan.models.contact import ContactHead
+
+    return ContactHead(
+        build(ContactConfig, cfg["contact"], "contact"), build(SceneConfig, cfg["scene"], "scene")
+    )
+
+
+BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im, "contact": _build_contact}
 
 
 def first_difference(stored: Any, expected: Any, prefix: str = "") -> str | None:

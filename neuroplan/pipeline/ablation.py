@@ -30,6 +30,7 @@ from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
+CONTACT_DIR = "contact"  # models/contact: the contact head a `collision_head: contact` setting uses
 _SETTING_KEYS = {"variant", "params", "d3_limit", "group"}
 
 
@@ -136,13 +137,16 @@ def ensure_d3(p: Params, folder: Path, n: int, ctx: StageContext) -> Path:
 def train_setting(p: Params, variant: str, d3: Trajectories, models_dir: Path, ctx: StageContext, emit):
     """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries."""
     from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.training.rectification import tracking_constants
     from neuroplan.training.tm import new_tm, train_tm_phase
 
     v = p.variants[variant]
-    fm = im = None
+    fm = im = contact = None
     if v.rectify_epochs > 0:
         fm = load_checkpoint(models_dir / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(models_dir / "im" / CHECKPOINT, "im")
+        if v.collision_head == "contact":
+            contact = load_checkpoint(models_dir / CONTACT_DIR / CHECKPOINT, "contact")
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)
@@ -151,6 +155,7 @@ def train_setting(p: Params, variant: str, d3: Trajectories, models_dir: Path, c
         summaries[phase] = train_tm_phase(
             phase, model, d3, fm, im, p.tm, v, epochs, None, emit, None,
             step_offset=offset, progress=ctx.show_progress, device=ctx.device,
+            track=tracking_constants(p.scene, p.eval), contact=contact,
         )  # fmt: skip
         offset += epochs
     return model, summaries

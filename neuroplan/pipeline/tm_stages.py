@@ -43,6 +43,11 @@ def train_tm_stage(
     from neuroplan.training.tm import train_tm_phase
 
     epochs, offset = phase_epochs(variant, phase)
+    if variant.rectification != "recursive" or variant.collision_head != "fm":
+        raise ConfigError(
+            f"variants.{name}: rectification {variant.rectification!r} / collision_head "
+            f"{variant.collision_head!r} are trained by `neuroplan ablate` only (they need the scene)"
+        )
     d3 = read_trajectories(d3_path)
     tm_test = read_trajectories(tm_test_path)
     fm = im = None

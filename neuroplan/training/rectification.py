@@ -8,6 +8,20 @@ The recursion is batched over trajectories and loops over time only. The FM/IM a
 ever reaches their parameters. With ``stop_gradient=True`` (default) the whole recursion runs without
 autograd and the result is a constant target; with ``False`` gradients flow through the IM/FM *inputs*
 back into ``ŝ`` (and therefore into the TM), still not into the FM/IM weights.
+
+That recursion is the paper's (TM1-TM4 keep it). Two rectifications that keep the proposal's joints
+(issue 27: the IM, which sees no θ, picks its own joint motion and its error compounds, so the
+recursive target moves a free line as far as one through the box):
+
+* ``one_step``: ``s̃_t = FM(ŝ_{t-1}, [clip(θ̂_t − θ̂_{t-1}, ±dq_max), 0])`` with ``ŝ_0 = s_0``: every
+  step starts from the proposal's own state, so nothing compounds; the EE follows θ̃ by FK.
+* ``fm_track``: the FM alone tracks the proposal as Cfg execution does: per waypoint up to
+  ``repeats`` FM steps with the command ``clip(θ̂_t − θ̃, ±dq_max)`` (a row stops once it is within
+  ``tol`` of the waypoint), and the EE pose of every FM step recomputed from θ̃ by differentiable FK,
+  so it cannot drift from the joints. An IM that saw θ' would have the answer ``θ' − θ`` in its
+  input; this is that IM, written out.
+
+The magnet command is 0 in both (a TM's intermediate states keep the magnet as it is).
 """
 
 from __future__ import annotations
@@ -19,10 +33,25 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from neuroplan.codec import REDUCED_INDEX
+from neuroplan.codec import ACTION_DIM, REDUCED_INDEX, STATE
+from neuroplan.config import EvalConfig, SceneConfig
+from neuroplan.models.kinematics import ee_pose
 from neuroplan.models.tm import logits_to_probs
+from neuroplan.sim.geometry import tool_offset
 
 _REDUCED = torch.as_tensor(REDUCED_INDEX, dtype=torch.long)
+_TH, _EF, _EF_R = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["ef_R"].slice
+RECTIFICATIONS = ("recursive", "one_step", "fm_track")
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """What the joint-keeping rectifications need from the scene and the executor."""
+
+    dq_max: float  # rad: the simulator's per-step command limit (scene.dq_max)
+    tool_offset: float  # m: link-7 frame to EE point (neuroplan.sim.geometry.tool_offset)
+    repeats: int = 20  # fm_track: FM steps per waypoint at most (eval.max_repeats)
+    tol: float = 0.02  # rad: fm_track: waypoint reached (eval.tol_cfg)
 
 
 @dataclass(frozen=True)
@@ -84,4 +113,99 @@ def rectify(
     return Rectified(torch.stack(states, dim=1), torch.stack(actions, dim=1))
 
 
-__all__ = ["Rectified", "frozen", "rectify"]
+def tracking_constants(scene: SceneConfig, eval_cfg: EvalConfig) -> Tracking:
+    """The :class:`Tracking` of a scene and the executor's Cfg-mode settings."""
+    return Tracking(scene.dq_max, tool_offset(scene), eval_cfg.max_repeats, eval_cfg.tol_cfg)
+
+
+def _with_fk(s: torch.Tensor, tool_offset: float) -> torch.Tensor:
+    """``s`` (B, 29) with its EE pose recomputed from its θ (out of place)."""
+    xyz, quat = ee_pose(s[:, _TH], tool_offset)
+    return torch.cat([s[:, : _EF.start], xyz.to(s), quat.to(s), s[:, _EF_R.stop :]], dim=-1)
+
+
+def _command(dtheta: torch.Tensor, dq_max: float) -> torch.Tensor:
+    """(B, 8) action: the joint step clipped to ``±dq_max``, magnet unchanged."""
+    a = torch.zeros(*dtheta.shape[:-1], ACTION_DIM, dtype=dtheta.dtype, device=dtheta.device)
+    a[..., :7] = dtheta.clamp(-dq_max, dq_max)
+    return a
+
+
+def rectify_one_step(
+    pred_raw: torch.Tensor, s0: torch.Tensor, fm: nn.Module, track: Tracking, stop_gradient: bool = True
+) -> Rectified:
+    """One FM step from each proposal state ``ŝ_{t-1}`` (``ŝ_0 = s0``) towards ``θ̂_t``; (B, T-1, 29)."""
+    dtype = next(fm.parameters()).dtype
+    pred = logits_to_probs(pred_raw).to(dtype)
+    src = pred.detach() if stop_gradient else pred
+    prev = torch.cat([s0.to(src)[:, None], src[:, :-1]], dim=1)  # (B, T-1, 29) ŝ_0 .. ŝ_{T-2}
+    prev = _with_fk(prev.reshape(-1, prev.shape[-1]), track.tool_offset).reshape(prev.shape)
+    a = _command(src[..., _TH] - prev[..., _TH], track.dq_max)  # (B, T-1, 8)
+    grad_ctx = torch.no_grad() if stop_gradient else contextlib.nullcontext()
+    with frozen(fm), grad_ctx:
+        nxt = fm.predict_state(prev, a)  # (B, T-1, 29)
+        nxt = _with_fk(nxt.reshape(-1, nxt.shape[-1]), track.tool_offset).reshape(nxt.shape)
+    return Rectified(nxt, a)
+
+
+def rectify_tracking(
+    pred_raw: torch.Tensor, s0: torch.Tensor, fm: nn.Module, track: Tracking, stop_gradient: bool = True
+) -> Rectified:
+    """The FM tracking the proposal's θ̂ waypoint by waypoint (FK EE); states (B, T-1, 29) are where
+    the tracked arm ends at each waypoint, actions (B, T-1, 8) the last command sent to it."""
+    dtype = next(fm.parameters()).dtype
+    pred = logits_to_probs(pred_raw).to(dtype)
+    src = pred.detach() if stop_gradient else pred
+    s = _with_fk(s0.to(src), track.tool_offset)  # (B, 29)
+    states, actions = [], []
+    grad_ctx = torch.no_grad() if stop_gradient else contextlib.nullcontext()
+    with frozen(fm), grad_ctx:
+        for t in range(src.shape[1]):
+            goal = src[:, t, _TH]  # (B, 7)
+            a = _command(goal - s[:, _TH], track.dq_max)
+            for _ in range(track.repeats):
+                err = (goal - s[:, _TH]).abs().amax(-1, keepdim=True)  # (B, 1)
+                if bool((err < track.tol).all()):
+                    break
+                a = _command(goal - s[:, _TH], track.dq_max)
+                step = _with_fk(fm.predict_state(s, a), track.tool_offset)
+                s = torch.where(err < track.tol, s, step)  # a row at its waypoint waits
+            states.append(s)
+            actions.append(a)
+    return Rectified(torch.stack(states, dim=1), torch.stack(actions, dim=1))
+
+
+def rectify_with(
+    mode: str,
+    pred_raw: torch.Tensor,
+    s0: torch.Tensor,
+    fm: nn.Module,
+    im: nn.Module | None,
+    track: Tracking | None,
+    stop_gradient: bool = True,
+) -> Rectified:
+    """Dispatch on ``mode`` (one of :data:`RECTIFICATIONS`); ``recursive`` needs the IM, the others
+    the ``track`` constants."""
+    if mode == "recursive":
+        if im is None:
+            raise ValueError("recursive rectification needs the IM")
+        return rectify(pred_raw, s0, fm, im, stop_gradient)
+    if mode not in RECTIFICATIONS:
+        raise ValueError(f"unknown rectification {mode!r}; use one of {', '.join(RECTIFICATIONS)}")
+    if track is None:
+        raise ValueError(f"{mode} rectification needs the tracking constants (dq_max, tool offset)")
+    fn = rectify_one_step if mode == "one_step" else rectify_tracking
+    return fn(pred_raw, s0, fm, track, stop_gradient)
+
+
+__all__ = [
+    "RECTIFICATIONS",
+    "Rectified",
+    "Tracking",
+    "frozen",
+    "rectify",
+    "rectify_one_step",
+    "rectify_tracking",
+    "rectify_with",
+    "tracking_constants",
+]

@@ -30,6 +30,7 @@ from neuroplan.models.tm_inference import load_tm, save_tm, tm_model_config
 from neuroplan.seeding import derive_seed
 from neuroplan.training.fm_im import split_by_setup
 from neuroplan.training.loop import EvalFn, LossFn, MetricsFn, fit
+from neuroplan.training.rectification import Tracking
 from neuroplan.training.tm_objectives import phase_loss, resample_all
 
 Phase = Literal["supervised", "priors", "rectify"]
@@ -73,14 +74,20 @@ def phase_arrays(phase: str, d3: Trajectories, n_timesteps: int) -> tuple[np.nda
 
 
 def phase_loss_fn(
-    phase: str, tm_cfg: TMConfig, variant: VariantConfig, fm: nn.Module | None, im: nn.Module | None
+    phase: str,
+    tm_cfg: TMConfig,
+    variant: VariantConfig,
+    fm: nn.Module | None,
+    im: nn.Module | None,
+    track: Tracking | None = None,
+    contact: nn.Module | None = None,
 ) -> LossFn:
     """``loss_fn(model, (s0, sT[, gt]))`` for the loop."""
 
     def loss_fn(model: nn.Module, batch: tuple[Tensor, ...]) -> tuple[Tensor, dict[str, Tensor]]:
         s0, sT = batch[0], batch[1]
         gt = batch[2] if len(batch) > 2 else None
-        return phase_loss(phase, model(s0, sT), s0, sT, tm_cfg, variant, gt, fm, im)
+        return phase_loss(phase, model(s0, sT), s0, sT, tm_cfg, variant, gt, fm, im, track, contact)
 
     return loss_fn
 
@@ -139,29 +146,40 @@ def fit_tm_phase(
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
+    track: Tracking | None = None,
+    contact: nn.Module | None = None,
 ) -> dict:
     """Train ``model`` in place for ``epochs`` epochs of ``phase``; returns a JSON-friendly summary.
 
     Metrics go to ``on_metrics`` with step ``step_offset + epoch``: ``tm/<phase>/<term>`` and
     ``tm/<phase>/val_<term>`` every epoch (epoch 0: validation only), plus whatever ``eval_fn`` returns.
     ``device``: where to train (default: CUDA if available); the FM/IM are moved there too.
+    ``track``/``contact``: what a joint-keeping rectification / the contact collision head need.
     """
     if phase not in TM_PHASES:
         raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(TM_PHASES)}")
-    if phase == "rectify" and epochs > 0 and (fm is None or im is None):
+    if (
+        phase == "rectify"
+        and epochs > 0
+        and (fm is None or (im is None and variant.rectification == "recursive"))
+    ):
         raise ValueError("the rectify phase needs the FM and IM")
+    if phase == "rectify" and epochs > 0 and variant.rectification != "recursive" and track is None:
+        raise ValueError(f"rectification {variant.rectification} needs the tracking constants")
+    if phase == "rectify" and epochs > 0 and variant.collision_head == "contact" and contact is None:
+        raise ValueError("collision_head: contact needs the contact head")
     if epochs == 0:
         return _pass_through(phase, model, eval_fn, on_metrics, step_offset)
     cfg = phase_train_config(tm_cfg, phase, epochs)
     arrays = phase_arrays(phase, d3, tm_cfg.n_timesteps)
     tr, va = split_by_setup(np.asarray(d3.traj_id), cfg.val_fraction, cfg.seed)
     if device is not None:
-        for m in (fm, im):
+        for m in (fm, im, contact):
             if m is not None:
                 m.to(device)
     res = fit(
         model,
-        phase_loss_fn(phase, tm_cfg, variant, fm, im),
+        phase_loss_fn(phase, tm_cfg, variant, fm, im, track, contact),
         [x[tr] for x in arrays],
         [x[va] for x in arrays],
         cfg,
@@ -204,6 +222,8 @@ def train_tm_phase(
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
+    track: Tracking | None = None,
+    contact: nn.Module | None = None,
 ) -> dict:
     """Run one training phase end to end and write the checkpoint to ``out_path`` (when given).
 
@@ -218,8 +238,9 @@ def train_tm_phase(
     else:
         model = load_tm(model_or_ckpt_in, tm_cfg, variant)
     summary = fit_tm_phase(
-        phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_fn, on_metrics, step_offset, progress, device
-    )
+        phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_fn, on_metrics, step_offset, progress, device,
+        track, contact,
+    )  # fmt: skip
     if out_path is not None:
         extra = {"phase": phase, "epochs": epochs, "final_loss": summary["final_loss"]}
         save_tm(out_path, model, extra)

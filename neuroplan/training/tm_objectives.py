@@ -23,6 +23,9 @@ Losses (per batch, scalars):
   predicted collision probability of every proposed step, ``s_0 -> ŝ_1`` and ``ŝ_{T-1} -> s_T``
   included (TM6, SPEC §11). The step is the proposal's own joint change (no IM in between), so the
   gradient reaches θ̂ directly and points away from where the robot learned that it touches the box.
+  ``variant.rectification`` picks the rectified target s̃ (the paper's recursion, or one of the
+  joint-keeping ones of :mod:`neuroplan.training.rectification`, which need the ``track`` constants),
+  ``variant.collision_head`` whose probability ``L_col`` averages (the FM's, or the contact head's).
 ``L_s`` is ``neuroplan.models.losses.state_loss`` (BCE-with-logits on the mgt logit, so every mgt target is
 kept in [0, 1]: the rectified mgt is already a probability).
 """
@@ -37,7 +40,7 @@ from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.losses import state_loss
 from neuroplan.models.tm import logits_to_probs
 from neuroplan.training.priors import ee_path_with_endpoints, geometric_prior_loss
-from neuroplan.training.rectification import frozen, rectify
+from neuroplan.training.rectification import Tracking, frozen, rectify_with
 
 _THETA, _EF, _MGT = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["mgt"].slice
 
@@ -88,7 +91,8 @@ def collision_loss(
 ) -> torch.Tensor:
     """``L_col``: mean predicted collision probability of the T steps of ``s_0, ŝ_1..ŝ_{T-1}, s_T``.
 
-    ``pred`` (B, T-1, 29) raw TM output; gradients flow into ``pred``, never into the FM's weights.
+    ``pred`` (B, T-1, 29) raw TM output; gradients flow into ``pred``, never into the weights of
+    ``fm`` (any module with ``collision_logit(s, a)``: the FM or the contact head).
     """
     path = torch.cat([s0[:, None], logits_to_probs(pred), sT[:, None]], dim=1)  # (B, T+1, 29)
     dtheta = path[:, 1:, _THETA] - path[:, :-1, _THETA]  # (B, T, 7)
@@ -114,13 +118,16 @@ def phase_loss(
     gt: torch.Tensor | None = None,
     fm: torch.nn.Module | None = None,
     im: torch.nn.Module | None = None,
+    track: Tracking | None = None,
+    contact: torch.nn.Module | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Loss of one batch for ``phase`` in {"supervised", "priors", "rectify"} -> (scalar, its terms).
 
     The terms are detached scalar tensors (no host sync per batch); the total is not among them.
 
     ``pred`` (B, T-1, 29) raw TM output; ``gt`` (B, T-1, 29) resampled ground truth (supervised only);
-    ``fm``/``im`` the frozen pair (rectify only).
+    ``fm``/``im`` the frozen pair (rectify only); ``track`` the constants of a joint-keeping
+    rectification; ``contact`` the contact head (``variant.collision_head == "contact"``).
     """
     s0, sT = s0.to(pred), sT.to(pred)
     l_init, l_goal = endpoint_losses(pred, s0, sT, tm_cfg.w_ef)
@@ -136,15 +143,18 @@ def phase_loss(
     elif phase == "priors":
         prior_scale = 1.0
     elif phase == "rectify":
-        if fm is None or im is None:
+        if fm is None or (im is None and variant.rectification == "recursive"):
             raise ValueError("rectify phase needs the FM and IM")
-        rect = rectify(pred, s0, fm, im, stop_gradient=tm_cfg.stop_gradient)
+        rect = rectify_with(variant.rectification, pred, s0, fm, im, track, tm_cfg.stop_gradient)
         l_rect, _ = state_loss(pred, _clamp_mgt(rect.states.to(pred)))
         total = total + l_rect
         logs["l_rect"] = l_rect.detach()
         prior_scale = variant.rectify_prior_scale
         if variant.w_col > 0:
-            l_col = collision_loss(pred, s0, sT, fm)
+            head = fm if variant.collision_head == "fm" else contact
+            if head is None:
+                raise ValueError("collision_head: contact needs the contact head")
+            l_col = collision_loss(pred, s0, sT, head)
             total = total + variant.w_col * l_col
             logs["l_col"] = l_col.detach()
     else:
