@@ -151,7 +151,7 @@ class ContactConfig:
     """The contact head (neuroplan/models/contact.py): p(the commanded next configuration comes
     within ``margin`` of the box), labelled by PyBullet's distance."""
 
-    hidden: list = _f([128, 128], "hidden widths")
+    hidden: list = _f([64, 64], "hidden widths of the per-sphere MLP")
     activation: Literal["tanh", "relu", "gelu"] = _f("relu", "hidden activation")
     margin: float = _f(0.005, "contact: robot-box distance at most this (m)", ge=0, le=0.05)
     per_query: int = _f(24, "labelled configurations per D3 query (lines and bent paths)", ge=1)

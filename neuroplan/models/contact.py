@@ -6,14 +6,21 @@ commanded configuration ``θ' = θ_t + clip(Δθ_t, ±dq_max)`` (label: within `
 configurations just beside the box (:mod:`neuroplan.training.contact`), so it rises only where the
 robot meets the box.
 
-Features (why: a box-frame view of where the links are makes contact a simple function to learn,
-where raw angles make it a very wiggly one): the iiwa's collision-sphere centres
+Structure (why: a box-frame view of where the links are makes contact a simple function to learn,
+where raw angles make it a very wiggly one, and a head over all links at once did not carry over to
+box poses it had not seen): the iiwa's collision-sphere centres
 (:func:`neuroplan.sim.collision_check.robot_spheres`) at ``θ'`` by differentiable FK, in the box
-frame, each with its distance to the box surface (0 inside). The head learns its own radii and how
-close is contact. Rows without an obstacle get ``NO_CONTACT_LOGIT``.
+frame. Per sphere, one small MLP shared by all spheres reads ``(|x|, |y|, |z|, distance to the box
+surface)`` (the box is symmetric in its own frame) and adds the sphere's own learned bias; the
+head's logit is the log-sum-exp over the spheres (a soft maximum: the robot touches the box where
+any of its parts does). So the head learns per part how close is contact, and a part it has seen
+touch the box on one side carries over to the others. Rows without an obstacle get
+``NO_CONTACT_LOGIT``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -26,6 +33,8 @@ from neuroplan.models.normalization import INPUT_STD_FLOOR, Normalizer, mlp
 from neuroplan.sim.collision_check import robot_spheres
 
 NO_CONTACT_LOGIT = -20.0
+PER_SPHERE = 4  # features per sphere
+INIT_P = 0.1  # the untrained head's probability: contacts are the minority
 _TH, _DTH = STATE["theta"].slice, ACTION["dtheta"].slice
 _OX, _OR = STATE["o_xyz"].slice, STATE["o_R"].slice
 
@@ -50,13 +59,16 @@ class ContactHead(nn.Module):
         self.register_buffer(
             "_half", torch.as_tensor(scene.obstacle_size, dtype=torch.float32) / 2, persistent=False
         )
-        self.n_features = 4 * len(sph.link)
-        self.in_norm = Normalizer(self.n_features)
-        self.body, d = mlp(self.n_features, cfg.hidden, cfg.activation)
+        self.n_features = PER_SPHERE
+        self.in_norm = Normalizer(PER_SPHERE)
+        self.body, d = mlp(PER_SPHERE, cfg.hidden, cfg.activation)
         self.out = nn.Linear(d, 1)
+        # Start at p ~ INIT_P whatever the configuration: the log-sum-exp of S equal logits adds log S.
+        self.sphere_bias = nn.Parameter(torch.full((len(sph.link),), -math.log(len(sph.link))))
+        nn.init.constant_(self.out.bias, math.log(INIT_P / (1 - INIT_P)))
 
     def features(self, s: Tensor, a: Tensor) -> Tensor:
-        """(N, 4 S) box-frame sphere centres (N, S, 3) and their box distances (N, S), flattened."""
+        """(N, S, 4): per sphere its box-frame centre's ``|x|, |y|, |z|`` and its distance to the box."""
         theta = s[:, _TH] + a[:, _DTH].clamp(-self.scene.dq_max, self.scene.dq_max)  # (N, 7)
         f = link_frames(theta)  # (N, 8, 4, 4)
         fl = f[:, self._link]  # (N, S, 4, 4)
@@ -64,21 +76,21 @@ class ContactHead(nn.Module):
         rot = _quat_matrix(s[:, _OR])  # (N, 3, 3) box to world
         local = torch.einsum("nji,nsj->nsi", rot, world - s[:, None, _OX])  # (N, S, 3) in the box frame
         dist = (local.abs() - self._half.to(s)).clamp_min(0).norm(dim=-1)  # (N, S)
-        return torch.cat([local.flatten(1), dist], dim=1)
+        return torch.cat([local.abs(), dist[..., None]], dim=-1)
 
     @torch.no_grad()
     def fit_normalization(self, s: np.ndarray, a: np.ndarray) -> ContactHead:
         """Feature statistics from the training split: ``s`` (N, 29), ``a`` (N, 8) with obstacles."""
-        self.in_norm.fit(
-            self.features(torch.as_tensor(s).float(), torch.as_tensor(a).float()), INPUT_STD_FLOOR
-        )
+        feats = self.features(torch.as_tensor(s).float(), torch.as_tensor(a).float())  # (N, S, 4)
+        self.in_norm.fit(feats.reshape(-1, PER_SPHERE), INPUT_STD_FLOOR)
         return self
 
     def collision_logit(self, s: Tensor, a: Tensor) -> Tensor:  # (..., 29), (..., 8) -> (...,)
         """Logit of contact (robot-box distance <= margin) at the commanded next configuration."""
         lead = s.shape[:-1]
         s2, a2 = s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM)
-        logit = self.out(self.body(self.in_norm(self.features(s2, a2)))).squeeze(-1)  # (N,)
+        per = self.out(self.body(self.in_norm(self.features(s2, a2)))).squeeze(-1) + self.sphere_bias  # (N, S)
+        logit = torch.logsumexp(per, dim=-1)  # (N,)
         logit = torch.where(has_obstacle(s2), logit, torch.full_like(logit, NO_CONTACT_LOGIT))
         return logit.reshape(lead)
 

@@ -1,0 +1,110 @@
+"""The contact head trained on real PyBullet distances localises the box (issue 27): along one
+start->goal line, with the box placed so that the line just touches it, the head scores higher than
+with the box 3 cm away. Small real data: a few sampled setups, their own labelled configurations."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from neuroplan.codec import STATE
+from neuroplan.config import ContactConfig, SceneConfig, TrainConfig
+from neuroplan.evaluation.fm_signal import _collision_score  # max p along a path, as the diagnosis scores it
+from neuroplan.planning import interpolate
+from neuroplan.sim import Scene, Setup, sample_setup
+from neuroplan.training.contact import contact_configurations, label_contacts, reliability, train_contact_head
+
+WAYPOINTS = 40
+SETUPS = 40
+CFG = ContactConfig(
+    hidden=[32, 32],
+    per_query=120,
+    train=TrainConfig(lr=3e-3, epochs=20, batch_size=256, patience=0, val_fraction=0.2),
+)
+_OX, _TH = STATE["o_xyz"].slice, STATE["theta"].slice
+
+
+def _min_distance(scene: Scene, setup: Setup, path: np.ndarray, drop: float) -> float:
+    """Smallest PyBullet robot-box distance (m) along ``path`` (L, 7) with the box ``drop`` m lower."""
+    box = setup.obstacle_xyz - np.array([0.0, 0.0, drop])
+    scene.load_setup(dataclasses.replace(setup, obstacle_xyz=box))
+    return min(scene.obstacle_distance(q) for q in path)
+
+
+def _drop_for(scene: Scene, setup: Setup, path: np.ndarray, target: float) -> float:
+    """Box drop (m) at which the path's smallest distance is ``target`` (bisection; monotone here)."""
+    lo, hi = 0.0, 0.4
+    for _ in range(25):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _min_distance(scene, setup, path, mid) < target else (lo, mid)
+    return hi
+
+
+@pytest.fixture(scope="module")
+def trained(scene: Scene):
+    rng = np.random.default_rng(11)
+    setups = [sample_setup(scene, rng, with_obstacle=True) for _ in range(SETUPS)]
+    s0 = np.stack([scene.load_setup(s) for s in setups])
+    sT = np.stack([scene.goal_state(s) for s in setups])
+    s, a, q = contact_configurations(s0, sT, CFG.per_query, scene.cfg.dq_max, seed=3)
+    y = label_contacts(scene, s, a, CFG.margin)
+    head, summary = train_contact_head(s, a, y, q, CFG, scene.cfg, progress=False, device="cpu")
+    return head, summary, y
+
+
+def test_labels_are_pybullet_distances(scene: Scene) -> None:
+    rng = np.random.default_rng(5)
+    setup = sample_setup(scene, rng, with_obstacle=True)
+    s0 = scene.load_setup(setup)
+    s, a, _ = contact_configurations(s0[None], scene.goal_state(setup)[None], 40, scene.cfg.dq_max, seed=1)
+    y = label_contacts(scene, s, a, 0.005)
+    scene.load_setup(setup)
+    theta = s[:, _TH] + np.clip(a[:, :7], -scene.cfg.dq_max, scene.cfg.dq_max)
+    exact = np.array([scene.obstacle_distance(t) <= 0.005 for t in theta])
+    assert np.array_equal(y, exact)
+
+
+def test_contact_head_scores_a_touching_path_above_one_3cm_away(scene: Scene, trained) -> None:
+    head, summary, y = trained
+    assert 0.05 < y.mean() < 0.95  # both labels are common in the generated data
+    rng = np.random.default_rng(12)
+    for _ in range(50):  # a fresh setup whose straight line runs into the box
+        setup = sample_setup(scene, rng, with_obstacle=True)
+        path = interpolate(setup.theta0, setup.theta_goal, n=WAYPOINTS)
+        if _min_distance(scene, setup, path, 0.0) < 0:
+            break
+    else:
+        raise AssertionError("no setup with a line through the box in 50 draws")
+    scores = {}
+    for name, target in (("touch", 0.0), ("clear_3cm", 0.03)):
+        drop = _drop_for(scene, setup, path, target)
+        assert abs(_min_distance(scene, setup, path, drop) - target) < 0.002
+        s0 = scene.load_setup(dataclasses.replace(setup, obstacle_xyz=setup.obstacle_xyz - [0, 0, drop]))
+        states = np.repeat(s0[None], WAYPOINTS, axis=0)
+        states[:, _TH] = path
+        with torch.no_grad():
+            scores[name] = _collision_score(head, states)
+    assert scores["touch"] > scores["clear_3cm"] + 0.3, scores
+    assert scores["clear_3cm"] < 0.5, scores
+
+
+def test_reliability_curve_counts_every_row(trained) -> None:
+    _, summary, _ = trained
+    curve = summary["reliability_val"]
+    assert sum(b["n"] for b in curve) == summary["n_val"]
+    p = np.array([0.05, 0.15, 0.95, 0.96])
+    bins = reliability(p, np.array([0, 0, 1, 0]), bins=10)
+    assert [b["n"] for b in bins] == [1, 1, 0, 0, 0, 0, 0, 0, 0, 2]
+    assert bins[9]["rate"] == 0.5 and np.isnan(bins[5]["rate"])
+
+
+def test_no_obstacle_rows_never_touch() -> None:
+    from neuroplan.models.contact import NO_CONTACT_LOGIT, ContactHead
+
+    head = ContactHead(CFG, SceneConfig())
+    s = torch.full((3, 29), -2.0)
+    s[:, :7] = 0.1
+    assert torch.equal(head.collision_logit(s, torch.zeros(3, 8)), torch.full((3,), NO_CONTACT_LOGIT))
