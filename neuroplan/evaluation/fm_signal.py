@@ -30,7 +30,8 @@ from neuroplan.data.tables import Trajectories, Transitions
 from neuroplan.evaluation.execution import execute
 from neuroplan.planning.interpolation import interpolate
 from neuroplan.sim.scene import Scene, Setup
-from neuroplan.training.rectification import rectify
+from neuroplan.training.contact import reliability
+from neuroplan.training.rectification import Tracking, rectify_with, tracking_constants
 
 BLOCKED_RATIO = 0.5  # a joint realising less than half its commanded step is blocked
 FREE_RATIO = 0.8  # ... and one realising at least 80 % of it moved freely
@@ -38,6 +39,14 @@ MOVING = 0.25  # only joints commanded at least a quarter of dq_max are judged
 _MGT_OFF_LOGIT = -20.0  # a line's intermediate states have the magnet off (logit of ~0)
 _TH, _MGT = STATE["theta"].slice, STATE["mgt"].slice
 _EF, _EF_R = STATE["ef_xyz"].slice, STATE["ef_R"].slice
+_BASE_KEYS = (
+    "dev_rectified",
+    "theta_rectified",
+    "dev_executed",
+    "p_line",
+    "p_expert",
+    "through_above_beside",
+)
 
 
 def _summary(fm_err: np.ndarray, naive_err: np.ndarray) -> dict[str, float]:
@@ -97,6 +106,19 @@ def _mean_or_nan(x: list[float]) -> float:
     return float(np.mean(x)) if x else float("nan")
 
 
+def _rectified_offsets(
+    mode: str, fm: nn.Module, im: nn.Module, track: Tracking | None, s0: np.ndarray, states: np.ndarray
+) -> tuple[float, float]:
+    """(mean EE distance (m), mean largest joint difference (rad)) of the ``mode``-rectified line
+    from the line's own intermediate waypoints; ``states`` (T+1, 29) the line, ``s0`` (29,)."""
+    raw = torch.as_tensor(states[1:-1]).float()
+    raw[:, _MGT] = _MGT_OFF_LOGIT
+    s0_t = torch.as_tensor(s0).float()[None]
+    rect = rectify_with(mode, raw[None], s0_t, fm, im, track).states[0].double().numpy()
+    dev = float(np.linalg.norm(rect[:, _EF] - states[1:-1, _EF], axis=1).mean())
+    return dev, float(np.abs(rect[:, _TH] - states[1:-1, _TH]).max(axis=1).mean())
+
+
 @torch.no_grad()
 def line_signal(
     fm: nn.Module,
@@ -106,6 +128,8 @@ def line_signal(
     eval_cfg: EvalConfig,
     n_timesteps: int,
     episodes: int,
+    rectifications: tuple[str, ...] = ("recursive",),
+    heads: dict[str, nn.Module] | None = None,
 ) -> dict[str, dict[str, float]]:
     """The straight-line measurements on the first ``episodes`` obstacle setups of ``tm_test``.
 
@@ -114,9 +138,16 @@ def line_signal(
     scores higher (``through_above_beside``), the mean EE distance (m) of the rectified and of the
     executed waypoints from the line's waypoints (``dev_rectified``, ``dev_executed``), and the mean
     over waypoints of the largest joint difference (rad) of the rectified line (``theta_rectified``).
+    Those are the paper's recursion's and the FM head's. Each further rectification of
+    ``rectifications`` adds ``dev_rectified__<mode>`` and ``theta_rectified__<mode>``; each of
+    ``heads`` (name -> a module with ``collision_logit``) adds ``p_line__<name>``, ``p_expert__<name>``
+    and ``through_above_beside__<name>``.
     """
     fm, im = fm.cpu().eval(), im.cpu().eval()
-    has_head = hasattr(fm, "collision_logit")
+    scorers = {"": fm} if hasattr(fm, "collision_logit") else {}
+    scorers.update({f"__{k}": h.cpu().eval() for k, h in (heads or {}).items()})
+    modes = {"": "recursive", **{f"__{m}": m for m in rectifications if m != "recursive"}}
+    track = tracking_constants(scene_cfg, eval_cfg)
     rows: dict[bool, dict[str, list[float]]] = {True: {}, False: {}}
     idx = np.flatnonzero(tm_test.has_obstacle)[:episodes]
     with Scene(scene_cfg) as scene:
@@ -125,33 +156,44 @@ def line_signal(
             s0, sT = expert[0], expert[-1]
             line = interpolate(s0[_TH], sT[_TH], n=n_timesteps + 1)  # (T+1, 7)
             states = _line_states(scene, s0, line)
-            raw = torch.as_tensor(states[1:-1]).float()
-            raw[:, _MGT] = _MGT_OFF_LOGIT
-            rect = rectify(raw[None], torch.as_tensor(s0).float()[None], fm, im).states[0].double().numpy()
             ep = execute(scene, Setup.from_state(s0, sT[_TH]), line[1:], "cfg", eval_cfg)
-            row = rows[bool(ep.collided)]
-            row.setdefault("dev_rectified", []).append(
-                float(np.linalg.norm(rect[:, _EF] - states[1:-1, _EF], axis=1).mean())
+            vals = {}
+            for suffix, mode in modes.items():
+                vals[f"dev_rectified{suffix}"], vals[f"theta_rectified{suffix}"] = _rectified_offsets(
+                    mode, fm, im, track, s0, states
+                )
+            vals["dev_executed"] = float(
+                np.linalg.norm(ep.executed_xyz[:-1] - states[1:-1, _EF], axis=1).mean()
             )
-            row.setdefault("theta_rectified", []).append(
-                float(np.abs(rect[:, _TH] - line[1:-1]).max(axis=1).mean())
-            )
-            row.setdefault("dev_executed", []).append(
-                float(np.linalg.norm(ep.executed_xyz[:-1] - states[1:-1, _EF], axis=1).mean())
-            )
-            if has_head:
-                through, beside = _collision_score(fm, states), _collision_score(fm, expert)
-                row.setdefault("p_line", []).append(through)
-                row.setdefault("p_expert", []).append(beside)
-                row.setdefault("through_above_beside", []).append(float(through > beside))
-    keys = ("dev_rectified", "theta_rectified", "dev_executed", "p_line", "p_expert", "through_above_beside")
+            for suffix, head in scorers.items():
+                through, beside = _collision_score(head, states), _collision_score(head, expert)
+                vals[f"p_line{suffix}"], vals[f"p_expert{suffix}"] = through, beside
+                vals[f"through_above_beside{suffix}"] = float(through > beside)
+            for k, v in vals.items():
+                rows[bool(ep.collided)].setdefault(k, []).append(v)
     return {
         name: {
             "n": len(rows[flag].get("dev_executed", [])),
-            **{k: _mean_or_nan(rows[flag].get(k, [])) for k in keys},
+            **{k: _mean_or_nan(v) for k, v in sorted(rows[flag].items())},
+            **{k: float("nan") for k in _BASE_KEYS if k not in rows[flag]},
         }
         for name, flag in (("colliding_lines", True), ("free_lines", False))
     }
 
 
-__all__ = ["BLOCKED_RATIO", "FREE_RATIO", "MOVING", "blocked_joint_errors", "line_signal"]
+@torch.no_grad()
+def head_calibration(
+    heads: dict[str, nn.Module], test: Transitions, labels: dict[str, np.ndarray]
+) -> dict[str, dict[str, list[dict[str, float]]]]:
+    """Reliability curves on the FM/IM test set: per head and per label (name -> (N,) bool), the
+    binned predicted probability against the observed rate
+    (:func:`neuroplan.training.contact.reliability`)."""
+    s, a = torch.as_tensor(test.s).float(), torch.as_tensor(test.a).float()
+    out = {}
+    for name, head in heads.items():
+        p = torch.sigmoid(head.cpu().eval().collision_logit(s, a)).double().numpy()
+        out[name] = {lab: reliability(p, np.asarray(y, dtype=np.float64)) for lab, y in labels.items()}
+    return out
+
+
+__all__ = ["BLOCKED_RATIO", "FREE_RATIO", "MOVING", "blocked_joint_errors", "head_calibration", "line_signal"]

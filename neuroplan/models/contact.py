@@ -89,7 +89,9 @@ class ContactHead(nn.Module):
         """Logit of contact (robot-box distance <= margin) at the commanded next configuration."""
         lead = s.shape[:-1]
         s2, a2 = s.reshape(-1, STATE_DIM), a.reshape(-1, ACTION_DIM)
-        per = self.out(self.body(self.in_norm(self.features(s2, a2)))).squeeze(-1) + self.sphere_bias  # (N, S)
+        per = (
+            self.out(self.body(self.in_norm(self.features(s2, a2)))).squeeze(-1) + self.sphere_bias
+        )  # (N, S)
         logit = torch.logsumexp(per, dim=-1)  # (N,)
         logit = torch.where(has_obstacle(s2), logit, torch.full_like(logit, NO_CONTACT_LOGIT))
         return logit.reshape(lead)

@@ -25,14 +25,25 @@ def diagnose_fm_stage(
     eval_cfg: EvalConfig,
     n_timesteps: int,
     ctx: StageContext,
+    contact_dir: Path | None = None,
 ) -> dict:
     """Blocked-joint errors on the FM/IM test set and the straight-line signal on ``eval.episodes``
-    obstacle setups of the TM test set -> ``metrics_path`` (JSON) and MLflow."""
-    from neuroplan.evaluation.fm_signal import blocked_joint_errors, line_signal
+    obstacle setups of the TM test set -> ``metrics_path`` (JSON) and MLflow.
+
+    Beside the paper's recursion and the FM's head, every rectification candidate
+    (:data:`~neuroplan.training.rectification.RECTIFICATIONS`) and, with ``contact_dir``, the
+    contact head; the heads' reliability curves on the FM/IM test set go to ``calibration``.
+    """
+    from neuroplan.evaluation.fm_signal import blocked_joint_errors, head_calibration, line_signal
     from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.sim import Scene
+    from neuroplan.training.contact import label_contacts
+    from neuroplan.training.rectification import RECTIFICATIONS
 
     fm = load_checkpoint(fm_dir / CHECKPOINT, "fm")
     im = load_checkpoint(im_dir / CHECKPOINT, "im")
+    heads = {"contact": load_checkpoint(contact_dir / CHECKPOINT, "contact")} if contact_dir else {}
+    transitions = read_transitions(test)
     # What the pair was trained on, so that runs at other data scales tabulate side by side.
     data = {
         name: {"samples": int(read_meta(d)["counts"]["samples"])}
@@ -40,19 +51,38 @@ def diagnose_fm_stage(
     }
     metrics = {
         "data": data,
-        "blocked_joints": blocked_joint_errors(fm, read_transitions(test), scene_cfg.dq_max),
+        "blocked_joints": blocked_joint_errors(fm, transitions, scene_cfg.dq_max),
         "lines": line_signal(
-            fm, im, read_trajectories(tm_test), scene_cfg, eval_cfg, n_timesteps, eval_cfg.episodes
+            fm,
+            im,
+            read_trajectories(tm_test),
+            scene_cfg,
+            eval_cfg,
+            n_timesteps,
+            eval_cfg.episodes,
+            RECTIFICATIONS,
+            heads,
         ),
     }
+    if heads:
+        with Scene(scene_cfg) as scene:
+            margin = heads["contact"].cfg.margin
+            contact = label_contacts(scene, transitions.s, transitions.a, margin)
+        labels = {"collided": transitions.collided, "contact": contact}
+        metrics["calibration"] = head_calibration({"fm": fm, **heads}, transitions, labels)
     write_json(metrics_path, metrics)  # before logging: a tracking failure must not cost the result
     with ctx.run("diagnose_fm") as run:
-        run.log_metrics(
-            {
-                f"{g}/{r}/{k}": float(v)
-                for g, rows in metrics.items()
-                for r, kv in rows.items()
-                for k, v in kv.items()
-            }
-        )
+        run.log_metrics(dict(_numbers(metrics)))
     return metrics
+
+
+def _numbers(tree: object, prefix: str = ""):
+    """``(slash/joined/path, float)`` for every number in nested dicts and lists."""
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _numbers(v, f"{prefix}/{k}" if prefix else str(k))
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            yield from _numbers(v, f"{prefix}/{i}")
+    elif isinstance(tree, (int, float)) and not isinstance(tree, bool):
+        yield prefix, float(tree)

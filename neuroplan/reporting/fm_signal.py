@@ -96,7 +96,74 @@ def render_fm_signal(metrics: dict) -> Rendered:
     csv = fm_signal_frame(metrics).to_csv(index=False, float_format="%.6g")
 
     latex = _tabular(head1, body1) + "\n" + _tabular(head2, body2)
+    extra = candidate_tables(metrics)
+    if extra:
+        markdown += "\n" + "\n".join(_md_table(h, b, "l" + "r" * (len(h) - 1)) for h, b in extra)
+        markdown += calibration_lines(metrics.get("calibration", {}))
+        latex += "".join("\n" + _tabular(h, b) for h, b in extra)
     return Rendered("fm_signal", "Does the FM stop the arm where the box is?", markdown, csv, latex)
+
+
+def _suffixes(lines: dict, stem: str) -> list[str]:
+    """Candidate names that ``lines`` holds a ``<stem>__<name>`` key for, in order of appearance."""
+    keys = lines["colliding_lines"]
+    return [k.split("__", 1)[1] for k in keys if k.startswith(f"{stem}__")]
+
+
+def _expert_mean(lines: dict, key: str) -> float:
+    """Mean of ``key`` over all setups (both line groups, weighted by their counts)."""
+    groups = [lines[g] for g in ("colliding_lines", "free_lines") if lines[g]["n"]]
+    num = sum(g["n"] * g.get(key, float("nan")) for g in groups)
+    n = sum(g["n"] for g in groups)
+    return num / n if n else float("nan")
+
+
+def candidate_tables(metrics: dict) -> list[tuple[list[str], list[list[str]]]]:
+    """The issue-27 candidates: rectifications (EE and θ offsets of free and colliding lines beside
+    the simulator's) and collision heads (max probability along expert paths and along lines);
+    empty when the metrics hold none."""
+    lines = metrics["lines"]
+    col, free = lines["colliding_lines"], lines["free_lines"]
+    modes, heads = _suffixes(lines, "dev_rectified"), _suffixes(lines, "p_line")
+    out = []
+    if modes:
+        head = ["Rectified target (candidate)", "EE off, free lines (m)", "EE off, colliding (m)"]
+        head += ["θ off, free (rad)", "θ off, colliding (rad)"]
+        body = [
+            ["simulator (Cfg execution)", fmt(free["dev_executed"], ".4f"), fmt(col["dev_executed"], ".4f")]
+        ]
+        body[0] += ["--", "--"]
+        for name, sfx in [("recursive (paper)", ""), *((m, f"__{m}") for m in modes)]:
+            body.append(
+                [name]
+                + [fmt(g[f"dev_rectified{sfx}"], ".4f") for g in (free, col)]
+                + [fmt(g[f"theta_rectified{sfx}"], ".3f") for g in (free, col)]
+            )
+        out.append((head, body))
+    if heads:
+        head = ["Collision head (candidate)", "p_col max, expert paths", "p_col max, colliding lines"]
+        head += ["p_col max, free lines", "colliding line above its expert"]
+        body = []
+        for name, sfx in [("FM head", ""), *((h, f"__{h}") for h in heads)]:
+            body.append(
+                [name, fmt(_expert_mean(lines, f"p_expert{sfx}"), ".3f")]
+                + [fmt(g[f"p_line{sfx}"], ".3f") for g in (col, free)]
+                + [fmt(col[f"through_above_beside{sfx}"], ".2f")]
+            )
+        out.append((head, body))
+    return out
+
+
+def calibration_lines(calibration: dict) -> str:
+    """Markdown: per head and label, its reliability curve as ``mean p → observed rate (n)`` per bin."""
+    if not calibration:
+        return ""
+    text = "\nReliability on the FM/IM test set (per bin of predicted p: mean p → observed rate, rows):\n\n"
+    for head, by_label in calibration.items():
+        for label, bins in by_label.items():
+            cells = [f"{b['mean_p']:.2f}→{b['rate']:.2f} ({b['n']})" for b in bins if b["n"]]
+            text += f"- {head} vs `{label}`: " + ", ".join(cells) + "\n"
+    return text
 
 
 def render_fm_scale(runs: list[dict]) -> Rendered:
@@ -141,4 +208,4 @@ def render_fm_scale(runs: list[dict]) -> Rendered:
     return Rendered("fm_scale", "The FM signal against FM/IM data scale", markdown, csv, latex)
 
 
-__all__ = ["fm_signal_frame", "render_fm_scale", "render_fm_signal"]
+__all__ = ["calibration_lines", "candidate_tables", "fm_signal_frame", "render_fm_scale", "render_fm_signal"]

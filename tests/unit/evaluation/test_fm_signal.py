@@ -141,3 +141,29 @@ def test_the_stage_is_wired_into_the_pipeline(project_root: Path) -> None:
     stage = yaml.safe_load((project_root / "dvc.yaml").read_text())["stages"]["diagnose_fm"]
     assert "${paths.tm_test}" in stage["deps"] and "${paths.fm}" in stage["deps"]
     assert "${paths.metrics}/fm_signal.json" in stage["metrics"][0]
+
+
+def test_line_signal_measures_each_candidate_beside_the_paper_s(setups: Trajectories) -> None:
+    from neuroplan.training.rectification import RECTIFICATIONS
+
+    fm = OracleFM(_rows())
+    fm.predict_state = NaiveFM().predict_state  # type: ignore[method-assign]
+    base = line_signal(fm, FreeIM(), setups, SceneConfig(), EvalConfig(), 10, episodes=12)
+    out = line_signal(
+        fm,
+        FreeIM(),
+        setups,
+        SceneConfig(),
+        EvalConfig(),
+        10,
+        12,
+        RECTIFICATIONS,
+        {"other": OracleFM(_rows())},
+    )
+    for group, row in out.items():
+        assert {k: v for k, v in row.items() if "__" not in k} == pytest.approx(base[group], nan_ok=True)
+        # A box-blind exact FM tracks every line to within tol_cfg, and the EE follows by FK.
+        assert row["theta_rectified__fm_track"] < EvalConfig().tol_cfg
+        assert row["dev_rectified__fm_track"] < 0.01 < row["dev_rectified"]
+        assert np.isfinite(row["dev_rectified__one_step"])
+        assert row["p_line__other"] == pytest.approx(0.5) and row["through_above_beside__other"] == 0.0

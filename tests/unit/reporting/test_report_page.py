@@ -110,3 +110,27 @@ def test_report_tabulates_fm_signal_against_data_scale(tmp_path: Path) -> None:
     ]
     one = write_report(tmp_path / "one", None, None, None, None, [], REFERENCE, {}, fm_scale=runs[:1])
     assert "No other data scale measured" in one.read_text()
+
+
+def test_report_shows_each_signal_candidate(tmp_path: Path) -> None:
+    run = _signal(0.5)
+    for group, (dev, p) in (("colliding_lines", (0.05, 0.9)), ("free_lines", (0.01, 0.2))):
+        run["lines"][group].update(
+            {"dev_rectified__fm_track": dev, "theta_rectified__fm_track": 0.1, "p_expert": 0.8}
+        )
+        run["lines"][group].update(
+            {"p_line__contact": p, "p_expert__contact": 0.3, "through_above_beside__contact": 1.0}
+        )
+    bins = [
+        {"lo": 0.0, "hi": 0.5, "n": 4, "mean_p": 0.1, "rate": 0.25},
+        {"lo": 0.5, "hi": 1.0, "n": 0, "mean_p": float("nan"), "rate": float("nan")},
+    ]
+    run["calibration"] = {"contact": {"contact": bins}}
+    text = write_report(tmp_path, None, None, None, None, [], REFERENCE, {}, fm_signal=run).read_text()
+    assert "| fm_track | 0.0100 | 0.0500 | 0.100 | 0.100 |" in text
+    assert "| recursive (paper) | 0.0700 | 0.0700 | 0.400 | 0.400 |" in text
+    assert "| contact | 0.300 | 0.900 | 0.200 | 1.00 |" in text
+    assert "| FM head | 0.800 | 0.900 | 0.900 | 0.50 |" in text
+    assert "- contact vs `contact`: 0.10→0.25 (4)\n" in text
+    plain = write_report(tmp_path / "p", None, None, None, None, [], REFERENCE, {}, fm_signal=_signal(0.5))
+    assert "candidate" not in plain.read_text()  # no candidates measured, no candidate tables
