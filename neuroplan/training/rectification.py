@@ -142,9 +142,9 @@ def rectify_one_step(
     prev = _with_fk(prev.reshape(-1, prev.shape[-1]), track.tool_offset).reshape(prev.shape)
     a = _command(src[..., _TH] - prev[..., _TH], track.dq_max)  # (B, T-1, 8)
     grad_ctx = torch.no_grad() if stop_gradient else contextlib.nullcontext()
-    with frozen(fm), grad_ctx:
-        nxt = fm.predict_state(prev, a)  # (B, T-1, 29)
-        nxt = _with_fk(nxt.reshape(-1, nxt.shape[-1]), track.tool_offset).reshape(nxt.shape)
+    with frozen(fm), grad_ctx:  # as (B (T-1), ...) rows: an FM is asked row by row
+        nxt = fm.predict_state(prev.reshape(-1, prev.shape[-1]), a.reshape(-1, a.shape[-1]))
+        nxt = _with_fk(nxt, track.tool_offset).reshape(prev.shape)  # (B, T-1, 29)
     return Rectified(nxt, a)
 
 
