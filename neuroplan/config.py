@@ -42,6 +42,10 @@ def _f(
     return field(default=default, metadata=meta)
 
 
+# The scene families (SceneConfig.obstacle_placement; rules in neuroplan/sim/sampling.py PLACEMENTS).
+OBSTACLE_PLACEMENTS = ("midpoint", "anywhere")
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     time_step: float = _f(1 / 240, "physics step (s)", gt=0, le=0.05)
@@ -63,6 +67,13 @@ class SceneConfig:
     obstacle_size: list = _f([0.10, 0.30, 0.20], "obstacle box full extents x,y,z (m), constant")
     obstacle_drop: float = _f(0.07, "obstacle centre below the start-EE/goal midpoint (m)", ge=0, le=0.5)
     obstacle_jitter: float = _f(0.05, "uniform jitter of the obstacle centre per axis (m)", ge=0, le=0.3)
+    # Where the box goes (neuroplan/sim/sampling.py, PLACEMENTS): "midpoint" is the paper's rule
+    # (obstacle_drop below the start-EE/goal midpoint, +-obstacle_jitter); "anywhere" puts it on the
+    # straight joint line's EE path at a random fraction of the way, spread across, below and above it,
+    # so that start and goal do not tell where it is (docs/DECISIONS.md, "Scene families").
+    obstacle_placement: Literal[OBSTACLE_PLACEMENTS] = _f(
+        "midpoint", "obstacle placement rule (the scene family)"
+    )
     goal_radius: list = _f([0.45, 0.75], "goal cube distance from the base, min/max (m)")
     goal_azimuth: float = _f(1.2, "max |azimuth| of the goal cube around +x (rad)", ge=0, le=3.14)
     start_ee_height: list = _f([0.35, 0.75], "start end-effector height range (m)")
@@ -195,9 +206,10 @@ class TMConfig:
     eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
     eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
     val_fraction: float = _f(0.1, "share of D3 trajectories held out for the validation loss", gt=0, le=0.5)
-    obstacle_input: Literal["quat", "matrix"] = _f(
+    obstacle_input: Literal["quat", "matrix", "line"] = _f(
         "quat",
-        "obstacle orientation as the TM sees it: the state's quaternion only, or + its rotation matrix",
+        "how the TM sees the box: the state's centre + quaternion only, + its rotation matrix, or + "
+        "points of the start->goal EE segment in the box's frame (models/tm.py)",
     )
     output: Literal["residual", "plain"] = _f(
         "residual",
