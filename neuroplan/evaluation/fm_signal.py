@@ -107,14 +107,20 @@ def _mean_or_nan(x: list[float]) -> float:
 
 
 def _rectified_offsets(
-    mode: str, fm: nn.Module, im: nn.Module, track: Tracking | None, s0: np.ndarray, states: np.ndarray
+    mode: str,
+    fm: nn.Module,
+    im: nn.Module,
+    track: Tracking | None,
+    s0: np.ndarray,
+    states: np.ndarray,
+    contact: nn.Module | None,
 ) -> tuple[float, float]:
     """(mean EE distance (m), mean largest joint difference (rad)) of the ``mode``-rectified line
     from the line's own intermediate waypoints; ``states`` (T+1, 29) the line, ``s0`` (29,)."""
     raw = torch.as_tensor(states[1:-1]).float()
     raw[:, _MGT] = _MGT_OFF_LOGIT
     s0_t = torch.as_tensor(s0).float()[None]
-    rect = rectify_with(mode, raw[None], s0_t, fm, im, track).states[0].double().numpy()
+    rect = rectify_with(mode, raw[None], s0_t, fm, im, track, contact=contact).states[0].double().numpy()
     dev = float(np.linalg.norm(rect[:, _EF] - states[1:-1, _EF], axis=1).mean())
     return dev, float(np.abs(rect[:, _TH] - states[1:-1, _TH]).max(axis=1).mean())
 
@@ -146,7 +152,10 @@ def line_signal(
     fm, im = fm.cpu().eval(), im.cpu().eval()
     scorers = {"": fm} if hasattr(fm, "collision_logit") else {}
     scorers.update({f"__{k}": h.cpu().eval() for k, h in (heads or {}).items()})
+    contact = (heads or {}).get("contact")
     modes = {"": "recursive", **{f"__{m}": m for m in rectifications if m != "recursive"}}
+    if contact is None:
+        modes = {k: m for k, m in modes.items() if m != "contact_track"}  # it needs the contact head
     track = tracking_constants(scene_cfg, eval_cfg)
     rows: dict[bool, dict[str, list[float]]] = {True: {}, False: {}}
     idx = np.flatnonzero(tm_test.has_obstacle)[:episodes]
@@ -160,7 +169,7 @@ def line_signal(
             vals = {}
             for suffix, mode in modes.items():
                 vals[f"dev_rectified{suffix}"], vals[f"theta_rectified{suffix}"] = _rectified_offsets(
-                    mode, fm, im, track, s0, states
+                    mode, fm, im, track, s0, states, contact
                 )
             vals["dev_executed"] = float(
                 np.linalg.norm(ep.executed_xyz[:-1] - states[1:-1, _EF], axis=1).mean()

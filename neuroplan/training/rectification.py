@@ -20,6 +20,9 @@ recursive target moves a free line as far as one through the box):
   ``tol`` of the waypoint), and the EE pose of every FM step recomputed from θ̃ by differentiable FK,
   so it cannot drift from the joints. An IM that saw θ' would have the answer ``θ' − θ`` in its
   input; this is that IM, written out.
+* ``contact_track``: ``fm_track`` with every FM step's joint change scaled by ``1 − p(contact)`` of
+  the contact head (:mod:`neuroplan.models.contact`): the tracked arm stops where the head says the
+  commanded configuration would touch the box, as the simulator's arm stops at it.
 
 The magnet command is 0 in both (a TM's intermediate states keep the magnet as it is).
 """
@@ -41,7 +44,7 @@ from neuroplan.sim.geometry import tool_offset
 
 _REDUCED = torch.as_tensor(REDUCED_INDEX, dtype=torch.long)
 _TH, _EF, _EF_R = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["ef_R"].slice
-RECTIFICATIONS = ("recursive", "one_step", "fm_track")
+RECTIFICATIONS = ("recursive", "one_step", "fm_track", "contact_track")
 
 
 @dataclass(frozen=True)
@@ -149,10 +152,18 @@ def rectify_one_step(
 
 
 def rectify_tracking(
-    pred_raw: torch.Tensor, s0: torch.Tensor, fm: nn.Module, track: Tracking, stop_gradient: bool = True
+    pred_raw: torch.Tensor,
+    s0: torch.Tensor,
+    fm: nn.Module,
+    track: Tracking,
+    stop_gradient: bool = True,
+    gate: nn.Module | None = None,
 ) -> Rectified:
     """The FM tracking the proposal's θ̂ waypoint by waypoint (FK EE); states (B, T-1, 29) are where
-    the tracked arm ends at each waypoint, actions (B, T-1, 8) the last command sent to it."""
+    the tracked arm ends at each waypoint, actions (B, T-1, 8) the last command sent to it.
+
+    ``gate`` (``contact_track``): a contact head; each FM step's joint change is scaled by
+    ``1 − p(contact | s̃, a)``, so the tracked arm stops where the head says it would touch the box."""
     dtype = next(fm.parameters()).dtype
     pred = logits_to_probs(pred_raw).to(dtype)
     src = pred.detach() if stop_gradient else pred
@@ -168,7 +179,12 @@ def rectify_tracking(
                 if bool((err < track.tol).all()):
                     break
                 a = _command(goal - s[:, _TH], track.dq_max)
-                step = _with_fk(fm.predict_state(s, a), track.tool_offset)
+                nxt = fm.predict_state(s, a)
+                if gate is not None:
+                    free = 1.0 - torch.sigmoid(gate.collision_logit(s, a))[:, None]  # (B, 1)
+                    theta = s[:, _TH] + free * (nxt[:, _TH] - s[:, _TH])
+                    nxt = torch.cat([theta, nxt[:, _TH.stop :]], dim=-1)
+                step = _with_fk(nxt, track.tool_offset)
                 s = torch.where(err < track.tol, s, step)  # a row at its waypoint waits
             states.append(s)
             actions.append(a)
@@ -183,9 +199,10 @@ def rectify_with(
     im: nn.Module | None,
     track: Tracking | None,
     stop_gradient: bool = True,
+    contact: nn.Module | None = None,
 ) -> Rectified:
     """Dispatch on ``mode`` (one of :data:`RECTIFICATIONS`); ``recursive`` needs the IM, the others
-    the ``track`` constants."""
+    the ``track`` constants, ``contact_track`` the contact head too."""
     if mode == "recursive":
         if im is None:
             raise ValueError("recursive rectification needs the IM")
@@ -194,8 +211,13 @@ def rectify_with(
         raise ValueError(f"unknown rectification {mode!r}; use one of {', '.join(RECTIFICATIONS)}")
     if track is None:
         raise ValueError(f"{mode} rectification needs the tracking constants (dq_max, tool offset)")
-    fn = rectify_one_step if mode == "one_step" else rectify_tracking
-    return fn(pred_raw, s0, fm, track, stop_gradient)
+    if mode == "one_step":
+        return rectify_one_step(pred_raw, s0, fm, track, stop_gradient)
+    if mode == "contact_track" and contact is None:
+        raise ValueError("contact_track rectification needs the contact head")
+    gate = contact if mode == "contact_track" else None
+    with frozen(*([gate] if gate is not None else [])):
+        return rectify_tracking(pred_raw, s0, fm, track, stop_gradient, gate)
 
 
 __all__ = [

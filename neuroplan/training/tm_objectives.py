@@ -145,7 +145,7 @@ def phase_loss(
     elif phase == "rectify":
         if fm is None or (im is None and variant.rectification == "recursive"):
             raise ValueError("rectify phase needs the FM and IM")
-        rect = rectify_with(variant.rectification, pred, s0, fm, im, track, tm_cfg.stop_gradient)
+        rect = rectify_with(variant.rectification, pred, s0, fm, im, track, tm_cfg.stop_gradient, contact)
         l_rect, _ = state_loss(pred, _clamp_mgt(rect.states.to(pred)))
         total = total + l_rect
         logs["l_rect"] = l_rect.detach()

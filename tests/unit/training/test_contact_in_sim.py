@@ -68,7 +68,7 @@ def test_labels_are_pybullet_distances(scene: Scene) -> None:
 
 
 def test_contact_head_scores_a_touching_path_above_one_3cm_away(scene: Scene, trained) -> None:
-    head, summary, y = trained
+    head, _, y = trained
     assert 0.05 < y.mean() < 0.95  # both labels are common in the generated data
     rng = np.random.default_rng(12)
     for _ in range(50):  # a fresh setup whose straight line runs into the box

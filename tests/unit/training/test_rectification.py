@@ -216,3 +216,34 @@ def test_unknown_rectification_and_missing_constants_are_errors() -> None:
             assert mode in str(exc)
         else:
             raise AssertionError(f"{mode} with {track} did not fail")
+
+
+class WallGate(nn.Module):
+    """An exact contact head for the toy wall: p = 1 where the commanded step would cross it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.w = nn.Parameter(torch.zeros(1))
+
+    def collision_logit(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:  # -> (B,)
+        crosses = s[..., 0] + a[..., 0] > WALL + 1e-12
+        return torch.where(crosses, 60.0, -60.0).to(s)
+
+
+def test_contact_tracking_holds_the_arm_where_the_gate_says_it_would_touch() -> None:
+    fm, gate = WallFM().double(), WallGate().double()
+    s0, free = _line(-0.2, 0.2)
+    rect = rectify_with("contact_track", free, s0, fm, None, TRACK, contact=gate)
+    torch.testing.assert_close(rect.states, _expected(free, free[..., _TH]), atol=1e-9, rtol=0)
+    s0, pred = _line(0.0, 0.6)  # joint-0 waypoints 0.046 k: the last one before the wall is k = 6
+    held = pred[..., _TH].clone()
+    held[:, 6:] = held[:, 5]  # waypoint index 5 is k = 6; from then on the whole arm waits there
+    rect = rectify_with("contact_track", pred, s0, fm, None, TRACK, contact=gate)
+    torch.testing.assert_close(rect.states, _expected(pred, held), atol=1e-9, rtol=0)
+    assert gate.w.requires_grad and gate.w.grad is None
+    try:
+        rectify_with("contact_track", pred, s0, fm, None, TRACK)
+    except ValueError as exc:
+        assert "contact head" in str(exc)
+    else:
+        raise AssertionError("contact_track without a contact head did not fail")
