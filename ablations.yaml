@@ -261,3 +261,29 @@ settings:
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: box anywhere (self-supervised)
+  # Issue 27: the rectification that keeps the joints and the contact head (data/models/contact, trained
+  # by neuroplan.training.contact on D3's queries). TM1-style: 1x64 GRU, rectification only.
+  tm1_fm_track:
+    variant: TM1
+    params: {variants: {TM1: {rectification: fm_track}}}
+    seeds: [0]
+    test: [midpoint]
+    group: signal (issue 27)
+  tm1_contact_track:
+    variant: TM1
+    params: {variants: {TM1: {rectification: contact_track}}}
+    seeds: [0]
+    test: [midpoint]
+    group: signal (issue 27)
+  tm1_contact_track_wcol:
+    variant: TM1
+    params: {variants: {TM1: {rectification: contact_track, collision_head: contact, w_col: 5.0}}}
+    seeds: [0]
+    test: [midpoint]
+    group: signal (issue 27)
+  tm6_contact:
+    variant: TM6
+    params: {variants: {TM6: {collision_head: contact, rectify_epochs: 80}}}
+    seeds: [0]
+    test: [midpoint]
+    group: signal (issue 27)

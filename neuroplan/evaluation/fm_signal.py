@@ -114,15 +114,16 @@ def _rectified_offsets(
     s0: np.ndarray,
     states: np.ndarray,
     contact: nn.Module | None,
-) -> tuple[float, float]:
-    """(mean EE distance (m), mean largest joint difference (rad)) of the ``mode``-rectified line
-    from the line's own intermediate waypoints; ``states`` (T+1, 29) the line, ``s0`` (29,)."""
-    raw = torch.as_tensor(states[1:-1]).float()
-    raw[:, _MGT] = _MGT_OFF_LOGIT
-    s0_t = torch.as_tensor(s0).float()[None]
-    rect = rectify_with(mode, raw[None], s0_t, fm, im, track, contact=contact).states[0].double().numpy()
-    dev = float(np.linalg.norm(rect[:, _EF] - states[1:-1, _EF], axis=1).mean())
-    return dev, float(np.abs(rect[:, _TH] - states[1:-1, _TH]).max(axis=1).mean())
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per line, the mean EE distance (m) and the mean largest joint difference (rad) of the
+    ``mode``-rectified line from the line's own intermediate waypoints: two (B,) arrays for
+    ``states`` (B, T+1, 29), the lines, and ``s0`` (B, 29). The lines are rectified as one batch."""
+    raw = torch.as_tensor(states[:, 1:-1]).float()
+    raw[..., _MGT] = _MGT_OFF_LOGIT
+    s0_t = torch.as_tensor(s0).float()
+    rect = rectify_with(mode, raw, s0_t, fm, im, track, contact=contact).states.double().numpy()
+    dev = np.linalg.norm(rect[..., _EF] - states[:, 1:-1, _EF], axis=-1).mean(axis=-1)
+    return dev, np.abs(rect[..., _TH] - states[:, 1:-1, _TH]).max(axis=-1).mean(axis=-1)
 
 
 @torch.no_grad()
@@ -159,6 +160,7 @@ def line_signal(
     track = tracking_constants(scene_cfg, eval_cfg)
     rows: dict[bool, dict[str, list[float]]] = {True: {}, False: {}}
     idx = np.flatnonzero(tm_test.has_obstacle)[:episodes]
+    lines, starts, flags = [], [], []
     with Scene(scene_cfg) as scene:
         for i in idx:
             expert = tm_test.states[i]  # (L, 29)
@@ -166,11 +168,12 @@ def line_signal(
             line = interpolate(s0[_TH], sT[_TH], n=n_timesteps + 1)  # (T+1, 7)
             states = _line_states(scene, s0, line)
             ep = execute(scene, Setup.from_state(s0, sT[_TH]), line[1:], "cfg", eval_cfg)
-            vals = {}
-            for suffix, mode in modes.items():
-                vals[f"dev_rectified{suffix}"], vals[f"theta_rectified{suffix}"] = _rectified_offsets(
-                    mode, fm, im, track, s0, states, contact
-                )
+            # The paper's recursion one line at a time, as this measurement always ran it.
+            dev, dth = _rectified_offsets("recursive", fm, im, track, s0[None], states[None], None)
+            vals = {"dev_rectified": float(dev[0]), "theta_rectified": float(dth[0])}
+            lines.append(states)
+            starts.append(s0)
+            flags.append(bool(ep.collided))
             vals["dev_executed"] = float(
                 np.linalg.norm(ep.executed_xyz[:-1] - states[1:-1, _EF], axis=1).mean()
             )
@@ -180,6 +183,13 @@ def line_signal(
                 vals[f"through_above_beside{suffix}"] = float(through > beside)
             for k, v in vals.items():
                 rows[bool(ep.collided)].setdefault(k, []).append(v)
+    for suffix, mode in modes.items():
+        if not suffix or not lines:
+            continue
+        dev, dth = _rectified_offsets(mode, fm, im, track, np.stack(starts), np.stack(lines), contact)
+        for flag, d, t in zip(flags, dev, dth, strict=True):
+            rows[flag].setdefault(f"dev_rectified{suffix}", []).append(float(d))
+            rows[flag].setdefault(f"theta_rectified{suffix}", []).append(float(t))
     return {
         name: {
             "n": len(rows[flag].get("dev_executed", [])),
