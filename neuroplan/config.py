@@ -166,7 +166,7 @@ class ContactConfig:
     activation: Literal["tanh", "relu", "gelu"] = _f("relu", "hidden activation")
     margin: float = _f(0.005, "contact: robot-box distance at most this (m)", ge=0, le=0.05)
     per_query: int = _f(40, "labelled configurations per D3 query (lines and bent paths)", ge=1)
-    train: TrainConfig = _f(TrainConfig(lr=3e-3, epochs=12, patience=4, batch_size=512), "optimisation")
+    train: TrainConfig = _f(TrainConfig(lr=3e-3, epochs=30, patience=5, batch_size=512), "optimisation")
 
 
 @dataclass(frozen=True)
