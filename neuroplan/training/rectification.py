@@ -45,6 +45,7 @@ from neuroplan.sim.geometry import tool_offset
 _REDUCED = torch.as_tensor(REDUCED_INDEX, dtype=torch.long)
 _TH, _EF, _EF_R = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["ef_R"].slice
 RECTIFICATIONS = ("recursive", "one_step", "fm_track", "contact_track")
+STALL = 1e-4  # rad: a tracking step that moves the arm less than this settles the row
 
 
 @dataclass(frozen=True)
@@ -151,6 +152,29 @@ def rectify_one_step(
     return Rectified(nxt, a)
 
 
+def _track_waypoint(
+    s: torch.Tensor, goal: torch.Tensor, fm: nn.Module, track: Tracking, gate: nn.Module | None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Up to ``track.repeats`` FM steps of ``s`` (B, 29) towards the joints ``goal`` (B, 7); a row
+    stops once within ``track.tol`` or once a step moves it less than ``STALL`` (the FM is
+    deterministic: from an unchanged state the next step is the same one). -> (state, last command)."""
+    a = _command(goal - s[:, _TH], track.dq_max)
+    done = (goal - s[:, _TH]).abs().amax(-1, keepdim=True) < track.tol  # (B, 1)
+    for _ in range(track.repeats):
+        if bool(done.all()):
+            break
+        a = _command(goal - s[:, _TH], track.dq_max)
+        nxt = fm.predict_state(s, a)
+        if gate is not None:
+            free = 1.0 - torch.sigmoid(gate.collision_logit(s, a))[:, None]  # (B, 1)
+            nxt = torch.cat([s[:, _TH] + free * (nxt[:, _TH] - s[:, _TH]), nxt[:, _TH.stop :]], dim=-1)
+        step = torch.where(done, s, _with_fk(nxt, track.tool_offset))  # a settled row waits
+        moved = (step[:, _TH] - s[:, _TH]).abs().amax(-1, keepdim=True)
+        s = step
+        done = done | (moved < STALL) | ((goal - s[:, _TH]).abs().amax(-1, keepdim=True) < track.tol)
+    return s, a
+
+
 def rectify_tracking(
     pred_raw: torch.Tensor,
     s0: torch.Tensor,
@@ -172,20 +196,7 @@ def rectify_tracking(
     grad_ctx = torch.no_grad() if stop_gradient else contextlib.nullcontext()
     with frozen(fm), grad_ctx:
         for t in range(src.shape[1]):
-            goal = src[:, t, _TH]  # (B, 7)
-            a = _command(goal - s[:, _TH], track.dq_max)
-            for _ in range(track.repeats):
-                err = (goal - s[:, _TH]).abs().amax(-1, keepdim=True)  # (B, 1)
-                if bool((err < track.tol).all()):
-                    break
-                a = _command(goal - s[:, _TH], track.dq_max)
-                nxt = fm.predict_state(s, a)
-                if gate is not None:
-                    free = 1.0 - torch.sigmoid(gate.collision_logit(s, a))[:, None]  # (B, 1)
-                    theta = s[:, _TH] + free * (nxt[:, _TH] - s[:, _TH])
-                    nxt = torch.cat([theta, nxt[:, _TH.stop :]], dim=-1)
-                step = _with_fk(nxt, track.tool_offset)
-                s = torch.where(err < track.tol, s, step)  # a row at its waypoint waits
+            s, a = _track_waypoint(s, src[:, t, _TH], fm, track, gate)
             states.append(s)
             actions.append(a)
     return Rectified(torch.stack(states, dim=1), torch.stack(actions, dim=1))
