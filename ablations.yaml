@@ -262,22 +262,24 @@ settings:
     test: [anywhere, midpoint]
     group: box anywhere (self-supervised)
   # Issue 27: the rectification that keeps the joints and the contact head (data/models/contact, trained
-  # by neuroplan.training.contact on D3's queries). TM1-style: 1x64 GRU, rectification only.
+  # by neuroplan.training.contact on D3's queries). TM1-style: 1x64 GRU, rectification only. Tracking
+# in training: at most 2 FM steps per waypoint (each is an FM call; 20 took ~28 s per batch on 2 busy
+# cores) and 20 epochs (what the session's time allowed on 2 busy cores; TM1 has 80).
   tm1_fm_track:
     variant: TM1
-    params: {variants: {TM1: {rectification: fm_track}}}
+    params: {variants: {TM1: {rectification: fm_track, track_repeats: 2, rectify_epochs: 20}}}
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)
   tm1_contact_track:
     variant: TM1
-    params: {variants: {TM1: {rectification: contact_track}}}
+    params: {variants: {TM1: {rectification: contact_track, track_repeats: 2, rectify_epochs: 20}}}
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)
   tm1_contact_track_wcol:
     variant: TM1
-    params: {variants: {TM1: {rectification: contact_track, collision_head: contact, w_col: 5.0}}}
+    params: {variants: {TM1: {rectification: contact_track, track_repeats: 2, rectify_epochs: 20, collision_head: contact, w_col: 5.0}}}
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)

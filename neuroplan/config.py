@@ -239,6 +239,13 @@ class VariantConfig:
         "rectified target: the paper's FM/IM recursion, or a joint-keeping one",
         omit_default=True,
     )
+    track_repeats: int = _f(
+        0,
+        "FM steps per waypoint at most in fm_track/contact_track training (0 = eval.max_repeats)",
+        ge=0,
+        le=100,
+        omit_default=True,
+    )
     collision_head: Literal["fm", "contact"] = _f(
         "fm", "whose p(collision) w_col weighs: the FM's head or the contact head", omit_default=True
     )

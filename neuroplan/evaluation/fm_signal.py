@@ -190,11 +190,12 @@ def line_signal(
         for flag, d, t in zip(flags, dev, dth, strict=True):
             rows[flag].setdefault(f"dev_rectified{suffix}", []).append(float(d))
             rows[flag].setdefault(f"theta_rectified{suffix}", []).append(float(t))
+    keys = {*_BASE_KEYS, *rows[True], *rows[False]}  # every group lists every measured key
     return {
         name: {
             "n": len(rows[flag].get("dev_executed", [])),
             **{k: _mean_or_nan(v) for k, v in sorted(rows[flag].items())},
-            **{k: float("nan") for k in _BASE_KEYS if k not in rows[flag]},
+            **{k: float("nan") for k in keys if k not in rows[flag]},
         }
         for name, flag in (("colliding_lines", True), ("free_lines", False))
     }

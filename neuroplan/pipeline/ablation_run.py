@@ -66,7 +66,7 @@ def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | N
         summaries[phase] = train_tm_phase(
             phase, model, d3, fm, im, p.tm, v, epochs, None, None, None,
             step_offset=offset, progress=progress, device=device,
-            track=tracking_constants(p.scene, p.eval), contact=contact,
+            track=tracking_constants(p.scene, p.eval, v.track_repeats), contact=contact,
         )  # fmt: skip
         offset += epochs
     return model, summaries

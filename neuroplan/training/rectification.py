@@ -117,9 +117,11 @@ def rectify(
     return Rectified(torch.stack(states, dim=1), torch.stack(actions, dim=1))
 
 
-def tracking_constants(scene: SceneConfig, eval_cfg: EvalConfig) -> Tracking:
-    """The :class:`Tracking` of a scene and the executor's Cfg-mode settings."""
-    return Tracking(scene.dq_max, tool_offset(scene), eval_cfg.max_repeats, eval_cfg.tol_cfg)
+def tracking_constants(scene: SceneConfig, eval_cfg: EvalConfig, repeats: int = 0) -> Tracking:
+    """The :class:`Tracking` of a scene and the executor's Cfg-mode settings; ``repeats`` > 0
+    caps the FM steps per waypoint below ``eval.max_repeats`` (training: each is an FM call)."""
+    n = min(repeats, eval_cfg.max_repeats) if repeats > 0 else eval_cfg.max_repeats
+    return Tracking(scene.dq_max, tool_offset(scene), n, eval_cfg.tol_cfg)
 
 
 def _with_fk(s: torch.Tensor, tool_offset: float) -> torch.Tensor:
