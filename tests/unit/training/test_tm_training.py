@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -248,3 +250,46 @@ def test_keep_best_ends_the_phase_on_its_best_validation_epoch() -> None:
     val = d3.subset(va)
     assert _full_loss("supervised", runs[True][0], val) == pytest.approx(min(history), rel=1e-4)
     assert _full_loss("supervised", runs[False][0], val) == pytest.approx(history[-1], rel=1e-4)
+
+
+class ConstantHead(nn.Module):
+    """A collision head that says p = sigmoid(1) everywhere."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.b = nn.Parameter(torch.ones(()))
+
+    def collision_logit(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        return self.b + 0.0 * s[..., 0]
+
+
+def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
+    from neuroplan.training.rectification import Tracking
+
+    d3 = toy_d3()
+    track = Tracking(dq_max=0.0625, tool_offset=0.105, repeats=2, tol=0.02)
+    variant = dataclasses.replace(
+        VARIANT, rectification="contact_track", collision_head="contact", w_col=1.0, rectify_epochs=2
+    )
+    model = new_tm(TM_CFG, variant, d3)
+    s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
+    _, logs = phase_loss(
+        "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), None, track, ConstantHead()
+    )
+    assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
+    with pytest.raises(ValueError, match="contact head"):
+        fit_tm_phase("rectify", model, d3, ToyFM(), None, TM_CFG, variant, 1, progress=False, track=track)
+    s = fit_tm_phase(
+        "rectify",
+        model,
+        d3,
+        ToyFM(),
+        None,
+        TM_CFG,
+        variant,
+        2,
+        progress=False,
+        track=track,
+        contact=ConstantHead(),
+    )
+    assert np.isfinite(s["final_loss"])
