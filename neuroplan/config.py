@@ -234,7 +234,7 @@ class VariantConfig:
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
     # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/rectification.py)
     # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
-    rectification: Literal["recursive", "one_step", "fm_track", "contact_track"] = _f(
+    rectification: Literal["recursive", "one_step", "fm_track", "contact_track", "contact_kin"] = _f(
         "recursive",
         "rectified target: the paper's FM/IM recursion, or a joint-keeping one",
         omit_default=True,

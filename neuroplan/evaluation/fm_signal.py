@@ -156,7 +156,7 @@ def line_signal(
     contact = (heads or {}).get("contact")
     modes = {"": "recursive", **{f"__{m}": m for m in rectifications if m != "recursive"}}
     if contact is None:
-        modes = {k: m for k, m in modes.items() if m != "contact_track"}  # it needs the contact head
+        modes = {k: m for k, m in modes.items() if not m.startswith("contact_")}  # they need the head
     track = tracking_constants(scene_cfg, eval_cfg)
     rows: dict[bool, dict[str, list[float]]] = {True: {}, False: {}}
     idx = np.flatnonzero(tm_test.has_obstacle)[:episodes]

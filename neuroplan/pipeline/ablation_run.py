@@ -56,7 +56,7 @@ def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | N
     if v.rectify_epochs > 0:
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
-        if v.collision_head == "contact" or v.rectification == "contact_track":
+        if v.collision_head == "contact" or v.rectification.startswith("contact_"):
             contact = load_checkpoint(Path(models_dir) / CONTACT_DIR / CHECKPOINT, "contact")
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:

@@ -23,6 +23,10 @@ recursive target moves a free line as far as one through the box):
 * ``contact_track``: ``fm_track`` with every FM step's joint change scaled by ``1 − p(contact)`` of
   the contact head (:mod:`neuroplan.models.contact`): the tracked arm stops where the head says the
   commanded configuration would touch the box, as the simulator's arm stops at it.
+* ``contact_kin``: ``contact_track`` with the commanded step realised exactly where the head sees
+  no contact (``θ' = θ + (1 − p) clip(θ̂_t − θ, ±dq_max)``): the FM's θ head is left out, because
+  on free steps it predicts the position controller's lag, which tracking turns into a 2.6 cm
+  offset of free lines (docs/EXPERIMENTS.md).
 
 The magnet command is 0 in both (a TM's intermediate states keep the magnet as it is).
 """
@@ -44,7 +48,7 @@ from neuroplan.sim.geometry import tool_offset
 
 _REDUCED = torch.as_tensor(REDUCED_INDEX, dtype=torch.long)
 _TH, _EF, _EF_R = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["ef_R"].slice
-RECTIFICATIONS = ("recursive", "one_step", "fm_track", "contact_track")
+RECTIFICATIONS = ("recursive", "one_step", "fm_track", "contact_track", "contact_kin")
 STALL = 1e-4  # rad: a tracking step that moves the arm less than this settles the row
 
 
@@ -154,6 +158,17 @@ def rectify_one_step(
     return Rectified(nxt, a)
 
 
+class _Kinematic(nn.Module):
+    """``θ' = θ + a_θ``, everything else copied: the free-space step of ``contact_kin``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.unused = nn.Parameter(torch.zeros(()))  # frozen() and the dtype read a parameter
+
+    def predict_state(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:  # (B, 29), (B, 8)
+        return torch.cat([s[:, _TH] + a[:, :7], s[:, _TH.stop :]], dim=-1)
+
+
 def _track_waypoint(
     s: torch.Tensor, goal: torch.Tensor, fm: nn.Module, track: Tracking, gate: nn.Module | None
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -226,11 +241,13 @@ def rectify_with(
         raise ValueError(f"{mode} rectification needs the tracking constants (dq_max, tool offset)")
     if mode == "one_step":
         return rectify_one_step(pred_raw, s0, fm, track, stop_gradient)
-    if mode == "contact_track" and contact is None:
-        raise ValueError("contact_track rectification needs the contact head")
-    gate = contact if mode == "contact_track" else None
+    gated = mode in ("contact_track", "contact_kin")
+    if gated and contact is None:
+        raise ValueError(f"{mode} rectification needs the contact head")
+    gate = contact if gated else None
+    model = _Kinematic().to(next(fm.parameters())) if mode == "contact_kin" else fm
     with frozen(*([gate] if gate is not None else [])):
-        return rectify_tracking(pred_raw, s0, fm, track, stop_gradient, gate)
+        return rectify_tracking(pred_raw, s0, model, track, stop_gradient, gate)
 
 
 __all__ = [

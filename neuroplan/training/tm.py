@@ -166,7 +166,7 @@ def fit_tm_phase(
         raise ValueError("the rectify phase needs the FM and IM")
     if phase == "rectify" and epochs > 0 and variant.rectification != "recursive" and track is None:
         raise ValueError(f"rectification {variant.rectification} needs the tracking constants")
-    needs_contact = variant.collision_head == "contact" or variant.rectification == "contact_track"
+    needs_contact = variant.collision_head == "contact" or variant.rectification.startswith("contact_")
     if phase == "rectify" and epochs > 0 and needs_contact and contact is None:
         raise ValueError("collision_head: contact needs the contact head")
     if epochs == 0:

@@ -232,14 +232,15 @@ class WallGate(nn.Module):
 
 def test_contact_tracking_holds_the_arm_where_the_gate_says_it_would_touch() -> None:
     fm, gate = WallFM().double(), WallGate().double()
-    s0, free = _line(-0.2, 0.2)
-    rect = rectify_with("contact_track", free, s0, fm, None, TRACK, contact=gate)
-    torch.testing.assert_close(rect.states, _expected(free, free[..., _TH]), atol=1e-9, rtol=0)
-    s0, pred = _line(0.0, 0.6)  # joint-0 waypoints 0.046 k: the last one before the wall is k = 6
-    held = pred[..., _TH].clone()
-    held[:, 6:] = held[:, 5]  # waypoint index 5 is k = 6; from then on the whole arm waits there
-    rect = rectify_with("contact_track", pred, s0, fm, None, TRACK, contact=gate)
-    torch.testing.assert_close(rect.states, _expected(pred, held), atol=1e-9, rtol=0)
+    for mode in ("contact_track", "contact_kin"):  # the toy FM is exact in free space: same result
+        s0, free = _line(-0.2, 0.2)
+        rect = rectify_with(mode, free, s0, fm, None, TRACK, contact=gate)
+        torch.testing.assert_close(rect.states, _expected(free, free[..., _TH]), atol=1e-9, rtol=0)
+        s0, pred = _line(0.0, 0.6)  # joint-0 waypoints 0.046 k: the last one before the wall is k = 6
+        held = pred[..., _TH].clone()
+        held[:, 6:] = held[:, 5]  # waypoint index 5 is k = 6; from then on the whole arm waits there
+        rect = rectify_with(mode, pred, s0, fm, None, TRACK, contact=gate)
+        torch.testing.assert_close(rect.states, _expected(pred, held), atol=1e-9, rtol=0)
     assert gate.w.requires_grad and gate.w.grad is None
     try:
         rectify_with("contact_track", pred, s0, fm, None, TRACK)
