@@ -289,3 +289,9 @@ settings:
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)
+  tm1_contact_kin:
+    variant: TM1
+    params: {variants: {TM1: {rectification: contact_kin, track_repeats: 2, rectify_epochs: 20}}}
+    seeds: [0]
+    test: [midpoint]
+    group: signal (issue 27)
