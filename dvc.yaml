@@ -304,8 +304,10 @@ stages:
       - neuroplan/executor.py
       - neuroplan/models/__init__.py
       - neuroplan/models/checkpoint.py
+      - neuroplan/models/contact.py
       - neuroplan/models/fm.py
       - neuroplan/models/im.py
+      - neuroplan/models/kinematics.py
       - neuroplan/models/losses.py
       - neuroplan/models/normalization.py
       - neuroplan/models/tm.py
@@ -333,7 +335,9 @@ stages:
       - neuroplan/sim/wrist.py
       - neuroplan/tracking.py
       - neuroplan/training/__init__.py
+      - neuroplan/training/contact.py
       - neuroplan/training/fm_im.py
+      - neuroplan/training/joint_keeping.py
       - neuroplan/training/loop.py
       - neuroplan/training/rectification.py
       - stages/diagnose_fm.py

@@ -31,7 +31,7 @@ from neuroplan.evaluation.execution import execute
 from neuroplan.planning.interpolation import interpolate
 from neuroplan.sim.scene import Scene, Setup
 from neuroplan.training.contact import reliability
-from neuroplan.training.rectification import Tracking, rectify_with, tracking_constants
+from neuroplan.training.joint_keeping import Tracking, rectify_with, tracking_constants
 
 BLOCKED_RATIO = 0.5  # a joint realising less than half its commanded step is blocked
 FREE_RATIO = 0.8  # ... and one realising at least 80 % of it moved freely

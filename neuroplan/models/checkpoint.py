@@ -2,20 +2,25 @@
 
 File content (a plain dict, nothing pickled beyond tensors and Python scalars/containers)::
 
-    {"format": "neuroplan-checkpoint", "schema_version": 1, "kind": "fm" | "im" | "tm" | ...,
+    {"format": "neuroplan-checkpoint", "schema_version": 2, "kind": "fm" | "im" | "tm" | ...,
      "model_cfg": {...},           # plain dict (e.g. config.to_dict(FMConfig)); rebuilds the model
      "state_dict": {name: Tensor}, # weights AND normalisation buffers
      "extra": {...},               # epoch, val_loss, anything plain
-     "torch_version": str}
+     "torch_version": str,
+     "sha256": str}                # of kind, model_cfg, extra and every tensor (:func:`content_sha256`)
 
-Models are rebuilt from ``model_cfg`` by a builder: ``"fm"``, ``"im"`` and ``"contact"`` (its
-``model_cfg`` is ``{"contact": ContactConfig, "scene": SceneConfig}``) are built in; any other
+The checksum is verified on every read: torch's archive has no integrity check of its own, so
+flipped bytes inside a tensor would otherwise load and plan silently. Schema 1 had no checksum.
+
+Models are rebuilt from ``model_cfg`` by a builder: ``"fm"`` and ``"im"`` are built in; any other
 kind (the trajectory model) passes ``build=`` to :func:`load_checkpoint`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -27,7 +32,7 @@ from neuroplan.artifacts import atomic_write
 from neuroplan.config import FMConfig, IMConfig, build, to_dict
 from neuroplan.errors import ArtifactError, ConfigError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the content checksum ("sha256")
 FORMAT = "neuroplan-checkpoint"
 Builder = Callable[[dict], nn.Module]
 
@@ -44,16 +49,7 @@ def _build_im(cfg: dict) -> nn.Module:
     return InverseModel(build(IMConfig, cfg, "im"))
 
 
-def _build_contact(cfg: dict) -> nn.Module:
-    from neuroplan.config import ContactConfig, SceneConfig
-    from neuroplan.models.contact import ContactHead
-
-    return ContactHead(
-        build(ContactConfig, cfg["contact"], "contact"), build(SceneConfig, cfg["scene"], "scene")
-    )
-
-
-BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im, "contact": _build_contact}
+BUILDERS: dict[str, Builder] = {"fm": _build_fm, "im": _build_im}
 
 
 def first_difference(stored: Any, expected: Any, prefix: str = "") -> str | None:
@@ -84,6 +80,20 @@ def _lookup(d: Any, dotted: str) -> Any:
     return d
 
 
+def content_sha256(kind: str, model_cfg: Any, extra: Any, state_dict: Mapping[str, torch.Tensor]) -> str:
+    """Hex SHA-256 of what a checkpoint holds: kind, configs and every tensor's name, dtype, shape, bytes.
+
+    Computed from the content, not the file, so it is stored inside the file it checks.
+    """
+    digest = hashlib.sha256()
+    digest.update(json.dumps([kind, model_cfg, extra], sort_keys=True, default=str).encode())
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().cpu().contiguous().reshape(-1)  # 1-D: a 0-d view cannot change dtype
+        digest.update(f"\0{name}\0{t.dtype}\0{tuple(t.shape)}\0".encode())
+        digest.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    return digest.hexdigest()
+
+
 def save_checkpoint(
     path: str | Path, model: nn.Module, kind: str, model_cfg: Mapping[str, Any], extra: Mapping[str, Any]
 ) -> Path:
@@ -102,6 +112,7 @@ def save_checkpoint(
         "extra": to_dict(dict(extra)),
         "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-safe
     }
+    payload["sha256"] = content_sha256(kind, payload["model_cfg"], payload["extra"], payload["state_dict"])
     # Serialised in memory: saved to a file, torch names the archive's records after it, and the temp
     # file's name is random, so the same weights would give different bytes on every run (and DVC
     # would retrain everything downstream of a rerun that changed nothing).
@@ -129,9 +140,18 @@ def read_checkpoint(path: str | Path) -> dict:
             f"{path}: checkpoint schema_version {payload.get('schema_version')!r}, this code reads "
             f"{SCHEMA_VERSION}; retrain to rewrite it"
         )
-    missing = [k for k in ("kind", "model_cfg", "state_dict", "extra") if k not in payload]
+    missing = [k for k in ("kind", "model_cfg", "state_dict", "extra", "sha256") if k not in payload]
     if missing:
         raise ArtifactError(f"{path}: checkpoint lacks {missing[0]!r}; retrain to rewrite it")
+    try:
+        actual = content_sha256(*(payload[k] for k in ("kind", "model_cfg", "extra", "state_dict")))
+    except (AttributeError, TypeError, RuntimeError) as exc:  # a state_dict that holds no tensors
+        raise ArtifactError(f"{path}: corrupt checkpoint ({_reason(exc)}); retrain to rewrite it") from None
+    if actual != payload["sha256"]:
+        raise ArtifactError(
+            f"{path}: checkpoint checksum mismatch (stored {str(payload['sha256'])[:12]}, content "
+            f"{actual[:12]}): the file is corrupt; retrain or restore it (dvc checkout)"
+        )
     return payload
 
 

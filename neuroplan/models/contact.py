@@ -100,4 +100,14 @@ class ContactHead(nn.Module):
         return self.collision_logit(s, a)
 
 
-__all__ = ["NO_CONTACT_LOGIT", "ContactHead"]
+def build_contact(cfg: dict) -> ContactHead:
+    """The checkpoint builder of kind ``"contact"``: ``cfg`` is ``{"contact": ..., "scene": ...}``
+    (``load_checkpoint(path, "contact", build=build_contact)``)."""
+    from neuroplan.config import build
+
+    return ContactHead(
+        build(ContactConfig, cfg["contact"], "contact"), build(SceneConfig, cfg["scene"], "scene")
+    )
+
+
+__all__ = ["NO_CONTACT_LOGIT", "ContactHead", "build_contact"]

@@ -48,7 +48,8 @@ CONTACT_DIR = "contact"  # models/contact: the head a `collision_head: contact` 
 def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | None, progress: bool):
     """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries."""
     from neuroplan.models.checkpoint import load_checkpoint
-    from neuroplan.training.rectification import tracking_constants
+    from neuroplan.models.contact import build_contact
+    from neuroplan.training.joint_keeping import make_rectifier
     from neuroplan.training.tm import new_tm, train_tm_phase
 
     v = p.variants[variant]
@@ -57,7 +58,9 @@ def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | N
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
         if v.collision_head == "contact" or v.rectification.startswith("contact_"):
-            contact = load_checkpoint(Path(models_dir) / CONTACT_DIR / CHECKPOINT, "contact")
+            contact = load_checkpoint(
+                Path(models_dir) / CONTACT_DIR / CHECKPOINT, "contact", build=build_contact
+            )
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)
@@ -66,7 +69,7 @@ def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | N
         summaries[phase] = train_tm_phase(
             phase, model, d3, fm, im, p.tm, v, epochs, None, None, None,
             step_offset=offset, progress=progress, device=device,
-            track=tracking_constants(p.scene, p.eval, v.track_repeats), contact=contact,
+            rectifier=make_rectifier(v, p.scene, p.eval, contact), contact=contact,
         )  # fmt: skip
         offset += epochs
     return model, summaries

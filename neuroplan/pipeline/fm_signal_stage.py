@@ -36,13 +36,18 @@ def diagnose_fm_stage(
     """
     from neuroplan.evaluation.fm_signal import blocked_joint_errors, head_calibration, line_signal
     from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.models.contact import build_contact
     from neuroplan.sim import Scene
     from neuroplan.training.contact import label_contacts
-    from neuroplan.training.rectification import RECTIFICATIONS
+    from neuroplan.training.joint_keeping import RECTIFICATIONS
 
     fm = load_checkpoint(fm_dir / CHECKPOINT, "fm")
     im = load_checkpoint(im_dir / CHECKPOINT, "im")
-    heads = {"contact": load_checkpoint(contact_dir / CHECKPOINT, "contact")} if contact_dir else {}
+    heads = (
+        {"contact": load_checkpoint(contact_dir / CHECKPOINT, "contact", build=build_contact)}
+        if contact_dir
+        else {}
+    )
     transitions = read_transitions(test)
     # What the pair was trained on, so that runs at other data scales tabulate side by side.
     data = {

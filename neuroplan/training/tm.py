@@ -30,8 +30,7 @@ from neuroplan.models.tm_inference import load_tm, save_tm, tm_model_config
 from neuroplan.seeding import derive_seed
 from neuroplan.training.fm_im import split_by_setup
 from neuroplan.training.loop import EvalFn, LossFn, MetricsFn, fit
-from neuroplan.training.rectification import Tracking
-from neuroplan.training.tm_objectives import phase_loss, resample_all
+from neuroplan.training.tm_objectives import Rectifier, phase_loss, resample_all
 
 Phase = Literal["supervised", "priors", "rectify"]
 
@@ -79,7 +78,7 @@ def phase_loss_fn(
     variant: VariantConfig,
     fm: nn.Module | None,
     im: nn.Module | None,
-    track: Tracking | None = None,
+    rectifier: Rectifier | None = None,
     contact: nn.Module | None = None,
 ) -> LossFn:
     """``loss_fn(model, (s0, sT[, gt]))`` for the loop."""
@@ -87,7 +86,7 @@ def phase_loss_fn(
     def loss_fn(model: nn.Module, batch: tuple[Tensor, ...]) -> tuple[Tensor, dict[str, Tensor]]:
         s0, sT = batch[0], batch[1]
         gt = batch[2] if len(batch) > 2 else None
-        return phase_loss(phase, model(s0, sT), s0, sT, tm_cfg, variant, gt, fm, im, track, contact)
+        return phase_loss(phase, model(s0, sT), s0, sT, tm_cfg, variant, gt, fm, im, rectifier, contact)
 
     return loss_fn
 
@@ -146,7 +145,7 @@ def fit_tm_phase(
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
-    track: Tracking | None = None,
+    rectifier: Rectifier | None = None,
     contact: nn.Module | None = None,
 ) -> dict:
     """Train ``model`` in place for ``epochs`` epochs of ``phase``; returns a JSON-friendly summary.
@@ -154,7 +153,7 @@ def fit_tm_phase(
     Metrics go to ``on_metrics`` with step ``step_offset + epoch``: ``tm/<phase>/<term>`` and
     ``tm/<phase>/val_<term>`` every epoch (epoch 0: validation only), plus whatever ``eval_fn`` returns.
     ``device``: where to train (default: CUDA if available); the FM/IM are moved there too.
-    ``track``/``contact``: what a joint-keeping rectification / the contact collision head need.
+    ``rectifier``/``contact``: a joint-keeping rectification's target / the contact collision head.
     """
     if phase not in TM_PHASES:
         raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(TM_PHASES)}")
@@ -164,8 +163,8 @@ def fit_tm_phase(
         and (fm is None or (im is None and variant.rectification == "recursive"))
     ):
         raise ValueError("the rectify phase needs the FM and IM")
-    if phase == "rectify" and epochs > 0 and variant.rectification != "recursive" and track is None:
-        raise ValueError(f"rectification {variant.rectification} needs the tracking constants")
+    if phase == "rectify" and epochs > 0 and variant.rectification != "recursive" and rectifier is None:
+        raise ValueError(f"rectification {variant.rectification} needs its rectifier")
     needs_contact = variant.collision_head == "contact" or variant.rectification.startswith("contact_")
     if phase == "rectify" and epochs > 0 and needs_contact and contact is None:
         raise ValueError("collision_head: contact needs the contact head")
@@ -180,7 +179,7 @@ def fit_tm_phase(
                 m.to(device)
     res = fit(
         model,
-        phase_loss_fn(phase, tm_cfg, variant, fm, im, track, contact),
+        phase_loss_fn(phase, tm_cfg, variant, fm, im, rectifier, contact),
         [x[tr] for x in arrays],
         [x[va] for x in arrays],
         cfg,
@@ -223,7 +222,7 @@ def train_tm_phase(
     step_offset: int = 0,
     progress: bool = True,
     device: torch.device | str | None = None,
-    track: Tracking | None = None,
+    rectifier: Rectifier | None = None,
     contact: nn.Module | None = None,
 ) -> dict:
     """Run one training phase end to end and write the checkpoint to ``out_path`` (when given).
@@ -240,7 +239,7 @@ def train_tm_phase(
         model = load_tm(model_or_ckpt_in, tm_cfg, variant)
     summary = fit_tm_phase(
         phase, model, d3, fm, im, tm_cfg, variant, epochs, eval_fn, on_metrics, step_offset, progress, device,
-        track, contact,
+        rectifier, contact,
     )  # fmt: skip
     if out_path is not None:
         extra = {"phase": phase, "epochs": epochs, "final_loss": summary["final_loss"]}

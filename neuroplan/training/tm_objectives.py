@@ -24,13 +24,15 @@ Losses (per batch, scalars):
   included (TM6, SPEC §11). The step is the proposal's own joint change (no IM in between), so the
   gradient reaches θ̂ directly and points away from where the robot learned that it touches the box.
   ``variant.rectification`` picks the rectified target s̃ (the paper's recursion, or one of the
-  joint-keeping ones of :mod:`neuroplan.training.rectification`, which need the ``track`` constants),
+  joint-keeping ones of :mod:`neuroplan.training.joint_keeping`, passed in as a ``rectifier``),
   ``variant.collision_head`` whose probability ``L_col`` averages (the FM's, or the contact head's).
 ``L_s`` is ``neuroplan.models.losses.state_loss`` (BCE-with-logits on the mgt logit, so every mgt target is
 kept in [0, 1]: the rectified mgt is already a probability).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -40,7 +42,11 @@ from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.losses import state_loss
 from neuroplan.models.tm import logits_to_probs
 from neuroplan.training.priors import ee_path_with_endpoints, geometric_prior_loss
-from neuroplan.training.rectification import Tracking, frozen, rectify_with
+from neuroplan.training.rectification import Rectified, frozen, rectify
+
+# A non-recursive variant's target: ``(pred_raw, s0, fm, stop_gradient) -> Rectified``, built by the
+# caller (neuroplan.training.joint_keeping.make_rectifier), so the paper's TMs need no kinematics here.
+Rectifier = Callable[[torch.Tensor, torch.Tensor, torch.nn.Module, bool], Rectified]
 
 _THETA, _EF, _MGT = STATE["theta"].slice, STATE["ef_xyz"].slice, STATE["mgt"].slice
 
@@ -118,7 +124,7 @@ def phase_loss(
     gt: torch.Tensor | None = None,
     fm: torch.nn.Module | None = None,
     im: torch.nn.Module | None = None,
-    track: Tracking | None = None,
+    rectifier: Rectifier | None = None,
     contact: torch.nn.Module | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Loss of one batch for ``phase`` in {"supervised", "priors", "rectify"} -> (scalar, its terms).
@@ -126,7 +132,7 @@ def phase_loss(
     The terms are detached scalar tensors (no host sync per batch); the total is not among them.
 
     ``pred`` (B, T-1, 29) raw TM output; ``gt`` (B, T-1, 29) resampled ground truth (supervised only);
-    ``fm``/``im`` the frozen pair (rectify only); ``track`` the constants of a joint-keeping
+    ``fm``/``im`` the frozen pair (rectify only); ``rectifier`` the target of a joint-keeping
     rectification; ``contact`` the contact head (``variant.collision_head == "contact"``).
     """
     s0, sT = s0.to(pred), sT.to(pred)
@@ -145,7 +151,12 @@ def phase_loss(
     elif phase == "rectify":
         if fm is None or (im is None and variant.rectification == "recursive"):
             raise ValueError("rectify phase needs the FM and IM")
-        rect = rectify_with(variant.rectification, pred, s0, fm, im, track, tm_cfg.stop_gradient, contact)
+        if variant.rectification == "recursive":
+            rect = rectify(pred, s0, fm, im, stop_gradient=tm_cfg.stop_gradient)
+        elif rectifier is None:
+            raise ValueError(f"rectification {variant.rectification} needs its rectifier")
+        else:
+            rect = rectifier(pred, s0, fm, tm_cfg.stop_gradient)
         l_rect, _ = state_loss(pred, _clamp_mgt(rect.states.to(pred)))
         total = total + l_rect
         logs["l_rect"] = l_rect.detach()

@@ -144,7 +144,7 @@ def test_the_stage_is_wired_into_the_pipeline(project_root: Path) -> None:
 
 
 def test_line_signal_measures_each_candidate_beside_the_paper_s(setups: Trajectories) -> None:
-    from neuroplan.training.rectification import RECTIFICATIONS
+    from neuroplan.training.joint_keeping import RECTIFICATIONS
 
     fm = OracleFM(_rows())
     fm.predict_state = NaiveFM().predict_state  # type: ignore[method-assign]

@@ -8,7 +8,7 @@ import torch
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import ContactConfig, SceneConfig
 from neuroplan.models.checkpoint import load_checkpoint, save_checkpoint
-from neuroplan.models.contact import ContactHead
+from neuroplan.models.contact import ContactHead, build_contact
 from neuroplan.models.kinematics import ee_pose, matrix_to_quat
 from neuroplan.sim import Scene
 from neuroplan.sim.geometry import tool_offset
@@ -45,5 +45,5 @@ def test_contact_head_checkpoint_round_trip(tmp_path) -> None:
     a = torch.zeros(4, 8)
     a[:, 1] = torch.linspace(-0.1, 0.1, 4)
     path = save_checkpoint(tmp_path / "c.pt", head, "contact", {"contact": cfg, "scene": scene}, {})
-    again = load_checkpoint(path, "contact")
+    again = load_checkpoint(path, "contact", build=build_contact)
     assert torch.equal(again.collision_logit(s, a), head.eval().collision_logit(s, a))

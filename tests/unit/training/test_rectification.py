@@ -8,7 +8,8 @@ from torch import nn
 
 from neuroplan.codec import REDUCED_INDEX, STATE
 from neuroplan.models.kinematics import ee_pose
-from neuroplan.training.rectification import Tracking, rectify, rectify_with
+from neuroplan.training.joint_keeping import Tracking, rectify_with
+from neuroplan.training.rectification import rectify
 
 _TH, _MGT = STATE["theta"].slice, STATE["mgt"].slice
 _EF = slice(STATE["ef_xyz"].start, STATE["ef_R"].slice.stop)  # 7 slots that hold M @ theta in the toy

@@ -264,21 +264,27 @@ class ConstantHead(nn.Module):
 
 
 def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
-    from neuroplan.training.rectification import Tracking
+    from neuroplan.training.joint_keeping import Tracking, rectify_with
 
     d3 = toy_d3()
     track = Tracking(dq_max=0.0625, tool_offset=0.105, repeats=2, tol=0.02)
+
+    def rectifier(pred, s0, fm, stop_gradient):
+        return rectify_with("contact_track", pred, s0, fm, None, track, stop_gradient, ConstantHead())
+
     variant = dataclasses.replace(
         VARIANT, rectification="contact_track", collision_head="contact", w_col=1.0, rectify_epochs=2
     )
     model = new_tm(TM_CFG, variant, d3)
     s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
     _, logs = phase_loss(
-        "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), None, track, ConstantHead()
+        "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), None, rectifier, ConstantHead()
     )
     assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
     with pytest.raises(ValueError, match="contact head"):
-        fit_tm_phase("rectify", model, d3, ToyFM(), None, TM_CFG, variant, 1, progress=False, track=track)
+        fit_tm_phase(
+            "rectify", model, d3, ToyFM(), None, TM_CFG, variant, 1, progress=False, rectifier=rectifier
+        )
     s = fit_tm_phase(
         "rectify",
         model,
@@ -289,7 +295,7 @@ def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
         variant,
         2,
         progress=False,
-        track=track,
+        rectifier=rectifier,
         contact=ConstantHead(),
     )
     assert np.isfinite(s["final_loss"])
