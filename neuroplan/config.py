@@ -232,7 +232,7 @@ class VariantConfig:
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
-    # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/rectification.py)
+    # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/joint_keeping.py)
     # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
     rectification: Literal["recursive", "one_step", "fm_track", "contact_track", "contact_kin"] = _f(
         "recursive",
