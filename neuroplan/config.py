@@ -20,6 +20,10 @@ import yaml
 
 from neuroplan.errors import ConfigError
 
+# Widest layer a params file may ask for: 32x the paper's 512; a 16384-wide square layer is already
+# 1 GiB of float32 weights. Larger values are typos that end in torch's allocation tracebacks.
+MAX_WIDTH = 16384
+
 
 def _f(
     default: Any,
@@ -44,6 +48,7 @@ def _f(
 
 # The scene families (SceneConfig.obstacle_placement; rules in neuroplan/sim/sampling.py PLACEMENTS).
 OBSTACLE_PLACEMENTS = ("midpoint", "anywhere")
+PAPER_FAMILY = "midpoint"  # the paper's box rule: its Table 2 is reproduced on this family
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,10 @@ class SceneConfig:
     # Position control does not follow straight joint-space segments exactly; below ~2 cm the executed
     # expert paths graze the box (docs/DECISIONS.md).
     clearance: float = _f(0.02, "min robot-obstacle distance counted as free in planning (m)", ge=0, le=0.1)
+
+    def for_family(self, family: str) -> SceneConfig:
+        """This scene with the obstacle placement rule ``family`` (the data of one scene family)."""
+        return dataclasses.replace(self, obstacle_placement=family)
 
 
 @dataclass(frozen=True)
@@ -147,7 +156,7 @@ class TrainConfig:
 @dataclass(frozen=True)
 class FMConfig:
     trunk: list = _f([512], "shared trunk widths")
-    head_hidden: int = _f(128, "hidden width of each output head", ge=1)
+    head_hidden: int = _f(128, "hidden width of each output head", ge=1, le=MAX_WIDTH)
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
     head_weights: dict = _f({}, "per-head loss weights (missing heads weigh 1)")
     cube_gate: bool = _f(True, "scale the cube heads' change by a learned gate: a resting cube is copied")
@@ -191,7 +200,7 @@ class PriorWeights:
 @dataclass(frozen=True)
 class TMConfig:
     n_timesteps: int = _f(50, "predicted states per trajectory (horizon T-1)", ge=2, le=500)
-    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1)
+    d_shared: int = _f(128, "shared layer width after the GRU stack", ge=1, le=MAX_WIDTH)
     w_init: float = _f(0.5, "weight of L_init", ge=0)
     w_goal: float = _f(3.0, "weight of L_goal", ge=0)
     w_ef: float = _f(5.0, "weight of the EE term inside L_init / L_goal", ge=0)
@@ -226,12 +235,15 @@ TM_PHASES: tuple[str, ...] = ("supervised", "priors", "rectify")
 @dataclass(frozen=True)
 class VariantConfig:
     n_gru: int = _f(2, "GRU layers", ge=1, le=8)
-    d_gru: int = _f(256, "GRU width", ge=1)
+    d_gru: int = _f(256, "GRU width", ge=1, le=MAX_WIDTH)
     supervised_epochs: int = _f(0, "phase 1: supervised epochs on D3", ge=0)
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
+    family: Literal[OBSTACLE_PLACEMENTS] = _f(
+        "midpoint", "scene family of its D3 and of its Table 2 episodes (one of `families`)"
+    )
     # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/joint_keeping.py)
     # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
     rectification: Literal["recursive", "one_step", "fm_track", "contact_track", "contact_kin"] = _f(
@@ -264,6 +276,9 @@ _DEFAULT_VARIANTS = {
     "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 20, "rectify_epochs": 60},
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
     "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0},
+    # The same regimes on the family whose box start and goal do not place (docs/EXPERIMENTS.md).
+    "TM5A": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80, "family": "anywhere"},
+    "TM6A": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0, "family": "anywhere"},
 }
 
 
@@ -297,6 +312,10 @@ class Params:
     im: IMConfig = _f(IMConfig(), "inverse model")
     tm: TMConfig = _f(TMConfig(), "trajectory model, shared by variants")
     variants: dict = _f(_DEFAULT_VARIANTS, "trajectory-model variants (name -> VariantConfig)")
+    families: tuple[Literal[OBSTACLE_PLACEMENTS], ...] = _f(
+        list(OBSTACLE_PLACEMENTS),
+        "scene families with their own D3, TM test and unscreened sets; every TM is tested on each",
+    )
     eval: EvalConfig = _f(EvalConfig(), "evaluation")
     tracking: TrackingConfig = _f(TrackingConfig(), "experiment tracking")
 
@@ -353,6 +372,11 @@ def _check_value(path: str, value: Any, tp: Any, meta: dict) -> Any:
         if not all(math.isfinite(v) for v in value):
             raise ConfigError(f"{path}: {value!r} holds a non-finite number")
         return tuple(float(v) if isinstance(v, float) else v for v in value)
+    if origin is tuple:  # tuple[X, ...]: a list of X
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        item = typing.get_args(tp)[0]
+        return tuple(_check_value(f"{path}[{k}]", v, item, {}) for k, v in enumerate(value))
     if tp is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{path}: expected a mapping, got {value!r}")
@@ -395,6 +419,14 @@ def _validate_params(p: Params) -> Params:
         variants[name] = v
     if not variants:
         raise ConfigError("variants: define at least one trajectory-model variant")
+    families = p.families
+    if not families or len(set(families)) != len(families) or set(families) - set(OBSTACLE_PLACEMENTS):
+        raise ConfigError(
+            f"families: distinct scene families of {list(OBSTACLE_PLACEMENTS)}, got {families!r}"
+        )
+    for name, v in variants.items():
+        if v.family not in families:
+            raise ConfigError(f"variants.{name}.family: {v.family!r} is not in families {families}")
     object.__setattr__(p, "variants", variants)
     for key, n in (("obstacle_size", 3), ("goal_radius", 2), ("start_ee_height", 2)):
         val = getattr(p.scene, key)
@@ -408,6 +440,8 @@ def _validate_params(p: Params) -> Params:
             raise ConfigError(
                 f"{key}: expected a non-empty list of positive integer widths, got {list(widths)}"
             )
+        if max(widths) > MAX_WIDTH:
+            raise ConfigError(f"{key}: width {max(widths)} is above the limit of {MAX_WIDTH}")
     from neuroplan.codec import STATE
 
     for name in p.fm.head_weights:
@@ -440,6 +474,19 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def read_yaml(path: Path) -> Any:
+    """A YAML file parsed strictly: UTF-8, no duplicate keys; every problem a one-line ConfigError."""
+    path = Path(path)
+    try:
+        return yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or type(exc).__name__})") from None
+
+
 def _missing_keys(cls: type, data: Any, path: str) -> list[str]:
     """Keys of ``cls`` (recursively) absent from ``data``. Free-form mappings (variants,
     head_weights) are not descended into: a hand-added variant may rely on the defaults."""
@@ -465,12 +512,7 @@ def load_params(path: str | Path = "params.yaml") -> Params:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: params file not found")
-    try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(path)
     if data is None:
         raise ConfigError(f"{path}: empty; write a full params file with `neuroplan profile default`")
     params = params_from_dict(data, source=path.stem)

@@ -18,17 +18,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
-from neuroplan.config import OBSTACLE_PLACEMENTS, Params, params_from_dict, params_hash
+from neuroplan.config import OBSTACLE_PLACEMENTS, Params, params_from_dict, params_hash, read_yaml
 from neuroplan.errors import ConfigError
 from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
 _SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test"}
+# A setting's name is its result's file name (<out>/<name>.json) and its MLflow variant tag.
+SETTING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
 
 @dataclass(frozen=True)
@@ -52,15 +53,21 @@ class AblationFile:
 
 def load_ablations(path: Path) -> AblationFile:
     """Parse and validate an ablations file; one-line ConfigError on any bad key or value."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: cannot read the ablations file ({exc.__class__.__name__})") from None
-    unknown = set(raw) - {"episodes", "settings"}
-    if unknown or not isinstance(raw.get("settings"), dict):
-        raise ConfigError(f"{path}: needs `settings:` (and optionally `episodes:`), got {sorted(raw)}")
+    raw = read_yaml(path) or {}
+    if (
+        not isinstance(raw, dict)
+        or set(raw) - {"episodes", "settings"}
+        or not isinstance(raw.get("settings"), dict)
+    ):
+        got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
+        raise ConfigError(f"{path}: needs `settings:` (and optionally `episodes:`), got {got}")
     settings = {}
     for name, body in raw["settings"].items():
+        if not SETTING_NAME.fullmatch(str(name)):
+            raise ConfigError(
+                f"{path}: settings.{name}: a setting name is a file name (letters, digits, _ . + -), "
+                "no path separators"
+            )
         if not isinstance(body, dict) or "variant" not in body or set(body) - _SETTING_KEYS:
             raise ConfigError(f"{path}: settings.{name}: keys are {sorted(_SETTING_KEYS)} (variant required)")
         limit = body.get("d3_limit")
@@ -119,7 +126,7 @@ def _data_key(p: Params) -> str:
 
 def with_family(p: Params, family: str) -> Params:
     """``p`` with the scene family (obstacle placement) ``family``."""
-    return dataclasses.replace(p, scene=dataclasses.replace(p.scene, obstacle_placement=family))
+    return dataclasses.replace(p, scene=p.scene.for_family(family))
 
 
 @dataclass(frozen=True)
@@ -142,11 +149,12 @@ class DataPlan:
 
 
 def data_sources(
-    base: dict, settings: list[AblationSetting], d3_default: Path, tm_test_default: Path, root: Path
+    base: dict, settings: list[AblationSetting], d3_root: Path, tm_test_root: Path, root: Path
 ) -> tuple[dict[str, SettingData], list[DataPlan]]:
-    """Each setting's data, and what to generate for it (nothing for the pipeline's own data key)."""
+    """Each setting's data, and what to generate for it: nothing where the pipeline's own data of a
+    family (``d3_root/<family>``, ``tm_test_root/<family>``) has the setting's data key."""
     pipeline = params_from_dict(base, "params")
-    home = _data_key(pipeline)
+    home = {_data_key(with_family(pipeline, f)): f for f in pipeline.families}
     need: dict[str, list] = {}  # key -> [params, d3 trajectories, test trajectories]
 
     def plan(q: Params, d3: int, test: int) -> Path:
@@ -159,13 +167,15 @@ def data_sources(
     for s in settings:
         p = setting_params(base, s)
         n = s.d3_limit or p.data.d3_trajectories
-        own = _data_key(p) == home and n <= pipeline.data.d3_trajectories
-        d3 = Path(d3_default) if own else plan(p, n, 0) / "d3"
+        own = home.get(_data_key(p)) if n <= pipeline.data.d3_trajectories else None
+        d3 = Path(d3_root) / own if own else plan(p, n, 0) / "d3"
         tests = {}
         for family in s.test or (p.scene.obstacle_placement,):
             q = with_family(pipeline, family)
-            n_test = q.data.tm_test_trajectories
-            tests[family] = Path(tm_test_default) if _data_key(q) == home else plan(q, 0, n_test) / "tm_test"
+            ours = home.get(_data_key(q))
+            tests[family] = (
+                Path(tm_test_root) / ours if ours else plan(q, 0, q.data.tm_test_trajectories) / "tm_test"
+            )
         out[s.name] = SettingData(d3, tests, p.scene.obstacle_placement)
     plans = [DataPlan(root / key, q, d3, test) for key, (q, d3, test) in need.items()]
     return out, plans

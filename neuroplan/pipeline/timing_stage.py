@@ -13,9 +13,10 @@ from neuroplan.codec import STATE
 from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
 from neuroplan.data.schema import read_theta_goal, read_trajectories
 from neuroplan.errors import ArtifactError
-from neuroplan.evaluation.hybrid import HybridPlanner, sphere_rrt_waypoints
 from neuroplan.evaluation.timing import model_dirs, row, time_calls, time_tm, timing_frame
-from neuroplan.sim.collision_check import SphereChecker
+from neuroplan.pipeline.context import StageContext
+from neuroplan.planner.checker import HybridPlanner, sphere_rrt_waypoints
+from neuroplan.tracking import timing_run_metrics
 
 
 def _hybrid_rows(
@@ -52,8 +53,10 @@ def timing_stage(
     planner_cfg: PlannerConfig,
     eval_cfg: EvalConfig,
     out_csv: Path,
+    ctx: StageContext,
 ):
-    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n)."""
+    """Write the timing table (CSV columns planner, kind, median_ms, p95_ms, max_ms, n); each
+    variant's median times also go to its MLflow run (the run that produced the timed checkpoint)."""
     from neuroplan.data.trajectories import expert_waypoints
     from neuroplan.models.tm_inference import load_tm
     from neuroplan.planning import interpolate
@@ -79,7 +82,7 @@ def timing_stage(
             expert_waypoints(scene, setups[i], planner_cfg, eval_cfg.seed + i)
 
         rows.append(row("rrt_connect", "single", time_calls(rrt, n)))
-        checker = SphereChecker(scene_cfg, scene_cfg.clearance)
+        checker = HybridPlanner(scene_cfg, planner_cfg, eval_cfg.hybrid_budget)
         spheres = time_calls(
             lambda i: sphere_rrt_waypoints(checker, scene, setups[i], planner_cfg, eval_cfg.seed + i), n
         )
@@ -96,4 +99,7 @@ def timing_stage(
     )
     frame = timing_frame(rows)
     atomic_write(Path(out_csv), lambda tmp: frame.to_csv(tmp, index=False, float_format="%.4g"))
+    for name, path in models.items():
+        with ctx.model_run("timing", name, path, detail=False) as (run, _):
+            run.log_metrics(timing_run_metrics(frame, name))
     return frame

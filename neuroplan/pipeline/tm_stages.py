@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from neuroplan.artifacts import write_meta
-from neuroplan.config import TM_PHASES, TMConfig, VariantConfig, to_dict
+from neuroplan.config import TM_PHASES, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
 from neuroplan.names import CHECKPOINT
@@ -28,6 +28,7 @@ def train_tm_stage(
     name: str,
     tm_cfg: TMConfig,
     variant: VariantConfig,
+    scene: SceneConfig,
     d3_path: Path,
     tm_test_path: Path,
     init_dir: Path | None,
@@ -57,16 +58,17 @@ def train_tm_stage(
         fm = load_checkpoint(Path(fm_dir) / CHECKPOINT, "fm")
         im = load_checkpoint(Path(im_dir) / CHECKPOINT, "im")
     init = Path(init_dir) / CHECKPOINT if init_dir is not None else None
-    with ctx.run(TM_TRAIN_STAGE, variant=name) as run:
-        run.set_tags({"phase": phase})
+    with ctx.phase_run(TM_TRAIN_STAGE, name, phase, init) as run:
         run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant)})
         history = History(run)
         eval_fn = tm_eval_fn(tm_test, tm_cfg.eval_queries, tm_cfg.eval_every, epochs)
         summary = train_tm_phase(
             phase, init, d3, fm, im, tm_cfg, variant, epochs, eval_fn, history, out_dir / CHECKPOINT,
-            step_offset=offset, progress=ctx.show_progress, device=ctx.device,
+            step_offset=offset, progress=ctx.show_progress, device=ctx.device, scene=scene,
+            run_hash=ctx.params_hash,
         )  # fmt: skip
         history.write(history_path)
+        run.record_model(out_dir / CHECKPOINT)
         final = {k: v for k, v in summary.items() if isinstance(v, (int, float))}
         run.log_metrics({f"final/{k}": float(v) for k, v in final.items()})
         run.log_metrics({f"final/{k}": float(v) for k, v in summary.get("eval", {}).items()})

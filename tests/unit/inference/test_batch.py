@@ -10,6 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from procs import on_full_disk
 from typer.testing import CliRunner
 
 from neuroplan.artifacts import write_meta
@@ -18,7 +19,7 @@ from neuroplan.codec import STATE
 from neuroplan.config import Params, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import trajectories_table, write_part
 from neuroplan.errors import ArtifactError, NeuroplanError
-from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries, query_states
+from neuroplan.inference.batch import PLAN_SCHEMA, plan_metadata, plan_queries
 from neuroplan.inference.queries import (
     QUERY_SCHEMA,
     make_queries_from_dataset,
@@ -27,6 +28,7 @@ from neuroplan.inference.queries import (
     write_queries,
 )
 from neuroplan.models.tm_inference import save_tm
+from neuroplan.planner import query_states
 from neuroplan.sim import Scene, sample_setup
 from neuroplan.training.tm import new_tm
 
@@ -59,7 +61,11 @@ def rows(setups: list) -> list[dict]:
 @pytest.fixture(scope="module")
 def model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("tm") / "model.pt"
-    save_tm(path, new_tm(TMConfig(n_timesteps=N_TIMESTEPS, d_shared=8), VariantConfig(n_gru=1, d_gru=8)))
+    save_tm(
+        path,
+        new_tm(TMConfig(n_timesteps=N_TIMESTEPS, d_shared=8), VariantConfig(n_gru=1, d_gru=8)),
+        scene=SceneConfig(),
+    )
     return path
 
 
@@ -108,7 +114,8 @@ def test_plan_queries(model_path: Path, query_path: Path, rows: list[dict], tmp_
 
 def test_query_states(scene: Scene, query_path: Path, setups: list) -> None:
     batch = read_queries(query_path, scene.lower, scene.upper)
-    s0, sT, theta_goal = query_states(scene, batch)
+    cols = (batch.theta_start, batch.goal_xyz, batch.goal_quat, batch.obstacle_xyz, batch.obstacle_quat)
+    s0, sT, theta_goal = query_states(scene, *cols, batch.theta_goal, batch.where)
     for i, setup in enumerate(setups):
         scene.load_setup(setup)
         np.testing.assert_allclose(s0[i], scene.state(), atol=1e-9)
@@ -223,8 +230,8 @@ BAD_CASES = {
         lambda rows, p: write_queries(p, _mutate(rows, 0, theta_goal=np.zeros(7))),
         "magnet_radius",
     ),
-    "not_parquet": (lambda rows, p: _write_text(p, "query_id,theta_start\n1,2\n"), "not a readable Parquet"),
-    "missing_file": (lambda rows, p: p, "not found"),
+    "not_parquet": (lambda _rows, p: _write_text(p, "query_id,theta_start\n1,2\n"), "not a readable Parquet"),
+    "missing_file": (lambda _rows, p: p, "not found"),
 }
 
 
@@ -300,3 +307,32 @@ def test_queries_from_dataset_and_show(scene: Scene, setups: list, model_path: P
     )
     assert result.exit_code == 0, result.output
     assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def show_args(scene: Scene, setups: list, model_path: Path, tmp_path_factory: pytest.TempPathFactory) -> list:
+    """``neuroplan show`` arguments, less ``--out``: a tiny dataset and a full params file."""
+    root = tmp_path_factory.mktemp("show")
+    dataset = _tiny_dataset(scene, setups, root / "tm_test")
+    params = root / "params.yaml"
+    params.write_text(yaml.safe_dump(to_dict(Params()), sort_keys=False))
+    return [
+        "show",
+        "--model",
+        str(model_path),
+        "--dataset",
+        str(dataset),
+        "--n",
+        "2",
+        "--params",
+        str(params),
+    ]
+
+
+def test_show_on_a_full_disk_is_one_line(show_args: list, tmp_path: Path, neuroplan_exe: str) -> None:
+    full = tmp_path / "full"
+    out, left = on_full_disk(full, [neuroplan_exe, *show_args, "--out", str(full / "x.png")], timeout=300)
+    errors = [ln for ln in out.stderr.splitlines() if ln.strip() and not ln.startswith("pybullet build")]
+    assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr[-3000:]
+    assert len(errors) == 1 and "No space left on device" in errors[0] and "x.png" in errors[0], errors
+    assert left == []

@@ -49,6 +49,32 @@ def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str
         load_ablations(_write(tmp_path, data))
 
 
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("settings:\n  a: {variant: TM5}\n  a: {variant: TM1}\n", "duplicate key 'a' \\(line 3\\)"),
+        ("settings:\n  ../up: {variant: TM5}\n", "no path separators"),
+        ("settings:\n  a/b: {variant: TM5}\n", "no path separators"),
+        ("settings:\n  .hidden: {variant: TM5}\n", "no path separators"),
+        ("- a\n- b\n", "needs `settings:`.*got list"),
+    ],
+)
+def test_duplicate_and_path_like_names_are_one_line_errors(tmp_path: Path, text: str, match: str) -> None:
+    """A duplicate name ran only the last setting; ``../x`` wrote outside ``--out``."""
+    path = tmp_path / "ablations.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match) as exc:
+        load_ablations(path)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_non_utf8_ablations_file_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "ablations.yaml"
+    path.write_bytes("settings:\n  caf\u00e9: {variant: TM5}\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_ablations(path)
+
+
 def test_bad_override_names_the_setting(base: dict) -> None:
     with pytest.raises(ConfigError, match=r"planner\.margn"):
         setting_params(base, AblationSetting("x", "TM5", {"planner": {"margn": 0.1}}))
@@ -73,22 +99,27 @@ def test_settings_share_data_unless_it_differs(base: dict, tmp_path: Path) -> No
     ]
     src, plans = data_sources(base, settings, tmp_path / "d3", tmp_path / "test", tmp_path / "abl")
     for name in ("same", "small", "tm_only", "margin"):
-        assert src[name].tests == {"midpoint": tmp_path / "test"}, name  # the pipeline's own test set
+        assert src[name].tests == {"midpoint": tmp_path / "test/midpoint"}, name  # the pipeline's own
     for name in ("same", "small", "tm_only"):
-        assert src[name].d3 == tmp_path / "d3", name  # the pipeline's own D3
+        assert src[name].d3 == tmp_path / "d3/midpoint", name  # the pipeline's own D3
     assert src["big"].d3 == src["bigger"].d3 != src["margin"].d3
-    assert src["cross"].tests["midpoint"] == tmp_path / "test"
-    # A family's test set depends on the family only: a setting's own planner does not change it.
-    assert (
-        src["cross"].tests["anywhere"] == src["far"].tests["anywhere"] == src["far_margin"].tests["anywhere"]
-    )
+    # Every family of the params has its pipeline data; a family's test set depends on the family only.
+    both = {"midpoint": tmp_path / "test/midpoint", "anywhere": tmp_path / "test/anywhere"}
+    assert src["cross"].tests == both
+    assert src["far"].tests == src["far_margin"].tests == {"anywhere": tmp_path / "test/anywhere"}
     assert (src["far"].train_family, src["same"].train_family) == ("anywhere", "midpoint")
     sizes = {p.folder: (p.d3, p.tm_test) for p in plans}
     assert sizes[src["big"].d3.parent] == (4 * n_pipeline, 0)  # one folder, sized for both
     assert sizes[src["margin"].d3.parent] == (n_pipeline, 0)
-    assert sizes[src["far"].d3.parent] == (2 * n_pipeline, n_test)  # its D3 and the family's test set
+    assert sizes[src["far"].d3.parent] == (2 * n_pipeline, 0)  # more than the pipeline's anywhere D3
     assert src["far_margin"].d3.parent != src["far"].d3.parent
     assert len(plans) == 4
+    # Without the family in the params' families, its test set is generated once for all settings.
+    lone = {**base, "families": ["midpoint"], "variants": {"TM5": base["variants"]["TM5"]}}
+    src, plans = data_sources(lone, settings[-3:], tmp_path / "d3", tmp_path / "test", tmp_path / "abl")
+    assert src["cross"].tests["anywhere"] == src["far"].tests["anywhere"] != tmp_path / "test/anywhere"
+    assert src["far"].tests["anywhere"].name == "tm_test"
+    assert {p.tm_test for p in plans} == {0, n_test}
 
 
 def test_table_and_learning_curve(tmp_path: Path) -> None:
