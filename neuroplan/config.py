@@ -26,10 +26,19 @@ MAX_WIDTH = 16384
 
 
 def _f(
-    default: Any, help: str, ge: float | None = None, le: float | None = None, gt: float | None = None
+    default: Any,
+    help: str,
+    ge: float | None = None,
+    le: float | None = None,
+    gt: float | None = None,
+    omit_default: bool = False,
 ) -> Any:
-    """A field with a help text and an optional numeric range."""
-    meta = {"help": help, "ge": ge, "le": le, "gt": gt}
+    """A field with a help text and an optional numeric range.
+
+    ``omit_default``: :func:`to_dict` leaves the field out while it holds its default, so a field
+    added later does not change the hash (and the outputs) of configs that do not use it.
+    """
+    meta = {"help": help, "ge": ge, "le": le, "gt": gt, "omit_default": omit_default}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: json.loads(json.dumps(default)), metadata=meta)
     if dataclasses.is_dataclass(default):
@@ -158,6 +167,18 @@ class FMConfig:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """The contact head (neuroplan/models/contact.py): p(the commanded next configuration comes
+    within ``margin`` of the box), labelled by PyBullet's distance."""
+
+    hidden: list = _f([32, 32], "hidden widths of the per-sphere MLP")
+    activation: Literal["tanh", "relu", "gelu"] = _f("relu", "hidden activation")
+    margin: float = _f(0.005, "contact: robot-box distance at most this (m)", ge=0, le=0.05)
+    per_query: int = _f(40, "labelled configurations per D3 query (lines and bent paths)", ge=1)
+    train: TrainConfig = _f(TrainConfig(lr=3e-3, epochs=30, patience=5, batch_size=512), "optimisation")
+
+
+@dataclass(frozen=True)
 class IMConfig:
     hidden: list = _f([512, 512, 512], "hidden widths")
     activation: Literal["tanh", "relu", "gelu"] = _f("tanh", "hidden activation")
@@ -222,6 +243,23 @@ class VariantConfig:
     w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
     family: Literal[OBSTACLE_PLACEMENTS] = _f(
         "midpoint", "scene family of its D3 and of its Table 2 episodes (one of `families`)"
+    )
+    # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/joint_keeping.py)
+    # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
+    rectification: Literal["recursive", "one_step", "fm_track", "contact_track", "contact_kin"] = _f(
+        "recursive",
+        "rectified target: the paper's FM/IM recursion, or a joint-keeping one",
+        omit_default=True,
+    )
+    track_repeats: int = _f(
+        0,
+        "FM steps per waypoint at most in fm_track/contact_track training (0 = eval.max_repeats)",
+        ge=0,
+        le=100,
+        omit_default=True,
+    )
+    collision_head: Literal["fm", "contact"] = _f(
+        "fm", "whose p(collision) w_col weighs: the FM's head or the contact head", omit_default=True
     )
 
     def phase_epochs(self, phase: str) -> int:
@@ -491,7 +529,11 @@ def to_dict(obj: Any) -> Any:
     """Plain-YAML view of a config object (tuples become lists, mapping keys strings), so that
     comparisons and hashes are stable; checkpoints and MLflow use it too."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        return {
+            f.name: to_dict(getattr(obj, f.name))
+            for f in dataclasses.fields(obj)
+            if not (f.metadata.get("omit_default") and getattr(obj, f.name) == f.default)
+        }
     if isinstance(obj, typing.Mapping):
         return {str(k): to_dict(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -574,6 +616,7 @@ def profile_params(profiles_dir: str | Path, name: str, user_variants: str | Pat
 
 __all__ = [
     "USER_VARIANTS",
+    "ContactConfig",
     "DataConfig",
     "EvalConfig",
     "FMConfig",
