@@ -136,7 +136,7 @@ def test_table_and_learning_curve(tmp_path: Path) -> None:
                 episodes=200, c=20.0, c_se=2.8, m=70.0, m_se=3.2)]
     )  # fmt: skip
     r = render_ablations(frame)
-    assert "| n4000 | TM5 | -- | 4,000 | 200 | 30.0 ± 3.0 | 70.0 ± 3.0 |" in r.markdown
+    assert "| n4000 | TM5 | -- | 4,000 | 1 | 200 | 30.0 ± 3.0 | 70.0 ± 3.0 |" in r.markdown  # one seed
     assert r.latex.count("\\\\") == 4 and "tm6" in r.csv
     png = plot_learning_curves(frame, tmp_path / "lc.png")
     assert png is not None and png.read_bytes()[:4] == b"\x89PNG"
