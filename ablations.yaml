@@ -201,24 +201,28 @@ settings:
   any_s_quat:
     variant: TM5
     params: {scene: {obstacle_placement: anywhere}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    d3_limit: 600
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: box anywhere (TM5 1x64)
   any_s_line:
     variant: TM5
     params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    d3_limit: 600
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: box anywhere (TM5 1x64)
   mid_s_quat:
     variant: TM5
     params: {variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    d3_limit: 600
     seeds: [0]
     test: [midpoint, anywhere]
     group: box anywhere (TM5 1x64)
   mid_s_line:
     variant: TM5
     params: {tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64}}}
+    d3_limit: 600
     seeds: [0]
     test: [midpoint, anywhere]
     group: box anywhere (TM5 1x64)
@@ -256,3 +260,18 @@ settings:
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)
+  # Is the small TM under-trained, or too small? 4x the gradient steps; TM5's own 2x256 width.
+  any_s_line_e320:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}, variants: {TM5: {n_gru: 1, d_gru: 64, supervised_epochs: 320}}}
+    d3_limit: 600
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
+  any_l_line:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
+    d3_limit: 600
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
