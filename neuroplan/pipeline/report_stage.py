@@ -35,10 +35,11 @@ def table2_frame(eval_dir: Path, family_of: dict[str, str], paper_family: str) -
     (the variants of ``family_of``, each on its training family), the baselines'
     ``eval/baselines/<family>.json`` and ``eval/unscreened.json`` (every planner, on the paper's family)."""
     rows = []
+    # Row order as Table 2 has always listed them: the TMs, the baselines, the unscreened set.
     files = [(p, family_of[p.stem]) for p in _variant_evals(eval_dir, family_of)]
+    files += [(p, p.stem) for p in sorted((Path(eval_dir) / "baselines").glob("*.json"))]
     unscreened = Path(eval_dir) / UNSCREENED_EVAL
     files += [(unscreened, paper_family)] if unscreened.is_file() else []
-    files += [(p, p.stem) for p in sorted((Path(eval_dir) / "baselines").glob("*.json"))]
     for path, family in files:
         data = _load_json(path)
         models = {path.stem: data} if "sim" in data else data  # baselines hold several planners
