@@ -139,7 +139,7 @@ def test_the_stage_is_wired_into_the_pipeline(project_root: Path) -> None:
     import yaml
 
     stage = yaml.safe_load((project_root / "dvc.yaml").read_text())["stages"]["diagnose_fm"]
-    assert "${paths.tm_test}" in stage["deps"] and "${paths.fm}" in stage["deps"]
+    assert "${paths.tm_test}/${paths.paper_family}" in stage["deps"] and "${paths.fm}" in stage["deps"]
     assert "${paths.metrics}/fm_signal.json" in stage["metrics"][0]
 
 

@@ -79,7 +79,9 @@ def test_excluded_modules_are_neither_listed_nor_followed(tmp_path: Path) -> Non
         "stage.py": "import neuroplan.tracking\nfrom neuroplan.executor import X\n",
     })  # fmt: skip
     files = {p.as_posix() for p in code_closure(tmp_path, tmp_path / "stage.py")}
-    assert files == {"stage.py", "neuroplan/__init__.py"}
+    # The root package is not followed either: neuroplan/__init__.py only re-exports the Planner
+    # lazily (docs/DECISIONS.md, "import neuroplan stays light").
+    assert files == {"stage.py"}
 
 
 def test_excluded_modules_bring_nothing_a_stage_does_not_already_depend_on() -> None:

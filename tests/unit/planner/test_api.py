@@ -171,10 +171,15 @@ def test_checkpoints_carry_their_scene(tmp_path: Path) -> None:
 def test_a_checkpoint_without_a_scene_needs_one(tmp_path: Path, model: Path) -> None:
     import torch
 
+    from neuroplan.models.checkpoint import content_sha256
     from neuroplan.models.tm_inference import SCENE_KEY
 
     payload = torch.load(model, weights_only=True)
     del payload["extra"][SCENE_KEY]
+    # A sound checkpoint (its checksum rewritten) that lacks only the scene.
+    payload["sha256"] = content_sha256(
+        payload["kind"], payload["model_cfg"], payload["extra"], payload["state_dict"]
+    )
     torch.save(payload, tmp_path / "legacy.pt")
     with pytest.raises(ArtifactError, match="does not record the scene it was trained in"):
         neuroplan.Planner.load(tmp_path / "legacy.pt", warm_up=False)
