@@ -88,7 +88,7 @@ def test_unused_param_change_does_not_rerun_transitions(tiny_project: TinyProjec
         stale = set(json.loads(out.stdout))
     finally:
         (p.dir / "params.yaml").write_bytes(original)
-    assert "trajectories" in stale
+    assert {"trajectories@midpoint", "trajectories@anywhere"} <= stale
     assert not stale & {"transitions", "train_fm", "train_im", "evaluate_fm_im"}, sorted(stale)
     _assert_clean(p)
     _report("d3_size_change", stale=len(stale), transitions_stale=False)

@@ -20,14 +20,15 @@ from dvc_project import BIN, Followups, Repro
 VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6", "TM5A")
 FAMILIES = ("midpoint", "anywhere")
 ANYWHERE = {"scene": {"obstacle_placement": "anywhere"}}
+PAPER_VARIANTS = tuple(v for v in VARIANTS if v != "TM5A")  # Table 2 of the paper's family
 DATA_STAGES = (
     "transitions",
-    "trajectories",
+    *(f"trajectories@{f}" for f in FAMILIES),
     "train_fm",
     "train_im",
     "evaluate_fm_im",
     "diagnose_fm",
-    "evaluate_baselines",
+    *(f"evaluate_baselines@{f}" for f in FAMILIES),
 )
 
 pytestmark = pytest.mark.slow
@@ -56,7 +57,7 @@ def test_first_repro_runs_every_stage(project: Followups) -> None:
         *DATA_STAGES,
         "timing",
         "report",
-        "unscreened",
+        *(f"unscreened@{f}" for f in FAMILIES),
         "evaluate_unscreened",
         *(
             f"{s}@{v}"
@@ -168,8 +169,8 @@ def test_table2_has_every_paper_row(project: Followups) -> None:
     assert {(f"{v}+hybrid", "cfg") for v in VARIANTS} | {("rrt_connect", "cfg"), ("TM1", "cfg")} <= unscreened
     for setup, rows in sections.items():
         cells = {(r[0], r[1].lower().rstrip(".")): r[2:] for r in rows[1:]}  # rows[0] is the header
-        assert all((f"{v}+hybrid", mode) in cells for v in VARIANTS for mode in ("cfg", "ee+ik"))
-        for model in (*VARIANTS, "rrt_connect", "interpolation"):
+        assert all((f"{v}+hybrid", mode) in cells for v in PAPER_VARIANTS for mode in ("cfg", "ee+ik"))
+        for model in (*PAPER_VARIANTS, "rrt_connect", "interpolation"):
             for mode in ("cfg", "ee+ik"):
                 assert (model, mode) in cells, (setup, model, mode, sorted(cells))
                 values = cells[(model, mode)]
@@ -177,6 +178,14 @@ def test_table2_has_every_paper_row(project: Followups) -> None:
                 assert all(re.match(r"-?\d", v) for v in values), (setup, model, mode, values)
         # our value beside the paper's for the paper's own rows
         assert "(paper " in " ".join(cells[("TM5", "cfg")])
+    # The anywhere family's Table 2: its own variant and its baselines, no paper column.
+    other = (project.dir / "reports/tables/table2_anywhere.md").read_text()
+    assert (
+        "| TM5A |" in other
+        and "| rrt_connect |" in other
+        and "(paper " not in other
+        and "| TM1 |" not in other
+    )
 
 
 def test_table1_has_three_categories(project: Followups) -> None:

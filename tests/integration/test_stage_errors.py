@@ -95,7 +95,7 @@ def test_an_error_inside_a_shard_task_is_one_line_on_every_executor(tmp_path: Pa
         subprocess.run([sys.executable, "-c", warm], capture_output=True, timeout=120, check=True)
     out = subprocess.run(
         [sys.executable, str(ROOT / "stages" / "trajectories.py"), "--params", str(params),
-         "--d3", str(tmp_path / "d3"), "--tm-test", str(tmp_path / "tm_test"),
+         "--family", "midpoint", "--d3", str(tmp_path / "d3"), "--tm-test", str(tmp_path / "tm_test"),
          "--metrics", str(tmp_path / "m.json")],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
