@@ -598,6 +598,7 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
+        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -680,6 +681,7 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
+        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -752,6 +754,7 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
+        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -868,6 +871,7 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
+      - neuroplan/planner/fast_path.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py
@@ -938,6 +942,7 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
+      - neuroplan/planner/fast_path.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py

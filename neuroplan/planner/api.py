@@ -30,7 +30,8 @@ from neuroplan.names import CHECKPOINT
 
 if TYPE_CHECKING:
     from neuroplan.models.tm import TrajectoryModel
-    from neuroplan.sim import Scene
+    from neuroplan.planning.hybrid import HybridResult
+    from neuroplan.sim import Scene, Setup
 
 UNVERIFIED = "unverified"  # the status of a plan that was not verified (the TM's raw prediction)
 Where = Callable[[int], str]  # query index -> its name in an error message
@@ -280,16 +281,34 @@ class Planner:
                 for i in range(n)
             ]
         ends = (start, goal_xyz, goal_quat, obs_xyz, obs_quat, goal)
-        return [self._verified(pred[i, :, th], [e[i] for e in ends], seed + i, share) for i in range(n)]
+        setups = [_setup(*(e[i] for e in ends)) for i in range(n)]
+        return self._verified(setups, pred[:, :, th], seed, share)
 
-    def _verified(self, proposal: np.ndarray, query: list[np.ndarray], seed: int, share: float) -> Plan:
-        """One query through the hybrid planner: ``proposal`` (T-1, 7), ``query`` its six rows."""
-        from neuroplan.sim import Setup
+    def _verified(self, setups: list[Setup], proposals: np.ndarray, seed: int, share: float) -> list[Plan]:
+        """N queries through the hybrid planner: ``proposals`` (N, T-1, 7). All proposals are checked
+        in one pass first (:mod:`neuroplan.planner.fast_path`); each that does not pass is then
+        solved on its own (repair, RRT-Connect, smoothing), with the same verdicts and seeds as
+        :meth:`HybridPlanner.solve` gives it alone."""
+        from neuroplan.planner.checker import with_time
+        from neuroplan.planner.fast_path import passing_proposals, polyline
+        from neuroplan.planning.hybrid import STEPS, HybridResult
 
-        start, goal_xyz, goal_quat, o_xyz, o_q, goal = query
-        has_obs = not np.isnan(o_xyz[0])
-        setup = Setup(start, goal_xyz, goal_quat, o_xyz if has_obs else None, o_q if has_obs else None, goal)
-        res = self.hybrid.solve(self.scene, setup, proposal, seed, fast=True)
+        t = time.perf_counter()
+        passed, checked = passing_proposals(self.hybrid, self.scene, setups, proposals)
+        check = (time.perf_counter() - t) / max(len(setups), 1)  # the batch check's share per query
+        plans = []
+        for i, setup in enumerate(setups):
+            if passed[i]:
+                times = {**dict.fromkeys(STEPS, 0.0), "check": check, "total": check}
+                res = HybridResult(polyline(setup, proposals[i]), None, "ok_proposal", "proposal", times)
+            else:  # a query the batch already failed skips solve's own fast check
+                res = self.hybrid.solve(self.scene, setup, proposals[i], seed + i, fast=not checked[i])
+                res = with_time(res, "check", check)
+            plans.append(self._plan_of(res, setup.theta_goal, share))
+        return plans
+
+    def _plan_of(self, res: HybridResult, goal: np.ndarray, share: float) -> Plan:
+        """The :class:`Plan` of one hybrid result (``share``: this query's FK/IK and TM seconds)."""
         times = {"tm": share, **res.times, "total": share + res.times["total"]}
         if not res.ok:
             return Plan(res.status, None, None, None, None, goal, times)
@@ -307,6 +326,16 @@ class Planner:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _setup(*query: np.ndarray) -> Setup:
+    """One query's rows (start, goal_xyz, goal_quat, box xyz, box quat, theta_goal) as a
+    :class:`~neuroplan.sim.Setup` (a NaN box row: no obstacle)."""
+    from neuroplan.sim import Setup
+
+    start, goal_xyz, goal_quat, o_xyz, o_q, goal = query
+    has_obs = not np.isnan(o_xyz[0])
+    return Setup(start, goal_xyz, goal_quat, o_xyz if has_obs else None, o_q if has_obs else None, goal)
 
 
 def _default_where(i: int) -> str:

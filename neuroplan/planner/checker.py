@@ -35,6 +35,7 @@ import numpy as np
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.planner.fast_path import polyline
 from neuroplan.planner.self_check import SelfContact
 from neuroplan.planning.hybrid import CHECK_STEP, STEPS, HybridResult, HybridStatus, SolvedBy, plan_hybrid
 from neuroplan.planning.rrt import plan_rrt_connect
@@ -105,7 +106,7 @@ class HybridPlanner:
         search, full = self.checks(scene, setup)
         proposal = np.clip(np.asarray(proposal, dtype=np.float64).reshape(-1, 7), THETA_LOWER, THETA_UPPER)
         if fast and np.all(np.isfinite(proposal)):
-            nodes = np.vstack([setup.theta0, proposal, setup.theta_goal])
+            nodes = polyline(setup, proposal)
             dense = densify(nodes, CHECK_STEP)
             # Self contact only once the cheaper checks passed every row (else plan_hybrid repairs).
             if np.all(search(dense)) and not self.self_contact.contact(scene, dense).any():
@@ -116,10 +117,10 @@ class HybridPlanner:
         if res.ok:
             t = time.perf_counter()
             touches = bool(self.self_contact.contact(scene, res.dense).any())
-            res = _add(res, "verify", time.perf_counter() - t)
+            res = with_time(res, "verify", time.perf_counter() - t)
             if touches:  # rare: plan again, self contact checked throughout
                 res = self._hybrid(setup, proposal, full, seed, t0)
-        return _add(res, "check", time.perf_counter() - t0 - res.times["total"])
+        return with_time(res, "check", time.perf_counter() - t0 - res.times["total"])
 
     def _hybrid(
         self, setup: Setup, proposal: np.ndarray, valid: ValidityBatch, seed: int, t0: float
@@ -174,7 +175,7 @@ def _box_validity(checker: SphereChecker, scene: Scene, setup: Setup) -> Validit
     return is_valid_batch
 
 
-def _add(res: HybridResult, step: str, seconds: float) -> HybridResult:
+def with_time(res: HybridResult, step: str, seconds: float) -> HybridResult:
     """``res`` with ``seconds`` more in ``step`` and in the total."""
     times = {**res.times, step: res.times.get(step, 0.0) + seconds, "total": res.times["total"] + seconds}
     return dataclasses.replace(res, times=times)
@@ -256,4 +257,5 @@ __all__ = [
     "HybridPlanner",
     "setup_validity",
     "sphere_rrt_waypoints",
+    "with_time",
 ]

@@ -99,12 +99,39 @@ class SelfContact:
         if len(thetas) <= SMALL_BATCH:  # the scene's compiled per-row certificate is faster here
             return np.array([_scene_says(scene, q) for q in thetas], dtype=bool)
         sure = self.balls_apart(thetas)
-        for i in np.flatnonzero(sure):
-            sure[i] = self.wrist.clear(thetas[i])
+        sure[sure] = _wrist_clear(self.wrist, thetas[sure])
         out = np.zeros(len(thetas), dtype=bool)
         for i in np.flatnonzero(~sure):
             out[i] = _scene_says(scene, thetas[i])
         return out
+
+
+def _wrist_clear(wrist, thetas: np.ndarray) -> np.ndarray:
+    """(N,) :meth:`WristCertificate.clear` of each row of ``thetas`` (N, 7), by one vectorised look-up
+    of its grid cells; a cell not yet measured is measured once, through ``clear`` itself. Reading the
+    grid directly is private for the reason :func:`_scene_says` gives (a public batch method would
+    change sim/wrist.py, which the data stages import)."""
+    from neuroplan.sim.wrist import CELLS_A, CELLS_B, UNMEASURED
+
+    (lo5, lo6), (hi5, hi6), (w5, w6) = wrist._grid
+    q5, q6 = thetas[:, 5], thetas[:, 6]
+    inside = (lo5 <= q5) & (q5 <= hi5) & (lo6 <= q6) & (q6 <= hi6)
+    # astype truncates toward zero, as clear's int() does; rows outside the limits are masked.
+    i = np.clip(((q5 - lo5) / w5).astype(np.int64), 0, CELLS_A[0] - 1)
+    j = np.clip(((q6 - lo6) / w6).astype(np.int64), 0, CELLS_A[1] - 1)
+    k = np.clip(((q6 - lo6) / wrist._width_b).astype(np.int64), 0, CELLS_B - 1)
+
+    def unmeasured() -> np.ndarray:
+        b = wrist._b[k]
+        return inside & ((b == UNMEASURED) | ((b == 1) & (wrist._a[i, j] == UNMEASURED)))
+
+    todo = unmeasured()
+    if todo.any():
+        cells = np.stack([i, j, k], axis=1)[todo]
+        _, first = np.unique(cells, axis=0, return_index=True)
+        for r in np.flatnonzero(todo)[first]:
+            wrist.clear(thetas[r])
+    return inside & (wrist._b[k] == 1) & (wrist._a[i, j] == 1)
 
 
 def _scene_says(scene: Scene, theta: np.ndarray) -> bool:
