@@ -21,6 +21,7 @@ PARALLEL = 2  # scripts at once: two cores, each script mostly one
 LAST_ROW = {
     "collision_check": r"^\| \d\.\d{3} \| [\d,]+ / [\d,]+ \| \d+ \| [\d.]+% \| [\d,]+ \|$",
     "compare_runs": r"^│ \S+ +│ (cfg|ee_ik) +│ \w+ +│ +\d+ │ .* +0 │\s*$",  # a run against itself: z = 0
+    "doc": r"^\| Planner\.plan \(batched, verify\), per query \| [\d.]+ \| \| \| 2 \|$",  # a record
     "datagen": r"^local, 1 worker\(s\): d3 \+ tm_test: [\d.]+ min on \d+ cores -> (within|OVER) the",
     "datagen_profile": r"^rate: [\d,]+ transitions/s unprofiled, [\d,]+ under cProfile$",
     "expert_spread": r"^\| 1 \| 60 \| [01] \| ",
