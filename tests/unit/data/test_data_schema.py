@@ -10,6 +10,7 @@ import pyarrow as pa
 import pytest
 
 from neuroplan.codec import ACTION_DIM, STATE_DIM
+from neuroplan.data import schema
 from neuroplan.data.schema import (
     TRAJECTORY_SCHEMA,
     TRANSITION_SCHEMA,
@@ -92,3 +93,17 @@ def test_building_and_writing_a_shard_leaves_pandas_unimported(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_shards_are_parsed_from_memory_arrow_owns(tmp_path, monkeypatch):
+    """Regression (issue 25): ``neuroplan show --dataset`` now and then aborted at exit with rc 134
+    ("terminate called without an active exception") when a table parsed from the Python bytes of a
+    shard outlived them into interpreter teardown. The abort is intermittent, so this holds the
+    mechanism: every shard reaches Parquet as a buffer Arrow allocated, never as (a view of) bytes."""
+    table = transitions_table(_transition_columns(np.random.default_rng(0), 16))
+    path = write_part(tmp_path / "part-00000.parquet", table, {})
+    sources, real = [], schema.pa.BufferReader
+    monkeypatch.setattr(schema.pa, "BufferReader", lambda src: sources.append(src) or real(src))
+    read, _ = schema._read(path, TRANSITION_SCHEMA)
+    assert read.equals(table)
+    assert sources and all(isinstance(s, pa.Buffer) and s.is_mutable for s in sources)
