@@ -271,12 +271,13 @@ def _table2_header() -> tuple[list[str], str]:
 def _table2_setup(
     setup: str, rows: list[tuple[str, str]], ours: dict, paper: dict | None
 ) -> tuple[str, str, list]:
-    """One setup's sub-table: (markdown, latex, long rows of ours/paper values); the unscreened set
-    has no paper value and only the (model, mode) rows that ran on it; ``paper`` None: no paper
-    column at all (a scene family the paper did not evaluate)."""
-    if setup == UNSCREENED:
-        ran = {(k[0], k[1]) for k in ours if k[2] == UNSCREENED}
-        rows = [r for r in rows if r in ran]
+    """One setup's sub-table: (markdown, latex, long rows of ours/paper values). A (model, mode)
+    row appears where it ran on ``setup`` or the paper has it (the unscreened set has no paper
+    value), so a variant evaluated only on another family leaves no empty row; ``paper`` None: no
+    paper column at all (a scene family the paper did not evaluate)."""
+    ran = {(k[0], k[1]) for k in ours if k[2] == setup}
+    with_paper = paper is not None and setup != UNSCREENED
+    rows = [r for r in rows if r in ran or (with_paper and r[0] in MODELS)]
     header, tex_head = _table2_header()
     md_rows, tex_rows, long_rows = [], [], []
     prev_model = None

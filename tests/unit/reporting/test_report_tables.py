@@ -9,7 +9,15 @@ import pandas as pd
 import pytest
 
 from neuroplan.errors import ArtifactError
-from neuroplan.reporting.reference import CATEGORY_LABELS, MODELS, SETUPS, TABLE2_METRICS, load_reference
+from neuroplan.names import UNSCREENED
+from neuroplan.reporting.reference import (
+    CATEGORY_LABELS,
+    MODELS,
+    SETUP_LABELS,
+    SETUPS,
+    TABLE2_METRICS,
+    load_reference,
+)
 from neuroplan.reporting.tables import (
     fmt,
     render_geometric,
@@ -111,6 +119,24 @@ def test_table2_every_paper_row_and_baselines(paper) -> None:
     csv = pd.read_csv(__import__("io").StringIO(r.csv))
     assert len(csv) == 180 + 2 * 2 * 9
     assert csv.loc[csv.model == "RRT-Connect", "paper"].isna().all()
+
+
+def test_table2_leaves_out_rows_that_did_not_run_on_a_setup(paper) -> None:
+    """A variant evaluated only on another family's setups (here: only the unscreened set) gets no
+    empty row in the setups it did not run on; the paper's own rows stay."""
+    _, paper2 = paper
+    extra = pd.DataFrame(
+        [dict(model="TM5A", mode="cfg", setup=UNSCREENED, metric=m, value=2.5) for m in TABLE2_METRICS]
+    )
+    r = render_table2(pd.concat([ours_table2(paper2), extra], ignore_index=True), paper2)
+    chunks = r.markdown.split("**")  # label, table, label, table, ...
+    tables = dict(zip(chunks[1::2], chunks[2::2], strict=True))
+    assert set(tables) == {SETUP_LABELS[s] for s in (*SETUPS, UNSCREENED)}
+    with_row = [label for label, body in tables.items() if "| TM5A | Cfg. | 2.5 |" in body]
+    assert with_row == [SETUP_LABELS[UNSCREENED]]
+    assert "| TM5A |" not in "".join(tables[SETUP_LABELS[s]] for s in SETUPS)
+    for model in MODELS:  # the paper's rows, both modes, in both paper setups
+        assert sum(ln.startswith(f"| {model} |") for ln in r.markdown.splitlines()) == 4
 
 
 def test_table2_rejects_unknown_metric(paper) -> None:
