@@ -598,7 +598,6 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
-        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -681,7 +680,6 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
-        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -754,7 +752,6 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
-        - neuroplan/planner/fast_path.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -871,7 +868,6 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
-      - neuroplan/planner/fast_path.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py
@@ -942,7 +938,6 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
-      - neuroplan/planner/fast_path.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py

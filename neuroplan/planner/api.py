@@ -285,12 +285,11 @@ class Planner:
         return self._verified(setups, pred[:, :, th], seed, share)
 
     def _verified(self, setups: list[Setup], proposals: np.ndarray, seed: int, share: float) -> list[Plan]:
-        """N queries through the hybrid planner: ``proposals`` (N, T-1, 7). All proposals are checked
-        in one pass first (:mod:`neuroplan.planner.fast_path`); each that does not pass is then
-        solved on its own (repair, RRT-Connect, smoothing), with the same verdicts and seeds as
-        :meth:`HybridPlanner.solve` gives it alone."""
-        from neuroplan.planner.checker import with_time
-        from neuroplan.planner.fast_path import passing_proposals, polyline
+        """N queries through the hybrid planner: ``proposals`` (N, T-1, 7). All proposals are
+        checked in one pass first (:func:`~neuroplan.planner.checker.passing_proposals`); each that
+        does not pass is then solved on its own (repair, RRT-Connect, smoothing), with the verdicts
+        and seeds :meth:`HybridPlanner.solve` gives it alone."""
+        from neuroplan.planner.checker import passing_proposals, polyline, with_time
         from neuroplan.planning.hybrid import STEPS, HybridResult
 
         t = time.perf_counter()

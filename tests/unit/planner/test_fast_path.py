@@ -8,8 +8,7 @@ import pytest
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.planner.checker import HybridPlanner
-from neuroplan.planner.fast_path import densify_many, passing_proposals
+from neuroplan.planner.checker import HybridPlanner, densify_many, passing_proposals
 from neuroplan.planner.self_check import _wrist_clear
 from neuroplan.planning.hybrid import CHECK_STEP
 from neuroplan.planning.smoothing import densify
