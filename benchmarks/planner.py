@@ -85,13 +85,23 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
             t = time.perf_counter()
             sphere_rrt_waypoints(planner.hybrid, scene, s, planner.planner_cfg, i)
             rrt.append(time.perf_counter() - t)
-    goals = np.stack([s.theta_goal for s in setups])
-    t = time.perf_counter()
-    batched = planner.plan(*_args(setups), theta_goal=goals)
-    per_query = (time.perf_counter() - t) / len(setups)
+    per_query, batched = _batched(planner, setups)
+    # The same on the queries whose proposal passed as it is: what batching gives when no query
+    # needs a repair (repairs run one by one and dominate a batch otherwise).
+    passed = [i for i, st in enumerate(s["status"] for s in steps) if st == "ok_proposal"]
+    clean = _batched(planner, [setups[i] for i in passed])[0] if passed else float("nan")
     statuses = Counter(p.status for p in batched)
     return {"single": np.array(single), "rrt": np.array(rrt), "batched": per_query, "status": status,
-            "steps": steps, "batched_status": statuses, "profile": prof}  # fmt: skip
+            "steps": steps, "batched_status": statuses, "profile": prof,
+            "clean": (clean, np.array(single)[passed])}  # fmt: skip
+
+
+def _batched(planner: Planner, setups: list[Setup]) -> tuple[float, list]:
+    """Seconds per query of one batched verified call on ``setups``, and its plans."""
+    goals = np.stack([s.theta_goal for s in setups])
+    t = time.perf_counter()
+    plans = planner.plan(*_args(setups), theta_goal=goals)
+    return (time.perf_counter() - t) / len(setups), plans
 
 
 def report(out: dict, note: str) -> None:
@@ -114,6 +124,13 @@ def report(out: dict, note: str) -> None:
         "Planner.plan median by status (ms): "
         + ", ".join(f"{k} {np.median(v):.2f} (n={len(v)})" for k, v in by.items())
     )
+    clean, clean_single = out["clean"]
+    if len(clean_single):
+        gain = clean_single.sum() / (clean * len(clean_single))
+        print(
+            f"queries whose proposal passed as it is (n={len(clean_single)}): batched {clean * 1e3:.2f} "
+            f"ms per query, {gain:.2f}x the throughput of their singles"
+        )
     rrt_med = np.median(ms["rrt"])
     speed = ms["single"].sum() / (out["batched"] * 1e3 * len(ms["single"]))
     print(

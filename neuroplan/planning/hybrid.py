@@ -9,7 +9,8 @@ A proposal (e.g. a trajectory model's theta waypoints) becomes a plan in these s
    may use ``REPAIR_SHARE`` of the remaining time budget.
 3. **rrt** -- if a repair fails, RRT-Connect from start to goal with the rest of the budget.
 4. **smooth** -- a farthest-first shortcut pass (:func:`~neuroplan.planning.smoothing.farthest_shortcut`),
-   then up to ``RANDOM_SHORTCUTS`` random shortcuts (edges checked in one batched call each).
+   then ``SHORTCUT_ROUNDS`` rounds of ``RANDOM_SHORTCUTS`` random shortcut candidates, each round's
+   edges checked in one batched call (:func:`batched_shortcuts`).
 5. **verify** -- the final polyline is densified to ``CHECK_STEP`` again and checked; a plan that
    fails goes back to step 2 (up to ``MAX_ROUNDS``). A shortcut that fails is dropped for the
    polyline it came from, which had passed.
@@ -33,11 +34,12 @@ import numpy as np
 from neuroplan.config import PlannerConfig
 from neuroplan.planning.rrt import BatchValidity, plan_rrt_connect
 from neuroplan.planning.smoothing import (
+    _point_at,
     densify,
+    edge_samples,
     farthest_shortcut,
     remove_collinear,
     segment_steps,
-    shortcut,
 )
 
 HybridStatus = Literal[
@@ -52,6 +54,7 @@ STEPS = ("check", "repair", "rrt", "smooth", "verify")
 # setups with 51-waypoint proposals, farthest-first + 20 left paths as short as 60 random shortcuts
 # alone (median 1.026 vs 1.024 x the straight line) at 0.27x the smoothing time (docs/DECISIONS.md).
 RANDOM_SHORTCUTS = 20
+SHORTCUT_ROUNDS = 2  # rounds of RANDOM_SHORTCUTS candidates, one checker call each (docs/DECISIONS.md)
 
 
 @dataclass(frozen=True)
@@ -251,6 +254,50 @@ def _solve(
     return HybridResult(None, None, "failed", None, clock.done(), repaired)
 
 
+def batched_shortcuts(
+    path: np.ndarray, is_valid_batch: BatchValidity, resolution: float, n: int, rng: np.random.Generator
+) -> np.ndarray:
+    """One round of random shortcutting of a valid path (K, D) -> (K', D), same endpoints, with one
+    checker call: ``n`` candidate pairs of arc-length positions are drawn, every candidate's new edge
+    goes through ``is_valid_batch`` together (samples every ``resolution`` rad, as
+    :func:`~neuroplan.planning.smoothing.edge_valid`; the cut pieces lie on edges that passed, and
+    :func:`plan_hybrid` checks its result densely before it is returned), and the valid ones are
+    applied largest gain first, skipping any that shares a segment with one already taken (so the
+    kept ones are independent). Length never grows; collinear leftovers are removed. Sequential
+    shortcutting (:func:`~neuroplan.planning.smoothing.shortcut`) pays one call per candidate."""
+    path = np.asarray(path, dtype=np.float64)
+    if len(path) < 3 or n <= 0:
+        return path
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    if cum[-1] <= 0:
+        return path
+    cands = []
+    for s1, s2 in np.sort(rng.uniform(0.0, cum[-1], (n, 2)), axis=1):
+        (i1, q1), (i2, q2) = _point_at(path, cum, s1), _point_at(path, cum, s2)
+        gain = (s2 - s1) - float(np.linalg.norm(q2 - q1))
+        if i2 - i1 >= 1 and gain > 1e-12:
+            cands.append((gain, i1, i2, q1, q2))
+    if not cands:
+        return path
+    # The new edges only: a cut piece lies on an edge of the path that passed (and the caller checks
+    # the result densely before it is used).
+    edges = [edge_samples(q1, q2, resolution) for _, _, _, q1, q2 in cands]
+    counts = [len(e) for e in edges]
+    ok = np.asarray(is_valid_batch(np.vstack(edges)), dtype=bool)
+    valid = np.logical_and.reduceat(ok, np.concatenate([[0], np.cumsum(counts)[:-1]]))
+    taken: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+    for k in sorted(np.flatnonzero(valid), key=lambda k: -cands[k][0]):
+        _, i1, i2, q1, q2 = cands[k]
+        if all(i2 < a or i1 > b for a, b, _, _ in taken):
+            taken.append((i1, i2, q1, q2))
+    pieces, last = [], 0
+    for i1, i2, q1, q2 in sorted(taken, key=lambda t: t[0]):
+        pieces += [path[last : i1 + 1], q1[None], q2[None]]
+        last = i2 + 1
+    pieces.append(path[last:])
+    return remove_collinear(np.vstack(pieces))
+
+
 def _finish(
     nodes: np.ndarray,
     solved_by: SolvedBy,
@@ -263,10 +310,11 @@ def _finish(
     """Shortcut ``nodes`` (K, 7), which passed the dense check; keep the result only if it passes too."""
     t = time.perf_counter()
     rng = np.random.default_rng(seeds.spawn(1)[0])
-    single = _single(is_valid_batch)
     short = farthest_shortcut(remove_collinear(nodes), is_valid_batch, cfg.edge_resolution)
-    iterations = min(cfg.shortcut_iterations, RANDOM_SHORTCUTS)
-    short = shortcut(short, single, cfg.edge_resolution, iterations, rng, is_valid_batch)
+    for _ in range(SHORTCUT_ROUNDS):
+        short = batched_shortcuts(
+            short, is_valid_batch, cfg.edge_resolution, min(cfg.shortcut_iterations, RANDOM_SHORTCUTS), rng
+        )
     clock.add("smooth", t)
     t = time.perf_counter()
     dense = densify(short, CHECK_STEP)

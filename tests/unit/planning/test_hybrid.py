@@ -9,8 +9,9 @@ import pytest
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.planning.hybrid import CHECK_STEP, colliding_stretches, plan_hybrid
+from neuroplan.planning.hybrid import CHECK_STEP, batched_shortcuts, colliding_stretches, plan_hybrid
 from neuroplan.planning.interpolation import interpolate
+from neuroplan.planning.smoothing import densify, path_length
 from neuroplan.sim import Scene, Setup, sample_setup
 from neuroplan.sim.collision_check import SphereChecker
 
@@ -119,3 +120,23 @@ def test_a_non_finite_proposal_is_an_error(checker: SphereChecker, blocked: Setu
     proposal = np.full((3, 7), np.nan)
     with pytest.raises(ValueError, match="finite"):
         _plan(blocked, checker, proposal)
+
+
+def test_batched_shortcuts_shorten_a_detour_and_keep_it_valid() -> None:
+    """A toy 2-D world with a wall (x in [0.4, 0.6], y < 0.5): a zig-zag path around it is shortened,
+    keeps its ends, never gets longer, and every new edge stays out of the wall; one checker call."""
+    calls = []
+
+    def valid(q: np.ndarray) -> np.ndarray:
+        calls.append(len(q))
+        return ~((q[:, 0] >= 0.4) & (q[:, 0] <= 0.6) & (q[:, 1] < 0.5))
+
+    path = np.array([[0.0, 0.0], [0.2, 0.9], [0.3, 0.6], [0.5, 0.95], [0.7, 0.6], [0.8, 0.9], [1.0, 0.0]])
+    rng = np.random.default_rng(3)
+    out = batched_shortcuts(path, valid, 0.01, 40, rng)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(out[[0, -1]], path[[0, -1]])
+    assert path_length(out) < path_length(path)
+    assert valid(densify(out, 0.005)).all()
+    again = batched_shortcuts(path, valid, 0.01, 40, np.random.default_rng(3))
+    np.testing.assert_array_equal(out, again)  # deterministic in the generator
