@@ -23,6 +23,21 @@ BOOTSTRAP_SEED = 20261218
 CI_LEVEL = 0.95
 
 
+def _bootstrap_means(x: list[np.ndarray], samples: int) -> np.ndarray:
+    """(samples,) two-level bootstrap means of the 0/1 outcomes ``x`` (k arrays): per sample, k seeds
+    drawn with replacement, each drawn seed's episodes resampled on their own. Vectorised per seed:
+    all draws of seed i at once, (m_i, n_i) episode indices for its m_i drawn places."""
+    rng = np.random.default_rng(np.random.SeedSequence(BOOTSTRAP_SEED))
+    k = len(x)
+    drawn = rng.integers(k, size=(samples, k))  # (B, k) seed of each drawn place
+    means = np.empty((samples, k))
+    for i, xi in enumerate(x):
+        where = drawn == i
+        picks = rng.integers(len(xi), size=(int(where.sum()), len(xi)))  # (m_i, n_i)
+        means[where] = xi[picks].mean(axis=1)
+    return means.mean(axis=1)
+
+
 def seed_summary(outcomes: list[np.ndarray], samples: int = BOOTSTRAP_SAMPLES) -> dict:
     """``{mean, sd, ci: [lo, hi], per_seed: [r_i], seeds: k, episodes: Σ n_i}`` (percentages) of the
     per-seed 0/1 ``outcomes`` (k arrays, (n_i,) each, e.g. "collided" per episode)."""
@@ -30,11 +45,7 @@ def seed_summary(outcomes: list[np.ndarray], samples: int = BOOTSTRAP_SAMPLES) -
         raise ValueError("seed_summary needs at least one seed, each with at least one episode")
     x = [np.asarray(o, dtype=np.float64) for o in outcomes]
     rates = np.array([100.0 * o.mean() for o in x])
-    rng = np.random.default_rng(np.random.SeedSequence(BOOTSTRAP_SEED))
-    boot = np.empty(samples)
-    for b in range(samples):
-        drawn = rng.integers(len(x), size=len(x))
-        boot[b] = np.mean([x[i][rng.integers(len(x[i]), size=len(x[i]))].mean() for i in drawn])
+    boot = _bootstrap_means(x, samples)
     tail = (1.0 - CI_LEVEL) / 2.0
     lo, hi = np.quantile(100.0 * boot, [tail, 1.0 - tail])
     return {
