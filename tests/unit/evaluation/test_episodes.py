@@ -54,6 +54,7 @@ def _frames(specs: list[EpisodeSpec], executor, batch: int) -> pd.DataFrame:
 
 @pytest.mark.usefixtures("ray_instance")
 def test_episode_frame_is_independent_of_batching_and_executor(specs) -> None:
+    specs = specs[:3]  # three setups split into batches of 1 and 2 show it; each run spawns workers
     reference = _frames(specs, LocalExecutor(1), batch=len(specs))
     assert len(reference) == len(specs) * (2 + 1 + 1)
     assert list(reference["model"].unique()) == ["interpolation", "rrt_connect", "line+hybrid"]
