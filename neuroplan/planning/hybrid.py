@@ -50,7 +50,7 @@ CHECK_STEP = 0.01  # rad per joint between consecutive checked states (SPEC §11
 REPAIR_SHARE = 0.5  # at most this share of the remaining budget per repaired stretch
 MAX_ROUNDS = 3  # check -> repair rounds before the query counts as failed
 STEPS = ("check", "repair", "rrt", "smooth", "verify")
-# Smoothing: the farthest-first pass, then at most this many random shortcuts. On 25 obstacle
+# Smoothing: the farthest-first pass, then random shortcut candidates, this many a round. On 25 obstacle
 # setups with 51-waypoint proposals, farthest-first + 20 left paths as short as 60 random shortcuts
 # alone (median 1.026 vs 1.024 x the straight line) at 0.27x the smoothing time (docs/DECISIONS.md).
 RANDOM_SHORTCUTS = 20
