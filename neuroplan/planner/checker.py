@@ -263,7 +263,7 @@ def polyline(setup: Setup, proposal: np.ndarray) -> np.ndarray:
 def eligible(planner: HybridPlanner, scene: Scene, setups: list[Setup], proposals: np.ndarray) -> np.ndarray:
     """(N,) bool: finite proposals (N, K, 7) whose setup has no box or both ends farther than the
     clearance from it (the spheres' lower bound, one call for all ends; PyBullet's distance where
-    the spheres cannot tell, as :mod:`neuroplan.planner.checker` decides whether to use a funnel)."""
+    the spheres cannot tell, as :func:`_box_validity` decides whether to use a funnel)."""
     ok = np.all(np.isfinite(proposals.reshape(len(setups), -1)), axis=1)
     boxed = [i for i, s in enumerate(setups) if s.has_obstacle and ok[i]]
     if boxed:
@@ -360,13 +360,14 @@ def _box(
 ) -> np.ndarray:
     """(R,) bool: the box tier of each row against its own query's box (True where it has none)."""
     ok = np.ones(len(rows), dtype=bool)
-    boxed = np.array([setups[q].has_obstacle for q in owner], dtype=bool)
-    if not boxed.any():
+    has = np.array([s.has_obstacle for s in setups], dtype=bool)  # (N,) per query, then per row
+    idx = np.flatnonzero(has[owner])
+    if len(idx) == 0:
         return ok
-    idx = np.flatnonzero(boxed)
-    xyz = np.stack([setups[q].obstacle_xyz for q in owner[idx]])
-    quat = np.stack([setups[q].obstacle_quat for q in owner[idx]])
-    lower, upper = planner.checker.bounds(rows[idx], xyz, quat)
+    xyz, quat = np.zeros((len(setups), 3)), np.tile([0.0, 0.0, 0.0, 1.0], (len(setups), 1))
+    for q in np.flatnonzero(has):
+        xyz[q], quat[q] = setups[q].obstacle_xyz, setups[q].obstacle_quat
+    lower, upper = planner.checker.bounds(rows[idx], xyz[owner[idx]], quat[owner[idx]])
     # The sphere tiers in float32, as SphereChecker.tiered_validity compares them.
     margin = np.float32(planner.checker.margin)
     sure_ok = lower.astype(np.float32) > margin

@@ -121,11 +121,8 @@ def _wrist_clear(wrist, thetas: np.ndarray) -> np.ndarray:
     j = np.clip(((q6 - lo6) / w6).astype(np.int64), 0, CELLS_A[1] - 1)
     k = np.clip(((q6 - lo6) / wrist._width_b).astype(np.int64), 0, CELLS_B - 1)
 
-    def unmeasured() -> np.ndarray:
-        b = wrist._b[k]
-        return inside & ((b == UNMEASURED) | ((b == 1) & (wrist._a[i, j] == UNMEASURED)))
-
-    todo = unmeasured()
+    b = wrist._b[k]
+    todo = inside & ((b == UNMEASURED) | ((b == 1) & (wrist._a[i, j] == UNMEASURED)))
     if todo.any():
         cells = np.stack([i, j, k], axis=1)[todo]
         _, first = np.unique(cells, axis=0, return_index=True)
