@@ -88,7 +88,7 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
     per_query, batched = _batched(planner, setups)
     # The same on the queries whose proposal passed as it is: what batching gives when no query
     # needs a repair (repairs run one by one and dominate a batch otherwise).
-    passed = [i for i, st in enumerate(s["status"] for s in steps) if st == "ok_proposal"]
+    passed = [i for i, step in enumerate(steps) if step["status"] == "ok_proposal"]
     clean = _batched(planner, [setups[i] for i in passed])[0] if passed else float("nan")
     statuses = Counter(p.status for p in batched)
     return {"single": np.array(single), "rrt": np.array(rrt), "batched": per_query, "status": status,
