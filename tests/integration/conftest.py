@@ -1,6 +1,11 @@
 """Session fixtures: one tiny-profile project with a finished ``dvc repro``, shared by the pipeline
-tests and the fault-injection tests (the first repro is the expensive part, ~4 min on 2 cores), and
-the pipeline tests' follow-up repros, run on a clone beside the fault tests."""
+tests and the fault tests that need every stage (its first repro is the suite's critical path:
+~50 stages, each mostly process start-up); the pipeline tests' follow-up repros, run on a clone;
+and a second tiny project that runs only the data and FM/IM stages, for the fault tests on those.
+
+The two projects are built in different pytest-xdist workers (tests/conftest.py groups a test by
+whether it uses ``tiny_project``), so the data project and its fault tests run beside the long
+first repro instead of after it."""
 
 from __future__ import annotations
 
@@ -12,6 +17,8 @@ import pytest
 from dvc_project import BIN, Followups, TinyProject, clone_project, make_tiny_project, run_followups
 
 FOLLOWUPS = "pipeline_followups"
+# The data project's stages (and the ones above them): what the shard, store and kill faults touch.
+DATA_TARGETS = ("train_fm", "train_im", "evaluate_fm_im")
 
 
 @pytest.fixture(scope="session")
@@ -46,3 +53,16 @@ def pipeline_followups(tiny_project: TinyProject, tmp_path_factory: pytest.TempP
     if started is None:
         return run_followups(clone_project(tiny_project, tmp_path_factory.mktemp("followups")))
     return started.result()
+
+
+@pytest.fixture(scope="session")
+def data_project(tmp_path_factory: pytest.TempPathFactory) -> TinyProject:
+    """A tiny-profile project with only :data:`DATA_TARGETS` (and transitions) reproduced."""
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
+        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
+    p = make_tiny_project(tmp_path_factory.mktemp("data"), DATA_TARGETS)
+    if p.first.returncode != 0:
+        pytest.fail(f"dvc repro {' '.join(DATA_TARGETS)} failed:\n{p.first.output[-6000:]}")
+    return p

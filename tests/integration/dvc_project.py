@@ -23,6 +23,13 @@ ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 REPRO_TIMEOUT = 3600  # the tiny profile takes ~2-3 min on an idle 2-core machine
 MLFLOW_DB = "mlflow.db"  # beside the project folder
+# Variants the test project drops from the tiny profile (variants.yaml, ``NAME: null``): each costs
+# five stage processes (~1 min of the suite's critical path), and the kept ones run every code path
+# the dropped ones do. Kept: TM3 (priors, then rectification), TM4 (supervised, then rectification),
+# TM6 (rectification with the collision term), TM5A (supervised, the `anywhere` family). Dropped: TM1
+# (TM6 without the collision term: TM3's and TM4's rectification), TM2 (TM1 wider), TM5 (supervised
+# only: TM4's first phase, TM5A's regime).
+DROPPED = {"TM1": None, "TM2": None, "TM5": None}
 
 
 @dataclass
@@ -43,7 +50,8 @@ class TinyProject:
     dir: Path
     env: dict[str, str]
     tracking_uri: str
-    first: Repro  # the first full `dvc repro`
+    first: Repro  # the first `dvc repro` (of ``targets``)
+    targets: tuple[str, ...] = ()  # the stages this project runs (and their upstream); () = all
     followups: Any = None  # a Future of test_pipeline.py's follow-up repros (tests/integration/conftest.py)
 
     def run(self, *args: str, timeout: float = 600, **env: str) -> subprocess.CompletedProcess:
@@ -69,8 +77,14 @@ class TinyProject:
         return self.timed(str(BIN / "dvc"), *args, **env)
 
     def status(self) -> str:
-        """``dvc status`` output ("Data and pipelines are up to date." when nothing is stale)."""
-        return self.run(str(BIN / "dvc"), "status").stdout
+        """``dvc status`` of the project's stages ("Data and pipelines are up to date." when none is
+        stale)."""
+        scope = ("--with-deps", *self.targets) if self.targets else ()
+        return self.run(str(BIN / "dvc"), "status", *scope).stdout
+
+    def repro(self, *args: str, **env: str) -> Repro:
+        """``dvc repro`` of the project's stages (all of them unless ``targets`` names some)."""
+        return self.dvc("repro", *args, *self.targets, **env)
 
 
 def copy_project(dst: Path) -> None:
@@ -115,11 +129,13 @@ def _env(root: Path, proj: Path) -> dict[str, str]:
     return env
 
 
-def make_tiny_project(root: Path) -> TinyProject:
-    """Copy the project under ``root``, switch it to the tiny profile, commit, run ``dvc repro``."""
+def make_tiny_project(root: Path, targets: tuple[str, ...] = ()) -> TinyProject:
+    """Copy the project under ``root``, switch it to the tiny profile, commit, run ``dvc repro``
+    (of ``targets`` and the stages above them; all stages when empty)."""
     proj = root / "project"
     proj.mkdir()
     copy_project(proj)
+    (proj / "variants.yaml").write_text(yaml.safe_dump(DROPPED))
     env = _env(root, proj)
     out = subprocess.run(
         [str(BIN / "neuroplan"), "profile", "tiny"],
@@ -134,8 +150,8 @@ def make_tiny_project(root: Path) -> TinyProject:
     git(proj, "init", "-q")
     git(proj, "add", "-A")
     git(proj, "commit", "-q", "-m", "tiny project")
-    p = TinyProject(proj, env, env["MLFLOW_TRACKING_URI"], Repro(0, "", 0.0))
-    p.first = p.dvc("repro")
+    p = TinyProject(proj, env, env["MLFLOW_TRACKING_URI"], Repro(0, "", 0.0), targets)
+    p.first = p.repro()
     return p
 
 
@@ -160,14 +176,15 @@ class Followups(TinyProject):
 
 
 def run_followups(c: TinyProject) -> Followups:
-    """A second repro, ``dvc status``, then TM7 (TM1 with a wider GRU, in variants.yaml) and a repro,
+    """A second repro, ``dvc status``, then TM7 (TM6 with a wider GRU, in variants.yaml) and a repro,
     in the clone ``c`` (:func:`clone_project`, made before anything else touches the original): the
     fault tests can meanwhile use the original on the other core."""
     second = c.dvc("repro")
     status = c.status()
-    tm1 = yaml.safe_load((c.dir / "params.yaml").read_text())["variants"]["TM1"]
+    tm6 = yaml.safe_load((c.dir / "params.yaml").read_text())["variants"]["TM6"]
     # The one place a user adds a variant; `neuroplan profile` merges it into params.yaml.
-    (c.dir / "variants.yaml").write_text(yaml.safe_dump({"TM7": {**tm1, "d_gru": tm1["d_gru"] + 8}}))
+    tm7 = {"TM7": {**tm6, "d_gru": tm6["d_gru"] + 8}}
+    (c.dir / "variants.yaml").write_text(yaml.safe_dump({**DROPPED, **tm7}))
     profile = c.run(str(BIN / "neuroplan"), "profile", "tiny")
     if profile.returncode != 0:
         raise RuntimeError(f"neuroplan profile tiny failed: {profile.stderr}")

@@ -16,8 +16,10 @@ import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro
 
-# TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml)
-VARIANTS = ("TM1", "TM2", "TM3", "TM4", "TM5", "TM6", "TM5A")
+# TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml).
+# The test project drops the others (dvc_project.DROPPED): Table 2 shows their paper rows without ours.
+VARIANTS = ("TM3", "TM4", "TM6", "TM5A")
+NOT_TRAINED = ("TM1", "TM2", "TM5")
 FAMILIES = ("midpoint", "anywhere")
 ANYWHERE = {"scene": {"obstacle_placement": "anywhere"}}
 PAPER_VARIANTS = tuple(v for v in VARIANTS if v != "TM5A")  # Table 2 of the paper's family
@@ -116,20 +118,20 @@ def test_metrics_files_hold_numbers(project: Followups) -> None:
     assert lines["colliding_lines"]["n"] + lines["free_lines"]["n"] == 2  # eval.episodes (tiny)
     assert signal["blocked_joints"]["blocked"]["n"] > 0
     assert signal["data"] == {"fm": {"samples": 400}, "im": {"samples": 400}}  # tiny D1 / D2
-    tm1 = json.loads((d / "eval/TM1.json").read_text())
-    assert set(tm1["sim"]) == {"cfg", "ee_ik"} or len(tm1["sim"]) == 2
-    for per_setup in tm1["sim"].values():
+    tm6 = json.loads((d / "eval/TM6.json").read_text())
+    assert set(tm6["sim"]) == {"cfg", "ee_ik"} or len(tm6["sim"]) == 2
+    for per_setup in tm6["sim"].values():
         assert set(per_setup) == {"no_obstacle", "obstacle"}
         for vals in per_setup.values():
             assert 0 <= vals["c"] <= 100 and 0 <= vals["m"] <= 100
-    assert tm1["geometric"]
-    assert set(tm1["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
-    counterfactual = json.loads((d / "obstacle_input/TM1.json").read_text())
+    assert tm6["geometric"]
+    assert set(tm6["hybrid"]["sim"]["cfg"]) == {"no_obstacle", "obstacle"}
+    counterfactual = json.loads((d / "obstacle_input/TM6.json").read_text())
     assert set(counterfactual) == set(FAMILIES)  # every TM is tested on every family
     assert all(set(c) == {"true", "swapped", "none"} for c in counterfactual.values())
     # The true box of its own family gives Table 2's obstacle Cfg episodes exactly (same plans, same
     # simulator), for a midpoint-trained and an anywhere-trained TM alike.
-    assert counterfactual["midpoint"]["true"] == tm1["sim"]["cfg"]["obstacle"]
+    assert counterfactual["midpoint"]["true"] == tm6["sim"]["cfg"]["obstacle"]
     tm5a = json.loads((d / "eval/TM5A.json").read_text())
     assert (
         json.loads((d / "obstacle_input/TM5A.json").read_text())["anywhere"]["true"]
@@ -166,7 +168,7 @@ def test_table2_has_every_paper_row(project: Followups) -> None:
     sections = _sections((project.dir / "reports/tables/table2_sim.md").read_text())
     assert set(sections) == {"no obstacle", "obstacle", "obstacle (unscreened)"}, list(sections)
     unscreened = {(r[0], r[1].lower().rstrip(".")) for r in sections.pop("obstacle (unscreened)")[1:]}
-    assert {(f"{v}+hybrid", "cfg") for v in VARIANTS} | {("rrt_connect", "cfg"), ("TM1", "cfg")} <= unscreened
+    assert {(f"{v}+hybrid", "cfg") for v in VARIANTS} | {("rrt_connect", "cfg"), ("TM6", "cfg")} <= unscreened
     for setup, rows in sections.items():
         cells = {(r[0], r[1].lower().rstrip(".")): r[2:] for r in rows[1:]}  # rows[0] is the header
         assert all((f"{v}+hybrid", mode) in cells for v in PAPER_VARIANTS for mode in ("cfg", "ee+ik"))
@@ -176,15 +178,18 @@ def test_table2_has_every_paper_row(project: Followups) -> None:
                 values = cells[(model, mode)]
                 assert len(values) == len(rows[0]) - 2
                 assert all(re.match(r"-?\d", v) for v in values), (setup, model, mode, values)
-        # our value beside the paper's for the paper's own rows
-        assert "(paper " in " ".join(cells[("TM5", "cfg")])
+        # our value beside the paper's for the paper's own rows; a paper variant this run did not
+        # train keeps the paper's row, with a dash for ours
+        assert "(paper " in " ".join(cells[("TM4", "cfg")])
+        for model in NOT_TRAINED:
+            assert all(v.startswith("-- (paper ") for v in cells[(model, "cfg")]), cells[(model, "cfg")]
     # The anywhere family's Table 2: its own variant and its baselines, no paper column.
     other = (project.dir / "reports/tables/table2_anywhere.md").read_text()
     assert (
         "| TM5A |" in other
         and "| rrt_connect |" in other
         and "(paper " not in other
-        and "| TM1 |" not in other
+        and "| TM6 |" not in other
     )
 
 
@@ -215,7 +220,7 @@ def test_report_readme_contains_both_tables(project: Followups) -> None:
 def test_dvc_metrics_show(project: Followups) -> None:
     out = project.run(str(BIN / "dvc"), "metrics", "show")
     assert out.returncode == 0, out.stderr
-    for name in ("reports/metrics/fm.json", "reports/metrics/eval/TM1.json"):
+    for name in ("reports/metrics/fm.json", "reports/metrics/eval/TM6.json"):
         assert name in out.stdout, out.stdout[:2000]
 
 
@@ -321,12 +326,17 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
     settings = {
         "episodes": 2,
         "settings": {
-            "tm6_wcol2": {"variant": "TM6", "params": {"variants": {"TM6": {"w_col": 2.0}}}},
-            "tm5_small": {"variant": "TM5", "d3_limit": 8, "group": "scale"},
+            # a params override and a D3 limit in one setting (each training costs a fifth of the test)
+            "tm6_small": {
+                "variant": "TM6",
+                "params": {"variants": {"TM6": {"w_col": 2.0}}},
+                "d3_limit": 8,
+                "group": "scale",
+            },
             # Two seeds as parallel work items on the pipeline's "anywhere" data, both families tested;
             # the second seed alone runs in this process: the same numbers, bit for bit.
-            "any_seeds": {"variant": "TM5", "params": ANYWHERE, "seeds": [0, 1], "test": list(FAMILIES)},
-            "any_seed1": {"variant": "TM5", "params": ANYWHERE, "seeds": [1], "test": list(FAMILIES)},
+            "any_seeds": {"variant": "TM5A", "params": ANYWHERE, "seeds": [0, 1], "test": list(FAMILIES)},
+            "any_seed1": {"variant": "TM5A", "params": ANYWHERE, "seeds": [1], "test": list(FAMILIES)},
         },
     }
     path = project.dir / "abl.yaml"
@@ -334,12 +344,10 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
     r = project.run(str(BIN / "neuroplan"), "ablate", "--settings", str(path))
     assert r.returncode == 0, r.stderr[-3000:]
     out = project.dir / "reports/metrics/ablations"
-    for name in ("tm6_wcol2", "tm5_small"):
-        res = json.loads((out / f"{name}.json").read_text())
-        assert res["episodes"] == 2 and 0 <= res["c"] <= 100 and 0 <= res["m"] <= 100
-        assert res["limit_violation"] == 0.0  # the theta head is bounded
-    assert json.loads((out / "tm5_small.json").read_text())["d3_trajectories"] == 8
-    assert json.loads((out / "tm6_wcol2.json").read_text())["variant_config"]["w_col"] == 2.0
+    res = json.loads((out / "tm6_small.json").read_text())
+    assert res["episodes"] == 2 and 0 <= res["c"] <= 100 and 0 <= res["m"] <= 100
+    assert res["limit_violation"] == 0.0  # the theta head is bounded
+    assert res["d3_trajectories"] == 8 and res["variant_config"]["w_col"] == 2.0
     seeds, one = (json.loads((out / f"{n}.json").read_text()) for n in ("any_seeds", "any_seed1"))
     assert seeds["seeds"] == [0, 1] and seeds["train_family"] == "anywhere"
     assert set(seeds["families"]) == set(FAMILIES)
@@ -354,4 +362,4 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
     rep = project.run(str(BIN / "dvc"), "repro", "report")
     assert rep.returncode == 0, (rep.stdout + rep.stderr)[-3000:]
     readme = (project.dir / "reports/README.md").read_text()
-    assert "Ablations" in readme and "tm6_wcol2" in readme
+    assert "Ablations" in readme and "tm6_small" in readme

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import alive, children, ray_session_processes, wait_gone
+from procs import HANG_GUARD_S, alive, children, ray_session_processes, wait_gone
 
 from neuroplan.config import SceneConfig
 from neuroplan.data.shards import ShardPlan, part_path, run_shards
@@ -138,12 +138,12 @@ def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_p
         [sys.executable, "-c", code], cwd=PROJECT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
     )
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + HANG_GUARD_S
         while not part_path(d3, 0).exists():
             if proc.poll() is not None:
                 pytest.fail(f"generation exited early: {proc.stderr.read().decode()[-2000:]}")
             if time.monotonic() > deadline:
-                pytest.fail("no shard written within 60 s")
+                pytest.fail(f"no shard written within {HANG_GUARD_S:g} s")
             time.sleep(0.005)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
@@ -157,7 +157,7 @@ def test_sigkilled_generation_resumes_byte_identical(tiny_data, tiny, gen, tmp_p
     assert not (tmp_path / "tm_test").exists()
     (d3 / ".part-00001.parquet.xyz.tmp").write_bytes(b"partial write")  # as left by a kill mid-write
     kept = {p.name: _ident(p) for p in finished}
-    deadline = time.monotonic() + 30  # the killed driver's local Ray instance shuts itself down
+    deadline = time.monotonic() + HANG_GUARD_S  # the killed driver's local Ray instance shuts itself down
     while left := ray_session_processes(proc.pid):
         assert time.monotonic() < deadline, f"Ray processes {left} outlived their killed driver"
         time.sleep(0.2)
