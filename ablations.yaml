@@ -277,17 +277,25 @@ settings:
     group: box anywhere (scale)
   # Issue 27, TM4-style (supervised, then rectified): does the new signal keep a supervised start?
   # (The paper's recursive target drags it down: the pipeline's TM4.) The same seed gives the same
-  # supervised phase in both settings, so each rectified TM is compared with exactly its own start.
-  # 1x64 GRU (TM4 has 2x256) and 10 rectification epochs: what fits beside the pipeline on 2 cores.
+  # supervised phase in a pair of settings, so each rectified TM is compared with exactly its own start.
+  # First at 1x64: 20 supervised epochs do not learn the detour (c 84 %), so that start says nothing.
   tm4s_sup:
     variant: TM4
     params: {variants: {TM4: {n_gru: 1, d_gru: 64, supervised_epochs: 20, rectify_epochs: 0}}}
     seeds: [0, 1, 2]
     test: [midpoint]
     group: supervised start (issue 27)
-  tm4s_contact_kin:
+  # TM4 itself (2x256, its 20 supervised epochs), then 5 rectification epochs (TM4 has 60): what fits
+  # beside the pipeline on 2 cores.
+  tm4_sup:
     variant: TM4
-    params: {variants: {TM4: {n_gru: 1, d_gru: 64, supervised_epochs: 20, rectify_epochs: 10, rectification: contact_kin, track_repeats: 2}}}
+    params: {variants: {TM4: {rectify_epochs: 0}}}
+    seeds: [0, 1, 2]
+    test: [midpoint]
+    group: supervised start (issue 27)
+  tm4_contact_kin:
+    variant: TM4
+    params: {variants: {TM4: {rectify_epochs: 5, rectification: contact_kin, track_repeats: 2}}}
     seeds: [0, 1, 2]
     test: [midpoint]
     group: supervised start (issue 27)
