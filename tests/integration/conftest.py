@@ -1,6 +1,6 @@
 """Session fixtures: one tiny-profile project with a finished ``dvc repro``, shared by the pipeline
 tests and the fault tests that need every stage (its first repro is the suite's critical path:
-~50 stages, each mostly process start-up); the pipeline tests' follow-up repros, run on a clone;
+~35 stages, each mostly process start-up); the pipeline tests' follow-up repros, run on a clone;
 and a second tiny project that runs only the data and FM/IM stages, for the fault tests on those.
 
 The two projects are built in different pytest-xdist workers (tests/conftest.py groups a test by

@@ -21,7 +21,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
-REPRO_TIMEOUT = 3600  # the tiny profile takes ~2-3 min on an idle 2-core machine
+REPRO_TIMEOUT = 3600  # a hang guard (the tiny pipeline's 49 stages took 865 s on 2 busy cores)
 MLFLOW_DB = "mlflow.db"  # beside the project folder
 # Variants the test project drops from the tiny profile (variants.yaml, ``NAME: null``): each costs
 # five stage processes (~1 min of the suite's critical path), and the kept ones run every code path
