@@ -299,3 +299,12 @@ settings:
     seeds: [0, 1, 2]
     test: [midpoint]
     group: supervised start (issue 27)
+  # keep_best (the default) ends the rectification on its best validation epoch, and epoch 0 (the
+  # start itself) is a candidate: with it tm4_contact_kin returned the unchanged start in 2 of 3 seeds.
+  # Without it, what 5 epochs of the new target do to the start.
+  tm4_contact_kin_last:
+    variant: TM4
+    params: {tm: {keep_best: false}, variants: {TM4: {rectify_epochs: 5, rectification: contact_kin, track_repeats: 2}}}
+    seeds: [0, 1, 2]
+    test: [midpoint]
+    group: supervised start (issue 27)
