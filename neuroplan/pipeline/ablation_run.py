@@ -127,9 +127,17 @@ def train_seed(job: SeedJob) -> dict:
         torch.set_num_threads(threads)
     phases = {
         ph: {k: s[k] for k in ("epochs", "final_loss", "final_val_loss", "val_history")}
+        | {"best_epoch": _best_epoch(s["val_history"])}
         for ph, s in summaries.items()
     }
     return {"seed": job.params.tm.seed, "d3_trajectories": len(d3), "phases": phases, "families": families}
+
+
+def _best_epoch(val_history: list[float]) -> int:
+    """The epoch of the lowest validation loss (0: the phase's starting weights). With ``tm.keep_best``
+    the phase ends on it, so 0 says the phase returned its start unchanged."""
+    losses = np.asarray(val_history, dtype=float)
+    return int(np.nanargmin(losses)) if len(losses) and not np.all(np.isnan(losses)) else 0
 
 
 def _binomial_se(rate: float, n: int) -> float:

@@ -356,6 +356,9 @@ def test_ablations_train_evaluate_and_reach_the_report(project: Followups) -> No
         r["families"]["anywhere"]["true"]["c"] for r in seeds["per_seed"]
     ]
     assert seeds["per_seed"][1] == one["per_seed"][0]  # executor worker == in-process, to the bit
+    # where each phase ended (0: keep_best returned its starting weights), so a kept start is visible
+    for r in seeds["per_seed"]:
+        assert all(0 <= ph["best_epoch"] <= ph["epochs"] for ph in r["phases"].values()), r["phases"]
     assert not (project.dir / "data/ablations").exists() or not any(
         (project.dir / "data/ablations").iterdir()
     )

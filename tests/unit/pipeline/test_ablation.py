@@ -141,3 +141,12 @@ def test_table_and_learning_curve(tmp_path: Path) -> None:
     png = plot_learning_curves(frame, tmp_path / "lc.png")
     assert png is not None and png.read_bytes()[:4] == b"\x89PNG"
     assert plot_learning_curves(frame[frame["group"] == ""], tmp_path / "none.png") is None
+
+
+def test_best_epoch_is_where_the_validation_loss_was_lowest() -> None:
+    from neuroplan.pipeline.ablation_run import _best_epoch
+
+    assert _best_epoch([0.5, 0.4, 0.45]) == 1
+    assert _best_epoch([0.3, 0.4, 0.35]) == 0  # no epoch beat the start: keep_best returns it
+    assert _best_epoch([float("nan"), 0.2, 0.1]) == 2
+    assert _best_epoch([]) == 0
