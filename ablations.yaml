@@ -308,3 +308,11 @@ settings:
     seeds: [0, 1, 2]
     test: [midpoint]
     group: supervised start (issue 27)
+  # What the TM4 runs point to: the contact head's collision term on top of the new target, from the
+  # same supervised start (TM6-style), without keep_best.
+  tm4_contact_kin_wcol:
+    variant: TM4
+    params: {tm: {keep_best: false}, variants: {TM4: {rectify_epochs: 5, rectification: contact_kin, track_repeats: 2, collision_head: contact, w_col: 5.0}}}
+    seeds: [0, 1, 2]
+    test: [midpoint]
+    group: supervised start (issue 27)
