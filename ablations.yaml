@@ -309,7 +309,7 @@ settings:
     test: [midpoint]
     group: supervised start (issue 27)
   # What the TM4 runs point to: the contact head's collision term on top of the new target, from the
-  # same supervised start (TM6-style), without keep_best.
+  # same supervised start (TM6-style), without keep_best. Measured: c 76.0 %, m 8.2 % (3 seeds).
   tm4_contact_kin_wcol:
     variant: TM4
     params: {tm: {keep_best: false}, variants: {TM4: {rectify_epochs: 5, rectification: contact_kin, track_repeats: 2, collision_head: contact, w_col: 5.0}}}
