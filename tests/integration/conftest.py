@@ -21,6 +21,14 @@ FOLLOWUPS = "pipeline_followups"
 DATA_TARGETS = ("train_fm", "train_im", "evaluate_fm_im")
 
 
+def _require_tools() -> None:
+    """Skip when git or the venv's dvc / neuroplan scripts are missing (a project needs all three)."""
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
+        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
+
+
 @pytest.fixture(scope="session")
 def _background() -> Iterator[ThreadPoolExecutor]:
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="followups") as pool:
@@ -31,10 +39,7 @@ def _background() -> Iterator[ThreadPoolExecutor]:
 def tiny_project(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory, _background: ThreadPoolExecutor
 ) -> TinyProject:
-    if shutil.which("git") is None:
-        pytest.skip("git is not installed")
-    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
-        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
+    _require_tools()
     p = make_tiny_project(tmp_path_factory.mktemp("pipeline"))
     if p.first.returncode != 0:
         pytest.fail(f"first dvc repro failed (exit {p.first.returncode}):\n{p.first.output[-6000:]}")
@@ -58,10 +63,7 @@ def pipeline_followups(tiny_project: TinyProject, tmp_path_factory: pytest.TempP
 @pytest.fixture(scope="session")
 def data_project(tmp_path_factory: pytest.TempPathFactory) -> TinyProject:
     """A tiny-profile project with only :data:`DATA_TARGETS` (and transitions) reproduced."""
-    if shutil.which("git") is None:
-        pytest.skip("git is not installed")
-    if not (BIN / "dvc").exists() or not (BIN / "neuroplan").exists():
-        pytest.skip("dvc / neuroplan console scripts are not installed in this environment")
+    _require_tools()
     p = make_tiny_project(tmp_path_factory.mktemp("data"), DATA_TARGETS)
     if p.first.returncode != 0:
         pytest.fail(f"dvc repro {' '.join(DATA_TARGETS)} failed:\n{p.first.output[-6000:]}")
