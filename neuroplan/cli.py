@@ -96,8 +96,9 @@ def _guard(fn):
         _fail(OSError(disk_message(exc)))
 
 
-# What a non-default profile's `dvc repro` rewrites among the committed files (DVC stages dvc.lock).
-COMMITTED_RESULTS = ("reports", "dvc.lock")
+# What a non-default profile's `dvc repro` rewrites among the committed files (DVC stages the lock
+# files), as git pathspecs: the reports and every pipeline file's lock (neuroplan.pipeline.dvc_deps).
+COMMITTED_RESULTS = ("reports", "dvc.lock", "pipelines/*/dvc.lock")
 
 
 def _restore_committed() -> None:
@@ -122,7 +123,7 @@ def profile(
     restore: bool = typer.Option(
         False,
         "--restore",
-        help="with `default`: also restore reports/ and dvc.lock from git HEAD (staged changes too)",
+        help="with `default`: also restore reports/ and the dvc.lock files from git HEAD (staged too)",
     ),
     variants: Path = typer.Option(
         None,
@@ -153,15 +154,15 @@ def profile(
         write_text(out, header + yaml.safe_dump(data, sort_keys=False))
         typer.echo(f"wrote {out} (profile {name})")
         if restore:
-            restored = " and ".join(COMMITTED_RESULTS)
+            restored = ", ".join(COMMITTED_RESULTS)
             typer.echo(
                 f"restored {restored} from git HEAD (index too); "
                 "`dvc checkout` brings back the default profile's data from the DVC cache"
             )
         if name != "default":
             typer.echo(
-                f"note: `dvc repro` now rewrites reports/ and dvc.lock (committed from the default "
-                f"profile; DVC stages dvc.lock) with {name}-profile results; "
+                f"note: `dvc repro` now rewrites reports/ and the dvc.lock files (committed from the "
+                f"default profile; DVC stages them) with {name}-profile results; "
                 "`neuroplan profile default --restore` undoes it",
                 err=True,
             )
@@ -180,7 +181,7 @@ def check(params: Path = PARAMS) -> None:
 
 @app.command()
 def deps(
-    write: bool = typer.Option(False, "--write", help="rewrite dvc.yaml's code deps from the imports"),
+    write: bool = typer.Option(False, "--write", help="rewrite the stages' code deps from the imports"),
     check_only: bool = typer.Option(False, "--check", help="exit 1 if a stage's code deps differ"),
     project: Path = typer.Option(Path("."), "--project", help="folder holding dvc.yaml"),
 ) -> None:
@@ -193,14 +194,14 @@ def deps(
             raise ConfigError("give exactly one of --check and --write")
         if write:
             changed = write_deps(project)
-            typer.echo(f"dvc.yaml: rewrote the code deps of {len(changed)} stage(s)")
+            typer.echo(f"dvc.yaml, pipelines/: rewrote the code deps of {len(changed)} stage(s)")
             return
         wrong = [s for s in stage_deps(project) if s.missing or s.extra]
         for s in wrong:
             typer.echo(s.message() + " (fix: neuroplan deps --write)", err=True)
         if wrong:
             raise typer.Exit(1)
-        typer.echo("dvc.yaml: every stage's code deps match its imports")
+        typer.echo("dvc.yaml, pipelines/: every stage's code deps match its imports")
 
     _guard(run)
 
@@ -226,6 +227,7 @@ def repro(
     """
     from neuroplan.config import load_params
     from neuroplan.executor import EXECUTORS, check_ray_address
+    from neuroplan.pipeline.dvc_deps import stage_target
     from neuroplan.pipeline.entry import EXECUTOR_ENV
     from neuroplan.tracking import check_store
 
@@ -239,7 +241,9 @@ def repro(
     if executor not in EXECUTORS:
         _fail(ValueError(f"--executor {executor!r}: not one of {', '.join(EXECUTORS)}"))
     _guard(preflight)
-    cmd = [sys.executable, "-m", "dvc", "repro", *([stage] if stage else [])]
+    # A bare stage name of a pipelines/<s>/dvc.yaml file becomes DVC's file-qualified target.
+    target = [_guard(lambda: stage_target(Path.cwd(), stage))] if stage else []
+    cmd = [sys.executable, "-m", "dvc", "repro", *target]
     # dvc.yaml's stage commands call `python`: make it this interpreter.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     env = {**os.environ, "PATH": path, EXECUTOR_ENV: executor}

@@ -1,10 +1,13 @@
-"""Each ``dvc.yaml`` stage's code deps against its stage script's import closure (``neuroplan deps``).
+"""Each pipeline stage's code deps against its stage script's import closure (``neuroplan deps``).
 
-A stage's code deps are the entries of its ``deps:`` under :data:`~neuroplan.pipeline.code_deps.CODE_ROOTS`;
-every other entry (data, reference files, ``${paths...}``) is left as written. ``--write`` rewrites
-only those lines, in place of the first one, so comments, order and every other line of the file stay
-as they are (a YAML round trip would drop the comments). Stages whose command runs no
-``stages/*.py`` script are left alone.
+The pipeline is ``dvc.yaml`` plus one ``pipelines/<stage>/dvc.yaml`` per per-variant stage, each
+with its own ``dvc.lock`` (DVC rewrites a whole lock file after every stage it runs;
+docs/DECISIONS.md); every function here covers all of them (:func:`pipeline_files`). A stage's code
+deps are the entries of its ``deps:`` under :data:`~neuroplan.pipeline.code_deps.CODE_ROOTS`; every
+other entry (data, reference files, ``${paths...}``) is left as written. ``--write`` rewrites only
+those lines, in place of the first one, so comments, order and every other line of the file stay as
+they are (a YAML round trip would drop the comments). Stages whose command runs no ``stages/*.py``
+script are left alone.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from neuroplan.errors import ConfigError
 from neuroplan.pipeline.code_deps import code_deps, is_code_dep
 
 DVC_YAML = "dvc.yaml"
+PIPELINES = "pipelines"  # <root>/pipelines/<stage>/dvc.yaml: the per-variant stages
 _SCRIPT = re.compile(r"\bpython\s+(stages/\S+\.py)")
 _STAGE = re.compile(r"^  ([A-Za-z_][\w-]*):\s*(#.*)?$")  # a key under `stages:`
 _ITEM = re.compile(r"^(\s*)- (.+?)\s*$")
@@ -32,6 +36,7 @@ class StageDeps:
     stage: str
     declared: tuple[str, ...]
     wanted: tuple[str, ...]
+    file: str = DVC_YAML  # the pipeline file defining the stage, relative to the project
 
     @property
     def missing(self) -> list[str]:
@@ -44,7 +49,7 @@ class StageDeps:
     def message(self) -> str:
         """One line naming what differs, e.g. ``transitions: missing a.py; extra neuroplan/planning``."""
         parts = [f"{k} {', '.join(v)}" for k, v in (("missing", self.missing), ("extra", self.extra)) if v]
-        return f"dvc.yaml stage {self.stage!r}: " + "; ".join(parts)
+        return f"{self.file} stage {self.stage!r}: " + "; ".join(parts)
 
 
 def _stages(text: str, path: Path) -> dict:
@@ -57,16 +62,38 @@ def _stages(text: str, path: Path) -> dict:
     return stages
 
 
-def stage_deps(root: Path, text: str | None = None) -> list[StageDeps]:
-    """Declared and wanted code deps of every stage of ``root/dvc.yaml`` (or of ``text``, its
-    would-be content) that runs a stage script (a ``foreach`` stage: its ``do`` template), in file
-    order."""
+def pipeline_files(root: Path) -> list[Path]:
+    """``root/dvc.yaml`` and every ``root/pipelines/*/dvc.yaml``, in that order (sorted)."""
     root = Path(root)
     path = root / DVC_YAML
-    if text is None:
-        if not path.is_file():
-            raise ConfigError(f"{path}: not found; run `neuroplan deps` in the project folder")
-        text = path.read_text(encoding="utf-8")
+    if not path.is_file():
+        raise ConfigError(f"{path}: not found; run `neuroplan deps` in the project folder")
+    return [path, *sorted((root / PIPELINES).glob(f"*/{DVC_YAML}"))]
+
+
+def pipeline_stages(root: Path) -> dict[str, tuple[Path, dict]]:
+    """Every stage of the pipeline by name: the file that defines it and its definition."""
+    out: dict[str, tuple[Path, dict]] = {}
+    for path in pipeline_files(root):
+        for name, spec in _stages(path.read_text(encoding="utf-8"), path).items():
+            if name in out:
+                raise ConfigError(f"{path}: stage {name!r} is defined in {out[name][0]} too")
+            out[name] = (path, spec)
+    return out
+
+
+def stage_target(root: Path, stage: str) -> str:
+    """The ``dvc repro`` target of ``stage`` (``evaluate_tm@TM1``): the name itself for a stage of
+    ``dvc.yaml``, ``pipelines/<s>/dvc.yaml:<stage>`` for one in a pipelines file (DVC looks up a bare
+    name in ``./dvc.yaml`` only)."""
+    found = pipeline_stages(root).get(stage.split("@")[0])
+    if found is None or found[0] == Path(root) / DVC_YAML:
+        return stage
+    return f"{found[0].relative_to(root).as_posix()}:{stage}"
+
+
+def _file_stage_deps(root: Path, path: Path, text: str) -> list[StageDeps]:
+    """:func:`stage_deps` of one pipeline file, read from ``text``."""
     out = []
     for name, stage in _stages(text, path).items():
         body = stage.get("do", stage) if isinstance(stage, dict) else {}
@@ -76,8 +103,20 @@ def stage_deps(root: Path, text: str | None = None) -> list[StageDeps]:
         if not (root / found.group(1)).is_file():
             raise ConfigError(f"{path}: stage {name!r} runs {found.group(1)}, which does not exist")
         declared = tuple(str(d) for d in body.get("deps") or [] if is_code_dep(str(d)))
-        out.append(StageDeps(name, declared, tuple(code_deps(root, root / found.group(1)))))
+        file = path.relative_to(root).as_posix()
+        out.append(StageDeps(name, declared, tuple(code_deps(root, root / found.group(1))), file))
     return out
+
+
+def stage_deps(root: Path) -> list[StageDeps]:
+    """Declared and wanted code deps of every pipeline stage that runs a stage script (a ``foreach``
+    stage: its ``do`` template), file by file (:func:`pipeline_files`), in file order."""
+    root = Path(root)
+    return [
+        s
+        for path in pipeline_files(root)
+        for s in _file_stage_deps(root, path, path.read_text(encoding="utf-8"))
+    ]
 
 
 def _rewrite(lines: list[str], wanted: dict[str, tuple[str, ...]]) -> list[str]:
@@ -114,20 +153,33 @@ def _rewrite(lines: list[str], wanted: dict[str, tuple[str, ...]]) -> list[str]:
 
 
 def write_deps(root: Path) -> list[StageDeps]:
-    """Rewrite ``root/dvc.yaml`` so every stage's code deps are its closure; returns the stages that
-    changed (the file is left untouched when none did)."""
+    """Rewrite every pipeline file so each stage's code deps are its closure; returns the stages that
+    changed (a file none of whose stages changed is left untouched)."""
     from neuroplan.artifacts import write_text
 
-    path = Path(root) / DVC_YAML
-    changed = [s for s in stage_deps(root) if s.missing or s.extra]
-    if changed:
-        lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-        text = "".join(_rewrite(lines, {s.stage: s.wanted for s in changed}))
-        left = [s.stage for s in stage_deps(root, text) if s.missing or s.extra]
+    root = Path(root)
+    changed_all: list[StageDeps] = []
+    for path in pipeline_files(root):
+        text = path.read_text(encoding="utf-8")
+        changed = [s for s in _file_stage_deps(root, path, text) if s.missing or s.extra]
+        if not changed:
+            continue
+        new = "".join(_rewrite(text.splitlines(keepends=True), {s.stage: s.wanted for s in changed}))
+        left = [s.stage for s in _file_stage_deps(root, path, new) if s.missing or s.extra]
         if left:
             raise ConfigError(f"{path}: stage {left[0]!r} has no `deps:` list to write into; add one")
-        write_text(path, text)
-    return changed
+        write_text(path, new)
+        changed_all += changed
+    return changed_all
 
 
-__all__ = ["DVC_YAML", "StageDeps", "stage_deps", "write_deps"]
+__all__ = [
+    "DVC_YAML",
+    "PIPELINES",
+    "StageDeps",
+    "pipeline_files",
+    "pipeline_stages",
+    "stage_deps",
+    "stage_target",
+    "write_deps",
+]

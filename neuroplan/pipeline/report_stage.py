@@ -12,7 +12,7 @@ import pandas as pd
 from neuroplan.errors import ArtifactError
 
 UNSCREENED_EVAL = "unscreened.json"  # every planner on the unscreened set (eval/), not a variant
-VARIANT_FIGURE = "trajectories_{}.png"  # evaluate_tm@V's figure (dvc.yaml)
+VARIANT_FIGURE = "trajectories_{}.png"  # evaluate_tm@V's figure (pipelines/evaluate_tm/dvc.yaml)
 
 
 def _load_json(path: Path) -> dict:

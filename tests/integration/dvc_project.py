@@ -1,12 +1,13 @@
 """A throw-away copy of the project on the tiny profile, in its own git repository, for real
 ``dvc repro`` runs (shared by test_pipeline.py and test_faults.py through tests/integration/conftest.py).
 
-The stage scripts import the copied ``neuroplan/`` (PYTHONPATH), which dvc.yaml also lists as stage
-dependencies.
+The stage scripts import the copied ``neuroplan/`` (PYTHONPATH), which the pipeline files (dvc.yaml,
+pipelines/*/dvc.yaml) also list as stage dependencies.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -42,7 +43,13 @@ class Repro:
 
     @property
     def ran(self) -> list[str]:
-        return re.findall(r"Running stage '([^']+)'", self.output)
+        return [stage_name(m) for m in re.findall(r"Running stage '([^']+)'", self.output)]
+
+
+def stage_name(dvc_name: str) -> str:
+    """``pipelines/tm_rectify/dvc.yaml:tm_rectify@TM3`` -> ``tm_rectify@TM3``: a stage's name without
+    the file DVC names it by when it is not in ./dvc.yaml."""
+    return dvc_name.rsplit(":", 1)[-1]
 
 
 @dataclass
@@ -82,6 +89,11 @@ class TinyProject:
         scope = ("--with-deps", *self.targets) if self.targets else ()
         return self.run(str(BIN / "dvc"), "status", *scope).stdout
 
+    def stale(self) -> set[str]:
+        """Names of the stages ``dvc status`` finds stale (:func:`stage_name`)."""
+        out = self.run(str(BIN / "dvc"), "status", "--json")
+        return {stage_name(n) for n in json.loads(out.stdout)}
+
     def repro(self, *args: str, **env: str) -> Repro:
         """``dvc repro`` of the project's stages (all of them unless ``targets`` names some)."""
         return self.dvc("repro", *args, *self.targets, **env)
@@ -93,7 +105,7 @@ def copy_project(dst: Path) -> None:
     # With the bytecode and the compiled kernels (`make test` compiles the package first): Python
     # and numba check them against each source's size and mtime, which copytree keeps, so no stage
     # process compiles the package again (~0.4 s each; the kernels ~7 s once).
-    for name in ("profiles", "stages", "neuroplan"):
+    for name in ("profiles", "stages", "neuroplan", "pipelines"):
         shutil.copytree(ROOT / name, dst / name)
     shutil.copytree(ROOT / "reports" / "reference", dst / "reports" / "reference")
     (dst / ".dvc").mkdir()

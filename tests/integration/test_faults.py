@@ -11,7 +11,6 @@ unit tests.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import signal
@@ -24,6 +23,8 @@ import pytest
 import yaml
 from dvc_project import BIN, TinyProject
 from procs import alive, children, wait_gone
+
+from neuroplan.pipeline.dvc_deps import pipeline_stages
 
 pytestmark = pytest.mark.slow
 
@@ -88,8 +89,7 @@ def test_unused_param_change_does_not_rerun_transitions(tiny_project: TinyProjec
     params["data"]["d3_trajectories"] += 4  # a D3-size experiment
     (p.dir / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     try:
-        out = p.run(str(BIN / "dvc"), "status", "--json")
-        stale = set(json.loads(out.stdout))
+        stale = p.stale()
     finally:
         (p.dir / "params.yaml").write_bytes(original)
     assert {"trajectories@midpoint", "trajectories@anywhere"} <= stale
@@ -118,17 +118,16 @@ def _stale_after_edit(p: TinyProject, rel: str) -> set[str]:
     original = path.read_bytes()
     path.write_text(original.decode().replace('"""', '"""An edited docstring. ', 1))
     try:
-        out = p.run(str(BIN / "dvc"), "status", "--json")
-        return set(json.loads(out.stdout))
+        return p.stale()
     finally:
         path.write_bytes(original)
 
 
 def test_a_code_edit_reruns_only_the_stages_that_import_it(tiny_project: TinyProject) -> None:
     p = tiny_project
-    stages = yaml.safe_load((p.dir / "dvc.yaml").read_text())["stages"]
     hybrid = "neuroplan/planning/hybrid.py"
-    importers = {n for n, s in stages.items() if hybrid in s.get("do", s).get("deps", [])}
+    stages = pipeline_stages(p.dir)
+    importers = {n for n, (_, s) in stages.items() if hybrid in s.get("do", s).get("deps", [])}
     stale = _stale_after_edit(p, hybrid)
     assert {s.split("@")[0] for s in stale} == importers, sorted(stale)
     assert not stale & {"transitions", "trajectories"}

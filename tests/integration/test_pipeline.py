@@ -14,7 +14,7 @@ import re
 
 import pytest
 import yaml
-from dvc_project import BIN, Followups, Repro
+from dvc_project import BIN, Followups, Repro, stage_name
 
 # TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml).
 # The test project drops the others (dvc_project.DROPPED): Table 2 shows their paper rows without ours.
@@ -296,7 +296,7 @@ def test_second_repro_is_a_no_op(project: Followups) -> None:
     if r.returncode != 0:
         _fail("second dvc repro", r)
     assert r.ran == [], f"second repro re-ran {r.ran}"
-    unchanged = set(re.findall(r"Stage '([^']+)' didn't change", r.output))
+    unchanged = {stage_name(n) for n in re.findall(r"Stage '([^']+)' didn't change", r.output)}
     assert unchanged == set(project.first.ran), sorted(unchanged ^ set(project.first.ran))
     assert "up to date" in project.status_after_second.lower(), project.status_after_second
 

@@ -19,6 +19,7 @@ from neuroplan.cli import app
 from neuroplan.config import SceneConfig, TMConfig, VariantConfig, profile_params
 from neuroplan.inference.queries import write_queries
 from neuroplan.models.tm_inference import save_tm
+from neuroplan.pipeline.dvc_deps import pipeline_stages
 from neuroplan.sim import sample_setup
 from neuroplan.training.tm import new_tm
 
@@ -128,10 +129,9 @@ def test_scene_bad_arguments(args: list[str], needle: str, tmp_path: Path, neuro
 
 def _stage_names() -> set[str]:
     """Every stage name ``dvc repro`` accepts: plain ones and ``<foreach>@<variant>``."""
-    dvc = yaml.safe_load((ROOT / "dvc.yaml").read_text())
     variants = yaml.safe_load((ROOT / "params.yaml").read_text())["variants"]
     names = set()
-    for name, spec in dvc["stages"].items():
+    for name, (_, spec) in pipeline_stages(ROOT).items():
         names |= {f"{name}@{v}" for v in variants} if "foreach" in spec else {name}
     return names
 
@@ -267,24 +267,29 @@ def _git(repo: Path, *args: str) -> str:
 def test_profile_default_restore_brings_back_the_committed_results(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """After a tiny-profile repro (reports rewritten, dvc.lock staged by DVC) one command goes back;
-    the printed `git checkout reports` left dvc.lock staged."""
+    """After a tiny-profile repro (reports rewritten, the lock files staged by DVC) one command goes
+    back; the printed `git checkout reports` left dvc.lock staged."""
     _git(tmp_path, "init", "-q")
-    (tmp_path / "reports").mkdir()
-    for name, text in (("reports/README.md", "default results\n"), ("dvc.lock", "schema: '2.0'\n")):
+    sub_lock = "pipelines/tm_rectify/dvc.lock"
+    for d in ("reports", "pipelines/tm_rectify"):
+        (tmp_path / d).mkdir(parents=True)
+    committed = {"reports/README.md": "default results\n", "dvc.lock": "schema: '2.0'\n", sub_lock: "s\n"}
+    for name, text in committed.items():
         (tmp_path / name).write_text(text)
     _git(tmp_path, "add", ".")
     _git(tmp_path, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "default")
     (tmp_path / "reports/README.md").write_text("tiny results\n")
     (tmp_path / "dvc.lock").write_text("tiny lock\n")
-    _git(tmp_path, "add", "dvc.lock")  # DVC's autostage
+    (tmp_path / sub_lock).write_text("tiny sub lock\n")
+    _git(tmp_path, "add", "dvc.lock", sub_lock)  # DVC's autostage
     monkeypatch.chdir(tmp_path)
     args = ["profile", "default", "--restore", "--profiles-dir", str(ROOT / "profiles")]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     assert (tmp_path / "reports/README.md").read_text() == "default results\n"
     assert (tmp_path / "dvc.lock").read_text() == "schema: '2.0'\n"
-    assert _git(tmp_path, "status", "--porcelain", "--", "reports", "dvc.lock") == ""  # nothing staged
+    assert (tmp_path / sub_lock).read_text() == "s\n"
+    assert _git(tmp_path, "status", "--porcelain") == "?? params.yaml\n"  # nothing else changed or staged
     assert (tmp_path / "params.yaml").is_file()
     refused = CliRunner().invoke(
         app, ["profile", "tiny", "--restore", "--profiles-dir", str(ROOT / "profiles")]

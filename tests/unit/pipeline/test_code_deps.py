@@ -21,7 +21,7 @@ from neuroplan.errors import ConfigError
 from neuroplan.pipeline.code_deps import NOT_OUTPUT_RELEVANT, closure_hash, code_closure
 from neuroplan.pipeline.context import StageContext
 from neuroplan.pipeline.data_stages import generate_transitions, shard_sources
-from neuroplan.pipeline.dvc_deps import stage_deps, write_deps
+from neuroplan.pipeline.dvc_deps import pipeline_stages, stage_deps, stage_target, write_deps
 
 ROOT = Path(__file__).resolve().parents[3]
 STAGES = {s.stage: s for s in stage_deps(ROOT)}
@@ -93,7 +93,7 @@ def test_excluded_modules_bring_nothing_a_stage_does_not_already_depend_on() -> 
 
 
 def test_write_fixes_missing_and_extra_deps_and_keeps_the_rest(tmp_path: Path) -> None:
-    for name in ("dvc.yaml", "stages", "neuroplan"):
+    for name in ("dvc.yaml", "stages", "neuroplan", "pipelines"):
         if (ROOT / name).is_dir():
             shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
         else:
@@ -104,15 +104,40 @@ def test_write_fixes_missing_and_extra_deps_and_keeps_the_rest(tmp_path: Path) -
     script = re.search(r"\n( +)- stages/trajectories\.py\n", broken)  # a foreach stage: deeper
     broken = broken.replace(script.group(0), f"\n{script.group(1)}- neuroplan{script.group(0)}", 1)
     dvc_yaml.write_text(broken)
+    sub = tmp_path / "pipelines/evaluate_tm/dvc.yaml"  # a stage in a pipelines file: missing
+    sub_original = sub.read_text()
+    sub.write_text(sub_original.replace("        - neuroplan/planning/hybrid.py\n", "", 1))
     wrong = {s.stage: s for s in stage_deps(tmp_path) if s.missing or s.extra}
     assert wrong["transitions"].missing == ["neuroplan/planning/rrt.py"]
     assert wrong["trajectories"].extra == ["neuroplan"]
+    assert wrong["evaluate_tm"].missing == ["neuroplan/planning/hybrid.py"]
+    assert wrong["evaluate_tm"].message().startswith("pipelines/evaluate_tm/dvc.yaml stage 'evaluate_tm'")
     check = CliRunner().invoke(app, ["deps", "--check", "--project", str(tmp_path)])
     assert check.exit_code == 1
     fix = " (fix: neuroplan deps --write)"
-    assert check.stderr.splitlines() == [wrong[n].message() + fix for n in ("transitions", "trajectories")]
-    assert {s.stage for s in write_deps(tmp_path)} == {"transitions", "trajectories"}
+    named = ("transitions", "trajectories", "evaluate_tm")
+    assert check.stderr.splitlines() == [wrong[n].message() + fix for n in named]
+    assert {s.stage for s in write_deps(tmp_path)} == set(named)
     assert dvc_yaml.read_text() == original  # comments, order and data deps as they were
+    assert sub.read_text() == sub_original
+
+
+def test_stage_targets_name_the_file_dvc_needs() -> None:
+    stages = pipeline_stages(ROOT)
+    assert stages["report"][0] == ROOT / "dvc.yaml"
+    assert stage_target(ROOT, "report") == "report"
+    assert stage_target(ROOT, "trajectories@midpoint") == "trajectories@midpoint"
+    assert stage_target(ROOT, "evaluate_tm@TM1") == "pipelines/evaluate_tm/dvc.yaml:evaluate_tm@TM1"
+    assert stage_target(ROOT, "nonesuch") == "nonesuch"  # DVC's own error names it
+
+
+def test_a_stage_defined_twice_is_refused(tmp_path: Path) -> None:
+    _tree(tmp_path, {
+        "dvc.yaml": "stages:\n  report:\n    cmd: echo\n",
+        "pipelines/report/dvc.yaml": "stages:\n  report:\n    cmd: echo\n",
+    })  # fmt: skip
+    with pytest.raises(ConfigError, match="stage 'report' is defined in"):
+        pipeline_stages(tmp_path)
 
 
 def test_tracking_changes_no_output_byte(tmp_path: Path) -> None:

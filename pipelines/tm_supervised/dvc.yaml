@@ -1,0 +1,81 @@
+# The `tm_supervised` stage of the neuroplan pipeline, one item per variant; in its own file so
+# that DVC rewrites a small dvc.lock beside it after each item (docs/DECISIONS.md, "One lock
+# file per per-variant stage"). Paths as in ../../dvc.yaml.
+vars:
+  - ../paths.yaml
+  - ../../params.yaml:variants
+
+stages:
+  tm_supervised:
+    foreach: ${variants}
+    do:
+      wdir: ../..  # paths below are relative to the repository root
+      cmd: python stages/train_tm.py --phase supervised --variant ${key} --d3 ${paths.d3}/${item.family}
+        --tm-test ${paths.tm_test}/${item.family} --init none
+        --out ${paths.tm}/${key}/supervised --history ${paths.plots}/tm/${key}_supervised.csv
+      deps:
+        - neuroplan/artifacts.py
+        - neuroplan/codec.py
+        - neuroplan/config.py
+        - neuroplan/data/__init__.py
+        - neuroplan/data/schema.py
+        - neuroplan/data/tables.py
+        - neuroplan/errors.py
+        - neuroplan/evaluation/__init__.py
+        - neuroplan/evaluation/geometric.py
+        - neuroplan/evaluation/polyline.py
+        - neuroplan/models/__init__.py
+        - neuroplan/models/checkpoint.py
+        - neuroplan/models/fm.py
+        - neuroplan/models/im.py
+        - neuroplan/models/losses.py
+        - neuroplan/models/normalization.py
+        - neuroplan/models/tm.py
+        - neuroplan/models/tm_inference.py
+        - neuroplan/names.py
+        - neuroplan/pipeline/__init__.py
+        - neuroplan/pipeline/context.py
+        - neuroplan/pipeline/entry.py
+        - neuroplan/pipeline/history.py
+        - neuroplan/pipeline/model_stages.py
+        - neuroplan/pipeline/tm_stages.py
+        - neuroplan/seeding.py
+        - neuroplan/training/__init__.py
+        - neuroplan/training/fm_im.py
+        - neuroplan/training/loop.py
+        - neuroplan/training/priors.py
+        - neuroplan/training/rectification.py
+        - neuroplan/training/tm.py
+        - neuroplan/training/tm_objectives.py
+        - stages/train_tm.py
+        - ${paths.d3}/${item.family}
+        - ${paths.tm_test}/${item.family}
+      params:
+        - tm.n_timesteps
+        - tm.d_shared
+        - tm.lr
+        - tm.weight_decay
+        - tm.batch_size
+        - tm.grad_clip
+        - tm.seed
+        - tm.val_fraction
+        - tm.keep_best
+        - tm.obstacle_input
+        - tm.output
+        - tm.w_init
+        - tm.w_goal
+        - tm.w_ef
+        - tm.eval_every
+        - tm.eval_queries
+        - variants.${key}.n_gru
+        - variants.${key}.d_gru
+        - variants.${key}.supervised_epochs
+        - scene
+      outs:
+        - ${paths.tm}/${key}/supervised
+      plots:
+        - ${paths.plots}/tm/${key}_supervised.csv:
+            cache: false
+            persist: true
+            x: epoch
+            y: tm_supervised_loss
