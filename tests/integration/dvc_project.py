@@ -105,8 +105,11 @@ def copy_project(dst: Path) -> None:
     # With the bytecode and the compiled kernels (`make test` compiles the package first): Python
     # and numba check them against each source's size and mtime, which copytree keeps, so no stage
     # process compiles the package again (~0.4 s each; the kernels ~7 s once).
-    for name in ("profiles", "stages", "neuroplan", "pipelines"):
+    for name in ("profiles", "stages", "neuroplan"):
         shutil.copytree(ROOT / name, dst / name)
+    # The pipeline files without their locks, as dvc.yaml without dvc.lock: the tiny project's
+    # locks are its own (the committed ones are the default profile's).
+    shutil.copytree(ROOT / "pipelines", dst / "pipelines", ignore=shutil.ignore_patterns("dvc.lock"))
     shutil.copytree(ROOT / "reports" / "reference", dst / "reports" / "reference")
     (dst / ".dvc").mkdir()
     shutil.copy2(ROOT / ".dvc" / "config", dst / ".dvc" / "config")
