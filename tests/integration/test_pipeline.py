@@ -16,6 +16,8 @@ import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro, stage_name
 
+from neuroplan.pipeline.dvc_deps import pipeline_files
+
 # TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml).
 # The test project drops the others (dvc_project.DROPPED): Table 2 shows their paper rows without ours.
 VARIANTS = ("TM3", "TM4", "TM6", "TM5A")
@@ -102,7 +104,7 @@ def test_every_stage_output_exists(project: Followups) -> None:
         "reports/tables/table2_sim.md",
         "reports/tables/fm_signal.md",
         "reports/tables/obstacle_input.md",
-        "dvc.lock",
+        *(f.relative_to(d).with_name("dvc.lock").as_posix() for f in pipeline_files(d)),  # one per file
     ]
     missing = [p for p in expected if not (d / p).is_file()]
     assert not missing, missing
