@@ -209,7 +209,7 @@ def deps(
 @app.command()
 def repro(
     stage: str = typer.Argument(
-        None, help="a dvc.yaml stage (e.g. transitions, train_fm, evaluate_tm@TM1); all if omitted"
+        None, help="a pipeline stage by name (e.g. transitions, train_fm, evaluate_tm@TM1); all if omitted"
     ),
     params: Path = PARAMS,
     executor: str = typer.Option(
@@ -240,9 +240,9 @@ def repro(
 
     if executor not in EXECUTORS:
         _fail(ValueError(f"--executor {executor!r}: not one of {', '.join(EXECUTORS)}"))
-    _guard(preflight)
     # A bare stage name of a pipelines/<s>/dvc.yaml file becomes DVC's file-qualified target.
     target = [_guard(lambda: stage_target(Path.cwd(), stage))] if stage else []
+    _guard(preflight)
     cmd = [sys.executable, "-m", "dvc", "repro", *target]
     # dvc.yaml's stage commands call `python`: make it this interpreter.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"

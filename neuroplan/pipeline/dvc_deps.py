@@ -31,7 +31,7 @@ _LIST_LINE = re.compile(r"^(\s*)(- |#)")  # an item or a comment inside a list
 
 @dataclass(frozen=True)
 class StageDeps:
-    """One stage's code deps: as declared in dvc.yaml and as its script's imports require."""
+    """One stage's code deps: as declared in its pipeline file and as its script's imports require."""
 
     stage: str
     declared: tuple[str, ...]
@@ -85,7 +85,10 @@ def pipeline_stages(root: Path) -> dict[str, tuple[Path, dict]]:
 def stage_target(root: Path, stage: str) -> str:
     """The ``dvc repro`` target of ``stage`` (``evaluate_tm@TM1``): the name itself for a stage of
     ``dvc.yaml``, ``pipelines/<s>/dvc.yaml:<stage>`` for one in a pipelines file (DVC looks up a bare
-    name in ``./dvc.yaml`` only)."""
+    name in ``./dvc.yaml`` only). Left as given when it names its file already or when ``root`` holds
+    no pipeline (DVC's own error then says what is wrong)."""
+    if ":" in stage or not (Path(root) / DVC_YAML).is_file():
+        return stage
     found = pipeline_stages(root).get(stage.split("@")[0])
     if found is None or found[0] == Path(root) / DVC_YAML:
         return stage
@@ -120,7 +123,7 @@ def stage_deps(root: Path) -> list[StageDeps]:
 
 
 def _rewrite(lines: list[str], wanted: dict[str, tuple[str, ...]]) -> list[str]:
-    """``lines`` of dvc.yaml with each wanted stage's code-dep items replaced by ``wanted[stage]``,
+    """``lines`` of a pipeline file with each wanted stage's code-dep items replaced by ``wanted[stage]``,
     written where its first code dep was (at the top of its ``deps:`` if it had none)."""
     out: list[str] = []
     stage: str | None = None
@@ -154,11 +157,13 @@ def _rewrite(lines: list[str], wanted: dict[str, tuple[str, ...]]) -> list[str]:
 
 def write_deps(root: Path) -> list[StageDeps]:
     """Rewrite every pipeline file so each stage's code deps are its closure; returns the stages that
-    changed (a file none of whose stages changed is left untouched)."""
+    changed. Every file's new text is made and checked before any is written, and a file none of
+    whose stages changed is left untouched."""
     from neuroplan.artifacts import write_text
 
     root = Path(root)
     changed_all: list[StageDeps] = []
+    rewritten: list[tuple[Path, str]] = []
     for path in pipeline_files(root):
         text = path.read_text(encoding="utf-8")
         changed = [s for s in _file_stage_deps(root, path, text) if s.missing or s.extra]
@@ -168,8 +173,10 @@ def write_deps(root: Path) -> list[StageDeps]:
         left = [s.stage for s in _file_stage_deps(root, path, new) if s.missing or s.extra]
         if left:
             raise ConfigError(f"{path}: stage {left[0]!r} has no `deps:` list to write into; add one")
-        write_text(path, new)
+        rewritten.append((path, new))
         changed_all += changed
+    for path, new in rewritten:
+        write_text(path, new)
     return changed_all
 
 

@@ -129,6 +129,12 @@ def test_stage_targets_name_the_file_dvc_needs() -> None:
     assert stage_target(ROOT, "trajectories@midpoint") == "trajectories@midpoint"
     assert stage_target(ROOT, "evaluate_tm@TM1") == "pipelines/evaluate_tm/dvc.yaml:evaluate_tm@TM1"
     assert stage_target(ROOT, "nonesuch") == "nonesuch"  # DVC's own error names it
+    named = "pipelines/evaluate_tm/dvc.yaml:evaluate_tm@TM1"
+    assert stage_target(ROOT, named) == named
+
+
+def test_stage_targets_outside_a_project_are_left_to_dvc(tmp_path: Path) -> None:
+    assert stage_target(tmp_path, "evaluate_tm@TM1") == "evaluate_tm@TM1"
 
 
 def test_a_stage_defined_twice_is_refused(tmp_path: Path) -> None:
