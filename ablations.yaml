@@ -275,6 +275,14 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (scale)
+  # The pipeline's TM5A (2x256, quat, 1,200 anywhere trajectories, 80 epochs) with the `line`
+  # encoding: with any_l_line (600) a data point, and beside TM5A the encoding at equal data.
+  any_l_line_1200:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
+    seeds: [0, 1]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
   # Issue 27, TM4-style (supervised, then rectified): does the new signal keep a supervised start?
   # (The paper's recursive target drags it down: the pipeline's TM4.) The same seed gives the same
   # supervised phase in a pair of settings, so each rectified TM is compared with exactly its own start.
