@@ -280,7 +280,7 @@ settings:
   any_l_line_1200:
     variant: TM5
     params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
-    seeds: [0]
+    seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: box anywhere (scale)
   # Issue 27, TM4-style (supervised, then rectified): does the new signal keep a supervised start?
