@@ -5,7 +5,7 @@ from pathlib import Path
 
 from neuroplan.config import TM_PHASES
 from neuroplan.pipeline.entry import stage_main
-from neuroplan.pipeline.tm_stages import train_tm_stage
+from neuroplan.pipeline.tm_stages import passes_through, train_tm_stage
 
 
 def _extra(parser) -> None:
@@ -38,4 +38,6 @@ if __name__ == "__main__":
         ),
         os.environ,
         extra=_extra,
+        # A phase with no epochs copies its input: no MLflow run, so no store to check.
+        tracked=lambda p, a: not passes_through(p.variants[a.variant], a.phase, a.init != "none"),
     )

@@ -21,8 +21,12 @@ def stage_main(
     call: Callable[[Params, argparse.Namespace, StageContext], Any],
     environ: Mapping[str, str],
     extra: Callable[[argparse.ArgumentParser], None] | None = None,
+    tracked: Callable[[Params, argparse.Namespace], bool] | None = None,
 ) -> None:
     """Parse ``--params`` and ``--<path>`` options, load params, build the context, run ``call``.
+
+    ``tracked(params, args)`` False: this call logs nothing, so the tracking store is not checked
+    (e.g. a training phase with no epochs, which copies its input; default: always checked).
 
     ``environ`` (the stage script's ``os.environ``) supplies ``MLFLOW_TRACKING_URI``,
     ``NEUROPLAN_EXECUTOR`` (``--executor``'s default; how ``neuroplan repro --executor`` reaches
@@ -68,7 +72,8 @@ def stage_main(
             executor=args.executor,
             ray_address=environ.get("RAY_ADDRESS"),
         )
-        ctx.preflight()  # an unusable tracking store fails here, in seconds, before any work
+        if tracked is None or tracked(params, args):
+            ctx.preflight()  # an unusable tracking store fails here, in seconds, before any work
         call(params, args, ctx)
 
     exit_on_user_error(run)

@@ -3,9 +3,10 @@ supervised -> priors -> rectify, so that each phase is cached on its own."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
-from neuroplan.artifacts import write_meta
+from neuroplan.artifacts import atomic_write, read_meta, write_meta
 from neuroplan.config import TM_PHASES, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.errors import ConfigError
@@ -21,6 +22,52 @@ def phase_epochs(variant: VariantConfig, phase: str) -> tuple[int, int]:
         raise ConfigError(f"--phase {phase!r}: use one of {', '.join(TM_PHASES)}")
     before = sum(variant.phase_epochs(p) for p in TM_PHASES[: TM_PHASES.index(phase)])
     return variant.phase_epochs(phase), before
+
+
+def passes_through(variant: VariantConfig, phase: str, has_init: bool) -> bool:
+    """True when a phase trains no epochs and starts from a previous phase's checkpoint: its output
+    is that checkpoint, copied (:func:`pass_through_stage`), with neither torch nor MLflow."""
+    return has_init and phase_epochs(variant, phase)[0] == 0
+
+
+def pass_through_stage(
+    phase: str,
+    name: str,
+    variant: VariantConfig,
+    init_dir: Path,
+    out_dir: Path,
+    history_path: Path,
+    params_hash: str,
+) -> dict:
+    """A phase with no epochs: ``init_dir``'s ``model.pt`` byte for byte, its ``meta.json`` as this
+    phase's (``epochs`` 0, ``passed_through_from`` the phase it came from), and a one-row history:
+    the evaluation the previous phase recorded, at this phase's first step.
+
+    Byte for byte, so the MLflow run that trained the model stays the run its evaluations find (by
+    the checkpoint's SHA-256) and the next phase nests under it; this phase gets no MLflow run (it
+    trains nothing). The copy's content checksum is verified by whoever loads it.
+    """
+    src = Path(init_dir) / CHECKPOINT
+    if not src.is_file():
+        raise ConfigError(f"{src}: missing; run the {Path(init_dir).name} phase of {name} first")
+    before = read_meta(init_dir)
+    atomic_write(Path(out_dir) / CHECKPOINT, lambda tmp: shutil.copyfile(src, tmp))
+    evals = before.get("eval", {})
+    history = History()
+    if evals:
+        history({f"tm_eval/{k}": v for k, v in evals.items()}, phase_epochs(variant, phase)[1])
+    history.write(history_path)
+    write_meta(
+        out_dir,
+        CHECKPOINT_SCHEMA,
+        params_hash,
+        counts={**before.get("counts", {}), "epochs": 0},
+        variant=name,
+        phase=phase,
+        eval=evals,
+        passed_through_from=before.get("passed_through_from", before.get("phase")),
+    )
+    return {"phase": phase, "epochs": 0, "eval": evals}
 
 
 def train_tm_stage(
@@ -44,6 +91,8 @@ def train_tm_stage(
     from neuroplan.training.tm import train_tm_phase
 
     epochs, offset = phase_epochs(variant, phase)
+    if passes_through(variant, phase, init_dir is not None):
+        return pass_through_stage(phase, name, variant, init_dir, out_dir, history_path, ctx.params_hash)
     if variant.rectification != "recursive" or variant.collision_head != "fm":
         raise ConfigError(
             f"variants.{name}: rectification {variant.rectification!r} / collision_head "

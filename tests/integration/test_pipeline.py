@@ -16,7 +16,9 @@ import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro, stage_name
 
+from neuroplan.config import TM_PHASES, load_params
 from neuroplan.pipeline.dvc_deps import pipeline_files
+from neuroplan.pipeline.tm_stages import passes_through
 
 # TM6: collision-aware rectification; TM5A: TM5's regime on the "anywhere" family (profiles/tiny.yaml).
 # The test project drops the others (dvc_project.DROPPED): Table 2 shows their paper rows without ours.
@@ -266,6 +268,7 @@ def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> Non
     finally:
         mlflow.set_tracking_uri(before)
     timing = pd.read_csv(project.dir / "reports/metrics/timing.csv")
+    params = load_params(project.dir / "params.yaml")
     for v in (*VARIANTS, "TM7"):
         mine = runs[runs["tags.variant"] == v]
         assert list(mine["tags.mlflow.runName"]) == [v], (
@@ -284,9 +287,10 @@ def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> Non
         single = timing[(timing.planner == v) & (timing.kind == "single")].median_ms.iloc[0]
         assert run["metrics.ms_tm"] == pytest.approx(single, rel=1e-3)  # the CSV keeps 4 digits
         phases = children[children["tags.mlflow.parentRunId"] == run["run_id"]]
-        assert sorted(phases["tags.mlflow.runName"]) == sorted(
-            f"{v} · {p}" for p in ("priors", "rectify", "supervised")
-        )
+        # A phase with no epochs after another copies its checkpoint and has no run of its own.
+        variant = params.variants[v]
+        trained = [p for p in TM_PHASES if not passes_through(variant, p, has_init=p != "supervised")]
+        assert sorted(phases["tags.mlflow.runName"]) == sorted(f"{v} · {p}" for p in trained), v
 
 
 # ---------------------------------------------------------------- second repro: nothing to do
