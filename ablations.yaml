@@ -5,6 +5,8 @@
 # (shards are pure functions of their index, so that is the D3 of size n); `group`: a learning curve.
 # Settings run before tm.keep_best became the default (true) ended each phase on its last epoch;
 # the expert-consistency group says keep_best: false to compare with them.
+# A variant's own encoding (TM5A: `obstacle_input: line`) wins over `tm.obstacle_input`; set it under
+# `variants:` to change it.
 episodes: 200
 settings:
   tm5_margin0.02:

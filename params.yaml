@@ -122,6 +122,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: midpoint
+    obstacle_input: tm
   TM2:
     n_gru: 2
     d_gru: 256
@@ -131,6 +132,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: midpoint
+    obstacle_input: tm
   TM3:
     n_gru: 2
     d_gru: 256
@@ -140,6 +142,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: midpoint
+    obstacle_input: tm
   TM4:
     n_gru: 2
     d_gru: 256
@@ -149,6 +152,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: midpoint
+    obstacle_input: tm
   TM5:
     n_gru: 2
     d_gru: 256
@@ -158,6 +162,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: midpoint
+    obstacle_input: tm
   TM6:
     n_gru: 1
     d_gru: 64
@@ -167,6 +172,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 5.0
     family: midpoint
+    obstacle_input: tm
   TM5A:
     n_gru: 2
     d_gru: 256
@@ -176,6 +182,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 0.0
     family: anywhere
+    obstacle_input: line
   TM6A:
     n_gru: 1
     d_gru: 64
@@ -185,6 +192,7 @@ variants:
     rectify_prior_scale: 0.0
     w_col: 5.0
     family: anywhere
+    obstacle_input: tm
 families:
 - midpoint
 - anywhere

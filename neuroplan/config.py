@@ -48,6 +48,9 @@ def _f(
 
 # The scene families (SceneConfig.obstacle_placement; rules in neuroplan/sim/sampling.py PLACEMENTS).
 OBSTACLE_PLACEMENTS = ("midpoint", "anywhere")
+# How a TM sees the box (models/tm.py): the state's centre + quaternion, + its rotation matrix, or +
+# points of the start->goal EE segment in the box's frame.
+OBSTACLE_INPUTS = ("quat", "matrix", "line")
 PAPER_FAMILY = "midpoint"  # the paper's box rule: its Table 2 is reproduced on this family
 
 
@@ -215,10 +218,10 @@ class TMConfig:
     eval_every: int = _f(10, "geometric evaluation every N epochs", ge=1)
     eval_queries: int = _f(200, "TM-test queries used by periodic geometric evaluation", ge=1)
     val_fraction: float = _f(0.1, "share of D3 trajectories held out for the validation loss", gt=0, le=0.5)
-    obstacle_input: Literal["quat", "matrix", "line"] = _f(
+    obstacle_input: Literal[OBSTACLE_INPUTS] = _f(
         "quat",
-        "how the TM sees the box: the state's centre + quaternion only, + its rotation matrix, or + "
-        "points of the start->goal EE segment in the box's frame (models/tm.py)",
+        "how a TM sees the box, unless its variant says: the state's centre + quaternion only, + its "
+        "rotation matrix, or + points of the start->goal EE segment in the box's frame (models/tm.py)",
     )
     output: Literal["residual", "plain"] = _f(
         "residual",
@@ -244,6 +247,9 @@ class VariantConfig:
     family: Literal[OBSTACLE_PLACEMENTS] = _f(
         "midpoint", "scene family of its D3 and of its Table 2 episodes (one of `families`)"
     )
+    obstacle_input: Literal[("tm", *OBSTACLE_INPUTS)] = _f(
+        "tm", "how this variant's TM sees the box (as tm.obstacle_input); tm: tm.obstacle_input"
+    )
     # Issue 27: rectifications that keep the proposal's joints (neuroplan/training/joint_keeping.py)
     # and a collision head trained on contact distances; the paper's TM1-TM4 keep the defaults.
     rectification: Literal["recursive", "one_step", "fm_track", "contact_track", "contact_kin"] = _f(
@@ -262,6 +268,10 @@ class VariantConfig:
         "fm", "whose p(collision) w_col weighs: the FM's head or the contact head", omit_default=True
     )
 
+    def encoding(self, tm: TMConfig) -> str:
+        """The obstacle input this variant's TM is built with (one of ``OBSTACLE_INPUTS``)."""
+        return tm.obstacle_input if self.obstacle_input == "tm" else self.obstacle_input
+
     def phase_epochs(self, phase: str) -> int:
         """Epochs of ``phase`` (one of ``TM_PHASES``)."""
         return {"supervised": self.supervised_epochs, "priors": self.prior_epochs}.get(
@@ -277,7 +287,15 @@ _DEFAULT_VARIANTS = {
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
     "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0},
     # The same regimes on the family whose box start and goal do not place (docs/EXPERIMENTS.md).
-    "TM5A": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80, "family": "anywhere"},
+    # TM5A sees the box as the way seen from it: with centre + quaternion the wrong box cost it 6
+    # points of c, with `line` 23 (ablation any_l_line_1200, three seeds; docs/EXPERIMENTS.md).
+    "TM5A": {
+        "n_gru": 2,
+        "d_gru": 256,
+        "supervised_epochs": 80,
+        "family": "anywhere",
+        "obstacle_input": "line",
+    },
     "TM6A": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0, "family": "anywhere"},
 }
 

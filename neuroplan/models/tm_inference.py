@@ -27,15 +27,14 @@ PARAMS_HASH_KEY = "params_hash"
 
 def tm_model_config(tm_cfg: TMConfig, variant: VariantConfig) -> dict[str, int]:
     """The constructor arguments of a variant's TM (what its checkpoint must match)."""
-    line = (
-        {"obstacle_line": LINE_POINTS} if tm_cfg.obstacle_input == "line" else {}
-    )  # models/tm.py OPTIONAL_KEYS
+    encoding = variant.encoding(tm_cfg)
+    line = {"obstacle_line": LINE_POINTS} if encoding == "line" else {}  # models/tm.py OPTIONAL_KEYS
     return {
         "n_gru": variant.n_gru,
         "d_gru": variant.d_gru,
         "d_shared": tm_cfg.d_shared,
         "n_timesteps": tm_cfg.n_timesteps,
-        "obstacle_matrix": int(tm_cfg.obstacle_input == "matrix"),
+        "obstacle_matrix": int(encoding == "matrix"),
         "plain_output": int(tm_cfg.output == "plain"),
         **line,
     }

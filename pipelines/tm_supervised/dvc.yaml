@@ -70,6 +70,7 @@ stages:
         - variants.${key}.n_gru
         - variants.${key}.d_gru
         - variants.${key}.supervised_epochs
+        - variants.${key}.obstacle_input
         - scene
       outs:
         - ${paths.tm}/${key}/supervised

@@ -164,3 +164,16 @@ def test_obstacle_line_features_see_the_way_from_the_box_and_round_trip(tmp_path
     back = load_tm(tmp_path / "tm.pt", cfg, variant)
     torch.testing.assert_close(back(s0, sT), model(s0, sT))
     assert "obstacle_line" not in _model().config()  # earlier models' checkpoints keep their bytes
+
+
+def test_a_variant_encoding_overrides_the_shared_one() -> None:
+    from neuroplan.models.tm import LINE_POINTS
+    from neuroplan.models.tm_inference import tm_model_config
+
+    quat, matrix = TMConfig(obstacle_input="quat"), TMConfig(obstacle_input="matrix")
+    own = VariantConfig(obstacle_input="line")
+    assert tm_model_config(quat, own)["obstacle_line"] == LINE_POINTS
+    assert tm_model_config(matrix, own)["obstacle_matrix"] == 0  # the variant's, not tm's
+    shared = VariantConfig()  # obstacle_input "tm"
+    assert tm_model_config(matrix, shared)["obstacle_matrix"] == 1
+    assert "obstacle_line" not in tm_model_config(quat, shared)
