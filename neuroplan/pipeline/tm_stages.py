@@ -9,7 +9,7 @@ from pathlib import Path
 from neuroplan.artifacts import atomic_write, read_meta, write_meta
 from neuroplan.config import TM_PHASES, SceneConfig, TMConfig, VariantConfig, to_dict
 from neuroplan.data.schema import read_trajectories
-from neuroplan.errors import ConfigError
+from neuroplan.errors import ArtifactError, ConfigError
 from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import TM_TRAIN_STAGE, StageContext
 from neuroplan.pipeline.history import History
@@ -49,7 +49,7 @@ def pass_through_stage(
     """
     src = Path(init_dir) / CHECKPOINT
     if not src.is_file():
-        raise ConfigError(f"{src}: missing; run the {Path(init_dir).name} phase of {name} first")
+        raise ArtifactError(f"{src}: missing; run the {Path(init_dir).name} phase of {name} first")
     before = read_meta(init_dir)
     atomic_write(Path(out_dir) / CHECKPOINT, lambda tmp: shutil.copyfile(src, tmp))
     evals = before.get("eval", {})

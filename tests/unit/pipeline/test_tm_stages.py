@@ -74,3 +74,13 @@ def test_the_stage_of_a_pass_through_needs_no_tracking_store(supervised: Path, t
     assert (tmp_path / "priors" / CHECKPOINT).read_bytes() == (supervised / CHECKPOINT).read_bytes()
     trained = stage("supervised", "none")
     assert trained.returncode == 1 and "MLflow server http://127.0.0.1:1 unreachable" in trained.stderr
+
+
+def test_a_missing_input_is_a_one_line_error(tmp_path: Path) -> None:
+    from neuroplan.errors import ArtifactError
+
+    with pytest.raises(ArtifactError, match=r"model\.pt: missing; run the supervised phase of TMx"):
+        pass_through_stage(
+            "priors", "TMx", VARIANT, tmp_path / "supervised", tmp_path / "p", tmp_path / "h.csv", "h"
+        )
+    assert not (tmp_path / "p").exists()  # nothing written
