@@ -290,6 +290,8 @@ def test_mlflow_compares_the_variants_like_the_report(project: Followups) -> Non
         # A phase with no epochs after another copies its checkpoint and has no run of its own.
         variant = params.variants[v]
         trained = [p for p in TM_PHASES if not passes_through(variant, p, has_init=p != "supervised")]
+        if v == "TM5A":  # supervised only on the tiny profile: its priors and rectify copy that model
+            assert trained == ["supervised"]
         assert sorted(phases["tags.mlflow.runName"]) == sorted(f"{v} · {p}" for p in trained), v
 
 
