@@ -250,11 +250,13 @@ settings:
     seeds: [0]
     test: [midpoint]
     group: signal (issue 27)
+  # TM6's regime with the contact head as its collision term (TM6's default 160 epochs), one seed:
+  # does a head that marks only real contact make the TM read the box (tm6_seeds is the FM head)?
   tm6_contact:
     variant: TM6
-    params: {variants: {TM6: {collision_head: contact, rectify_epochs: 80}}}
+    params: {variants: {TM6: {collision_head: contact}}}
     seeds: [0]
-    test: [midpoint]
+    test: [midpoint, anywhere]
     group: signal (issue 27)
   tm1_contact_kin:
     variant: TM1
@@ -326,3 +328,20 @@ settings:
     seeds: [0, 1, 2]
     test: [midpoint]
     group: supervised start (issue 27)
+  # Issue 26, the D3-size curve of the `line` TM on `anywhere` (600 -> 1,200 took c from 34.0 to
+  # 20.8 %, each at 80 epochs): twice the data at the same 80 epochs. Its D3's first 1,200 are the
+  # pipeline's own (shards are pure functions of their index).
+  any_l_line_2400:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
+    d3_limit: 2400
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
+  # Issue 27: the best self-supervised regime (TM6: the paper's rectification + the FM collision head,
+  # 160 epochs, the default) over three training seeds, on both families.
+  tm6_seeds:
+    variant: TM6
+    seeds: [0, 1, 2]
+    test: [midpoint, anywhere]
+    group: signal (issue 27)

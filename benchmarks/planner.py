@@ -3,7 +3,8 @@ batched against single calls (issue 28's targets).
 
 Run: ``.venv/bin/python benchmarks/planner.py --model data/tm/TM1/final [--queries 200] [--profile]``
 or ``--quick`` (2 queries; without ``--model`` a random-weight tiny TM, so only the mechanics are
-timed). Prints one table, the targets and (``--profile``) where the single calls spend their time.
+timed). Prints one table, the targets and (``--profile``) where the single calls and the batched
+call spend their time (``BATCH_PARTS``: the batched call's share of each part).
 
 On fresh obstacle setups (``sample_setup``, seeds no dataset uses), each query is timed, one after
 the other so that machine load hits both alike, for
@@ -39,6 +40,20 @@ from neuroplan.sim import Scene, Setup, sample_setup
 SEED = 2828  # setups: SeedSequence([SEED, i]); the datasets use the params' data seed
 # --quick (`make bench`): every step runs, in seconds; the numbers mean little
 QUICK = {"queries": 2}
+# Where a batched verified call spends its time: (label, file suffix, function) of cProfile's
+# cumulative entries. The repairs are the queries whose proposal failed, solved one by one; the
+# exact tier is PyBullet's distance for a configuration the spheres cannot decide (one call a row,
+# whichever query it belongs to), so merging the queries' checks cannot amortise it.
+BATCH_PARTS = (
+    ("TM forward", "models/tm_inference.py", "plan"),
+    ("batch check of the proposals", "planner/checker.py", "passing_proposals"),
+    ("repairs (one by one)", "planner/checker.py", "solve"),
+    ("  RRT-Connect (OMPL, in repairs)", "planning/rrt.py", "plan_rrt_connect"),
+    ("  shortcuts + final verify", "planning/hybrid.py", "_finish"),
+    ("PyBullet exact tier (all)", "sim/scene.py", "clear_of_obstacle"),
+    ("sphere bounds (all)", "sim/collision_check.py", "_blocks"),
+    ("self contact (all)", "planner/self_check.py", "contact"),
+)
 
 
 def _setups(cfg: SceneConfig, n: int) -> list[Setup]:
@@ -85,7 +100,8 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
             t = time.perf_counter()
             sphere_rrt_waypoints(planner.hybrid, scene, s, planner.planner_cfg, i)
             rrt.append(time.perf_counter() - t)
-    per_query, batched = _batched(planner, setups)
+    batch_prof = cProfile.Profile() if profile else None
+    per_query, batched = _batched(planner, setups, batch_prof)
     # The same on the queries whose proposal passed as it is: what batching gives when no query
     # needs a repair (repairs run one by one and dominate a batch otherwise).
     passed = [i for i, step in enumerate(steps) if step["status"] == "ok_proposal"]
@@ -93,15 +109,35 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
     statuses = Counter(p.status for p in batched)
     return {"single": np.array(single), "rrt": np.array(rrt), "batched": per_query, "status": status,
             "steps": steps, "batched_status": statuses, "profile": prof,
-            "clean": (clean, np.array(single)[passed])}  # fmt: skip
+            "clean": (clean, np.array(single)[passed]), "batch_profile": batch_prof}  # fmt: skip
 
 
-def _batched(planner: Planner, setups: list[Setup]) -> tuple[float, list]:
-    """Seconds per query of one batched verified call on ``setups``, and its plans."""
+def _batched(
+    planner: Planner, setups: list[Setup], prof: cProfile.Profile | None = None
+) -> tuple[float, list]:
+    """Seconds per query of one batched verified call on ``setups`` (under ``prof`` if given), and
+    its plans."""
     goals = np.stack([s.theta_goal for s in setups])
+    if prof:
+        prof.enable()
     t = time.perf_counter()
     plans = planner.plan(*_args(setups), theta_goal=goals)
-    return (time.perf_counter() - t) / len(setups), plans
+    elapsed = time.perf_counter() - t
+    if prof:
+        prof.disable()
+    return elapsed / len(setups), plans
+
+
+def batch_parts(prof: cProfile.Profile) -> list[tuple[str, float, float]]:
+    """``(label, seconds, share of the whole call)`` of each of ``BATCH_PARTS`` in a profile of one
+    batched call (cumulative time; the indented parts lie inside the one above them)."""
+    stats = pstats.Stats(prof).stats  # {(file, line, function): (cc, nc, tottime, cumtime, callers)}
+    whole = max(v[3] for (f, _, fn), v in stats.items() if f.endswith("planner/api.py") and fn == "plan")
+    out = []
+    for label, suffix, name in BATCH_PARTS:
+        cum = sum(v[3] for (f, _, fn), v in stats.items() if f.endswith(suffix) and fn == name)
+        out.append((label, cum, cum / whole if whole else float("nan")))
+    return out
 
 
 def report(out: dict, note: str) -> None:
@@ -143,6 +179,10 @@ def report(out: dict, note: str) -> None:
         buf = io.StringIO()
         pstats.Stats(out["profile"], stream=buf).sort_stats("cumulative").print_stats(25)
         print("\nprofile of the single calls (cProfile, cumulative):\n" + buf.getvalue())
+    if out.get("batch_profile") is not None:
+        print("\nthe batched call under cProfile:\n\n| part | s | share |\n|---|---:|---:|")
+        for label, seconds, share in batch_parts(out["batch_profile"]):
+            print(f"| {label} | {seconds:.3f} | {100 * share:.1f} % |")
 
 
 def main() -> None:
@@ -158,7 +198,7 @@ def main() -> None:
     )
     parser.add_argument("--queries", type=int, default=200)
     parser.add_argument("--quick", action="store_true", help="2 queries; a random tiny TM without --model")
-    parser.add_argument("--profile", action="store_true", help="cProfile the single calls")
+    parser.add_argument("--profile", action="store_true", help="cProfile the single and the batched calls")
     parser.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads (1: latency)")
     args = parser.parse_args()
     if args.quick:  # flags given explicitly still win
