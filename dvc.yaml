@@ -273,8 +273,62 @@ stages:
           cache: false
           persist: true
 
+  train_contact:
+    cmd: python stages/train_contact.py --d3 ${paths.d3}/${paths.paper_family} --out ${paths.contact}
+      --metrics ${paths.metrics}/contact.json
+    deps:
+      - neuroplan/artifacts.py
+      - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/contact.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/kinematics.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/contact_stage.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/seeding.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
+      - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
+      - neuroplan/training/__init__.py
+      - neuroplan/training/contact.py
+      - neuroplan/training/fm_im.py
+      - neuroplan/training/loop.py
+      - stages/train_contact.py
+      - ${paths.d3}/${paths.paper_family}
+    params:
+      - scene
+      - data.seed
+    outs:
+      - ${paths.contact}
+    metrics:
+      - ${paths.metrics}/contact.json:
+          cache: false
+          persist: true
+
   diagnose_fm:
-    cmd: python stages/diagnose_fm.py --fm ${paths.fm} --im ${paths.im} --test ${paths.fmim_test}
+    cmd: python stages/diagnose_fm.py --fm ${paths.fm} --im ${paths.im} --contact ${paths.contact}
+      --test ${paths.fmim_test}
       --tm-test ${paths.tm_test}/${paths.paper_family} --metrics ${paths.metrics}/fm_signal.json
     deps:
       - neuroplan/artifacts.py
@@ -327,6 +381,7 @@ stages:
       - stages/diagnose_fm.py
       - ${paths.fm}
       - ${paths.im}
+      - ${paths.contact}
       - ${paths.fmim_test}
       - ${paths.tm_test}/${paths.paper_family}
     params:

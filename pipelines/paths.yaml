@@ -10,6 +10,7 @@ paths:
   paper_family: midpoint  # the paper's box rule: Table 1's FM diagnosis and the timing table
   fm: data/models/fm
   im: data/models/im
+  contact: data/models/contact  # the contact head (self-supervised, on D3's queries)
   tm: data/tm
   eval: data/eval
   metrics: reports/metrics

@@ -8,10 +8,10 @@ from neuroplan.pipeline.fm_signal_stage import diagnose_fm_stage
 if __name__ == "__main__":
     stage_main(
         __doc__,
-        ["fm", "im", "test", "tm_test", "metrics"],
+        ["fm", "im", "contact", "test", "tm_test", "metrics"],
         ["scene", "eval", "tm"],
         lambda p, a, ctx: diagnose_fm_stage(
-            a.fm, a.im, a.test, a.tm_test, a.metrics, p.scene, p.eval, p.tm.n_timesteps, ctx
+            a.fm, a.im, a.test, a.tm_test, a.metrics, p.scene, p.eval, p.tm.n_timesteps, ctx, a.contact
         ),
         os.environ,
     )

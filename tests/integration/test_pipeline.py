@@ -33,6 +33,7 @@ DATA_STAGES = (
     "train_fm",
     "train_im",
     "evaluate_fm_im",
+    "train_contact",
     "diagnose_fm",
     *(f"evaluate_baselines@{f}" for f in FAMILIES),
 )
@@ -82,6 +83,7 @@ def test_every_stage_output_exists(project: Followups) -> None:
         *(f"data/{n}/{f}/meta.json" for n in ("d3", "tm_test", "unscreened") for f in FAMILIES),
         "data/models/fm/model.pt",
         "data/models/im/model.pt",
+        "data/models/contact/model.pt",
         *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
         *(f"reports/metrics/obstacle_input/{v}.json" for v in VARIANTS),
@@ -122,6 +124,13 @@ def test_metrics_files_hold_numbers(project: Followups) -> None:
     assert lines["colliding_lines"]["n"] + lines["free_lines"]["n"] == 2  # eval.episodes (tiny)
     assert signal["blocked_joints"]["blocked"]["n"] > 0
     assert signal["data"] == {"fm": {"samples": 400}, "im": {"samples": 400}}  # tiny D1 / D2
+    # The pipeline's contact head is diagnosed beside the FM's: its scores, its calibration, and the
+    # candidate rectifications that need it.
+    assert {"fm", "contact"} <= set(signal["calibration"])
+    measured = [row for row in lines.values() if row["n"]]
+    assert measured and all({"p_line__contact", "dev_rectified__contact_kin"} <= set(r) for r in measured)
+    contact = json.loads((d / "contact.json").read_text())
+    assert contact["n_train"] > 0 and 0 < contact["contact_rate"] < 1
     tm6 = json.loads((d / "eval/TM6.json").read_text())
     assert set(tm6["sim"]) == {"cfg", "ee_ik"} or len(tm6["sim"]) == 2
     for per_setup in tm6["sim"].values():
