@@ -330,18 +330,26 @@ settings:
     group: supervised start (issue 27)
   # Issue 26, the D3-size curve of the `line` TM on `anywhere` (600 -> 1,200 took c from 34.0 to
   # 20.8 %, each at 80 epochs): twice the data at the same 80 epochs. Its D3's first 1,200 are the
-  # pipeline's own (shards are pure functions of their index).
+  # pipeline's own (shards are pure functions of their index). One seed: the 2x256 TM at 2,400
+  # trajectories x 80 epochs is ~40 CPU-minutes a seed, what fitted beside the default run.
   any_l_line_2400:
     variant: TM5
     params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
     d3_limit: 2400
-    seeds: [0, 1, 2]
+    seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (scale)
   # Issue 27: the best self-supervised regime (TM6: the paper's rectification + the FM collision head,
   # 160 epochs, the default) over three training seeds, on both families.
   tm6_seeds:
     variant: TM6
+    seeds: [0, 1, 2]
+    test: [midpoint, anywhere]
+    group: signal (issue 27)
+  # The default run's TM6A (TM6 trained on `anywhere`) was the best self-supervised TM on both
+  # families (midpoint c 8.5 / m 87.5, one training): its spread over seeds. Set up, not yet run.
+  tm6a_seeds:
+    variant: TM6A
     seeds: [0, 1, 2]
     test: [midpoint, anywhere]
     group: signal (issue 27)

@@ -111,10 +111,16 @@ def _merge(base: dict, override: dict) -> dict:
 
 
 def setting_params(base: dict, setting: AblationSetting) -> Params:
-    """The params of ``setting``: ``base`` (a params.yaml dict) with its overrides, validated."""
+    """The params of ``setting``: ``base`` (a params.yaml dict) with its overrides, validated.
+
+    The scene family is the variant's own (TM6A trains on ``anywhere``, as in the pipeline) unless
+    the setting sets ``scene.obstacle_placement`` itself.
+    """
     p = params_from_dict(_merge(base, setting.params), f"ablation {setting.name}")
     if setting.variant not in p.variants:
         raise ConfigError(f"ablation {setting.name}: variant {setting.variant!r} is not in variants")
+    if "obstacle_placement" not in setting.params.get("scene", {}):
+        p = with_family(p, p.variants[setting.variant].family)
     return p
 
 

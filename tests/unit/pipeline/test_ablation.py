@@ -108,6 +108,15 @@ def test_settings_share_data_unless_it_differs(base: dict, tmp_path: Path) -> No
     assert src["cross"].tests == both
     assert src["far"].tests == src["far_margin"].tests == {"anywhere": tmp_path / "test/anywhere"}
     assert (src["far"].train_family, src["same"].train_family) == ("anywhere", "midpoint")
+    # A variant of the other family trains on its own family's D3, as in the pipeline, unless the
+    # setting names the placement itself.
+    own, told = (
+        AblationSetting("own", "TM6A"),
+        AblationSetting("told", "TM6A", {"scene": {"obstacle_placement": "midpoint"}}),
+    )
+    fam = data_sources(base, [own, told], tmp_path / "d3", tmp_path / "test", tmp_path / "abl")[0]
+    assert (fam["own"].d3, fam["own"].train_family) == (tmp_path / "d3/anywhere", "anywhere")
+    assert (fam["told"].d3, fam["told"].train_family) == (tmp_path / "d3/midpoint", "midpoint")
     sizes = {p.folder: (p.d3, p.tm_test) for p in plans}
     assert sizes[src["big"].d3.parent] == (4 * n_pipeline, 0)  # one folder, sized for both
     assert sizes[src["margin"].d3.parent] == (n_pipeline, 0)
