@@ -24,11 +24,12 @@ def train_contact(
 
     ``seed`` is the data section's base seed; the configurations' seed derives from it.
     """
+    cfg = ContactConfig()
+    s0, s_t = read_trajectories(d3).endpoints()  # (N, 29) each; read first: bad input fails before
+    # pybullet loads (its import prints a banner to stderr)
     from neuroplan.sim import Scene
     from neuroplan.training.contact import contact_configurations, label_contacts, train_contact_head
 
-    cfg = ContactConfig()
-    s0, s_t = read_trajectories(d3).endpoints()  # (N, 29) each
     s, a, query = contact_configurations(
         s0, s_t, cfg.per_query, scene_cfg.dq_max, derive_seed(seed, "contact")
     )  # (M, 29), (M, 8), (M,)

@@ -62,6 +62,19 @@ def test_train_model_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -
     assert not (tmp_path / "fm.json").exists()
 
 
+def test_train_contact_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -> None:
+    out = _stage(
+        tmp_path,
+        "train_contact.py",
+        "--d3", str(garbage_dataset),
+        "--out", str(tmp_path / "contact"),
+        "--metrics", str(tmp_path / "contact.json"),
+    )  # fmt: skip
+    assert "part-00000.parquet" in _one_error_line(out)
+    assert not (tmp_path / "contact" / "model.pt").exists()
+    assert not (tmp_path / "contact.json").exists()
+
+
 def test_stage_with_bad_params(tmp_path: Path, garbage_dataset: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("fm:\n  train:\n    lrr: 0.1\n")
