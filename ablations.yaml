@@ -339,6 +339,15 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (scale)
+  # Its seeds 1 and 2, run beside the others once seed 0 had finished (a seed's training does not
+  # depend on which seeds run with it): with any_l_line_2400, three seeds.
+  any_l_line_2400_s12:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
+    d3_limit: 2400
+    seeds: [1, 2]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
   # Issue 27: the best self-supervised regime (TM6: the paper's rectification + the FM collision head,
   # 160 epochs, the default) over three training seeds, on both families.
   tm6_seeds:
