@@ -252,6 +252,7 @@ settings:
     group: signal (issue 27)
   # TM6's regime with the contact head as its collision term (TM6's default 160 epochs), one seed:
   # does a head that marks only real contact make the TM read the box (tm6_seeds is the FM head)?
+  # Set up, not yet run (the pipeline's data/models/contact is the head it loads).
   tm6_contact:
     variant: TM6
     params: {variants: {TM6: {collision_head: contact}}}
@@ -360,5 +361,12 @@ settings:
   tm6a_seeds:
     variant: TM6A
     seeds: [0, 1, 2]
+    test: [midpoint, anywhere]
+    group: signal (issue 27)
+  # Its seeds 1 and 2 alone (beside the pipeline's seed-0 TM6A, trained with other thread counts):
+  # what fitted in the session's last minutes.
+  tm6a_s12:
+    variant: TM6A
+    seeds: [1, 2]
     test: [midpoint, anywhere]
     group: signal (issue 27)
