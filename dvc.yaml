@@ -297,6 +297,8 @@ stages:
       - neuroplan/pipeline/contact_stage.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/model_stages.py
       - neuroplan/seeding.py
       - neuroplan/sim/__init__.py
       - neuroplan/sim/collision_check.py

@@ -9,9 +9,8 @@ from neuroplan.config import ContactConfig, SceneConfig, to_dict
 from neuroplan.data.schema import read_trajectories
 from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.context import StageContext
+from neuroplan.pipeline.model_stages import CHECKPOINT_SCHEMA
 from neuroplan.seeding import derive_seed
-
-CHECKPOINT_SCHEMA = 1
 
 
 def train_contact(
