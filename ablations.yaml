@@ -370,3 +370,20 @@ settings:
     seeds: [1, 2]
     test: [midpoint, anywhere]
     group: signal (issue 27)
+  # Issue 26, the next point of the D3-size curve (600 / 1,200 / 2,400 gave c 34.0 / 20.8 / 15.8 %):
+  # 4,800 trajectories, the size the issue names, at the same 80 epochs (twice the steps of 2,400).
+  any_l_line_4800:
+    variant: TM5
+    params: {scene: {obstacle_placement: anywhere}, tm: {obstacle_input: line}}
+    d3_limit: 4800
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: box anywhere (scale)
+  # Issue 26's self-supervised pose gap: TM6A (TM6 trained on `anywhere`) with the contact head, which
+  # marks real contact (0.01 along expert paths, 0.99 along colliding lines), as its collision term.
+  tm6a_contact:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact}}}
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)

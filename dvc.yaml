@@ -433,6 +433,8 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
+        - neuroplan/planner/densify.py
+        - neuroplan/planner/pacing.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py
@@ -549,6 +551,8 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
+      - neuroplan/planner/densify.py
+      - neuroplan/planner/pacing.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py
@@ -619,6 +623,8 @@ stages:
       - neuroplan/planner/__init__.py
       - neuroplan/planner/api.py
       - neuroplan/planner/checker.py
+      - neuroplan/planner/densify.py
+      - neuroplan/planner/pacing.py
       - neuroplan/planner/self_check.py
       - neuroplan/planning/__init__.py
       - neuroplan/planning/hybrid.py

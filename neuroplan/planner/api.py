@@ -50,6 +50,9 @@ class Plan:
     solved_by: str | None  # checker.SOLVED_BY when verified and solved
     theta_goal: np.ndarray  # (7,) the goal configuration used (given or by IK)
     times: dict[str, float] = field(default_factory=dict)  # s: "tm" (its share), hybrid steps, "total"
+    # With verify, when solved: env-step targets that execute ``path`` (L, 7): steps of at most
+    # scene.dq_max, shorter near the box (neuroplan.planner.pacing); None otherwise.
+    waypoints: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -303,18 +306,25 @@ class Planner:
             else:  # a query the batch already failed skips solve's own fast check
                 res = self.hybrid.solve(self.scene, setup, proposals[i], seed + i, fast=not checked[i])
                 res = with_time(res, "check", check)
-            plans.append(self._plan_of(res, setup.theta_goal, share))
+            plans.append(self._plan_of(res, setup, share))
         return plans
 
-    def _plan_of(self, res: HybridResult, goal: np.ndarray, share: float) -> Plan:
+    def _plan_of(self, res: HybridResult, setup: Setup, share: float) -> Plan:
         """The :class:`Plan` of one hybrid result (``share``: this query's FK/IK and TM seconds)."""
-        times = {"tm": share, **res.times, "total": share + res.times["total"]}
+        from neuroplan.planner.checker import with_time
+
+        goal = setup.theta_goal
         if not res.ok:
+            times = {"tm": share, **res.times, "total": share + res.times["total"]}
             return Plan(res.status, None, None, None, None, goal, times)
+        t = time.perf_counter()
+        waypoints = self.hybrid.schedule(setup, res.path)
+        res = with_time(res, "schedule", time.perf_counter() - t)
+        times = {"tm": share, **res.times, "total": share + res.times["total"]}
         ef = np.stack([self.kinematics.ee_frame(q)[:3, 3] for q in res.path])  # (K, 3)
         mgt = np.zeros(len(res.path))
         mgt[-1] = 1.0  # the magnet switches on at the goal
-        return Plan(res.status, res.path, ef, mgt, res.solved_by, goal, times)
+        return Plan(res.status, res.path, ef, mgt, res.solved_by, goal, times, waypoints)
 
     def close(self) -> None:
         self.hybrid.close()

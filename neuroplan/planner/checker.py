@@ -38,6 +38,8 @@ import numpy as np
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.planner.densify import densify_many
+from neuroplan.planner.pacing import SLOW_BAND, paced_waypoints
 from neuroplan.planner.self_check import SelfContact
 from neuroplan.planning.hybrid import CHECK_STEP, STEPS, HybridResult, HybridStatus, SolvedBy, plan_hybrid
 from neuroplan.planning.rrt import plan_rrt_connect
@@ -142,10 +144,22 @@ class HybridPlanner:
         )
 
     def plan(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridPlan:
-        """:meth:`solve`, its path time-parameterised for the executor (``scene_cfg.dq_max``)."""
+        """:meth:`solve`, its path time-parameterised for the executor: steps of ``scene_cfg.dq_max``,
+        shorter near the box (:func:`~neuroplan.planner.pacing.paced_waypoints`)."""
         res = self.solve(scene, setup, proposal, seed)
-        waypoints = time_parameterise(res.path, self.scene_cfg.dq_max) if res.ok else None
-        return HybridPlan(waypoints, res)
+        return HybridPlan(self.schedule(setup, res.path) if res.ok else None, res)
+
+    def schedule(self, setup: Setup, path: np.ndarray) -> np.ndarray:
+        """Env-step targets (L, 7) that execute the verified ``path`` (K, 7) on ``setup``."""
+        lower = None
+        if setup.obstacle_xyz is not None:
+            box_xyz, box_quat = setup.obstacle_xyz, setup.obstacle_quat
+
+            def lower(thetas: np.ndarray) -> np.ndarray:
+                return self.checker.bounds(thetas, box_xyz, box_quat)[0]
+
+        near = self.scene_cfg.clearance + SLOW_BAND
+        return paced_waypoints(path, self.scene_cfg.dq_max, lower, near)
 
     def close(self) -> None:
         self.checker.close()
@@ -319,42 +333,6 @@ def passing_proposals(
     return passed, can
 
 
-def densify_many(paths: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows (R, D), counts (N,))``: :func:`~neuroplan.planning.smoothing.densify` of each of the
-    ``paths`` (N, K, D), stacked, row for row and bit for bit the same (the same per-segment step
-    counts and the same float operations, vectorised over all segments at once: per path, the loop
-    of ``densify`` costs more than the check of its rows). ``counts[i]``: path i's rows."""
-    n, k, d = paths.shape
-    a, b = paths[:, :-1].reshape(-1, d), paths[:, 1:].reshape(-1, d)  # (N (K-1), D) segment ends
-    per = _steps(a, b, max_step)  # (N (K-1),) rows each segment adds
-    seg = np.repeat(np.arange(len(per)), per)  # segment of each added row
-    ends = np.cumsum(per)
-    k_in = np.arange(len(seg)) - np.repeat(ends - per, per) + 1  # 1..n within its segment
-    frac = (k_in.astype(np.float64) / np.repeat(per, per).astype(np.float64))[:, None]
-    added = a[seg] + (b[seg] - a[seg]) * frac
-    last = k_in == np.repeat(per, per)
-    added[last] = b[seg[last]]  # each segment ends exactly on its waypoint
-    path_of = seg // max(k - 1, 1)
-    counts = 1 + np.bincount(path_of, minlength=n) if len(seg) else np.ones(n, np.int64)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])  # row of each path's start
-    rows = np.empty((int(counts.sum()), d))
-    rows[first] = paths[:, 0]
-    rest = np.ones(len(rows), dtype=bool)
-    rest[first] = False
-    rows[rest] = added  # path order: segments of path 0, then path 1, ...
-    return rows, counts
-
-
-def _steps(a: np.ndarray, b: np.ndarray, max_step: float) -> np.ndarray:
-    """(M,) int: :func:`~neuroplan.planning.smoothing.segment_steps` of the M segments ``a -> b``
-    (M, D), vectorised (its float operations, in the same order)."""
-    span = np.abs(b - a).max(axis=1)  # (M,) rad, max-norm
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.ceil(span / max_step)
-        n += span / n > max_step  # ceil() one short through rounding
-    return np.where(span == 0.0, 0, n).astype(np.int64)
-
-
 def _box(
     planner: HybridPlanner, scene: Scene, setups: list[Setup], rows: np.ndarray, owner: np.ndarray
 ) -> np.ndarray:
@@ -388,7 +366,6 @@ __all__ = [
     "SOLVED_BY",
     "HybridPlan",
     "HybridPlanner",
-    "densify_many",
     "eligible",
     "passing_proposals",
     "polyline",

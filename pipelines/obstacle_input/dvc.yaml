@@ -45,6 +45,8 @@ stages:
         - neuroplan/planner/__init__.py
         - neuroplan/planner/api.py
         - neuroplan/planner/checker.py
+        - neuroplan/planner/densify.py
+        - neuroplan/planner/pacing.py
         - neuroplan/planner/self_check.py
         - neuroplan/planning/__init__.py
         - neuroplan/planning/hybrid.py

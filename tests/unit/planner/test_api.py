@@ -91,8 +91,12 @@ def test_arrays_give_the_paths_neuroplan_plan_writes(
         np.testing.assert_array_equal(np.stack(rows.theta), p.path)
         np.testing.assert_array_equal(np.stack(rows.ef_xyz), p.ef_xyz)
         np.testing.assert_array_equal(rows.mgt.to_numpy(), p.mgt)
-        if verify and p.ok:  # the path's EE points: PyBullet's FK
+        if verify and p.ok:  # the path's EE points: PyBullet's FK; its env-step schedule
             np.testing.assert_allclose(p.ef_xyz, [scene.fk(q)[0] for q in p.path], rtol=0, atol=1e-6)
+            np.testing.assert_array_equal(p.waypoints, planner.hybrid.schedule(setups[i], p.path))
+            assert np.abs(np.diff(p.waypoints, axis=0)).max() <= planner.scene_cfg.dq_max + 1e-12
+        else:
+            assert p.waypoints is None
     single = planner.plan(*(x[0] for x in _arrays(setups)[:3]), obstacle=None, verify=False)
     assert isinstance(single, neuroplan.Plan) and single.path.shape == (5, 7)
 

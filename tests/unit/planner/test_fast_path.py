@@ -8,7 +8,8 @@ import pytest
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import PlannerConfig, SceneConfig
-from neuroplan.planner.checker import HybridPlanner, densify_many, passing_proposals
+from neuroplan.planner.checker import HybridPlanner, passing_proposals
+from neuroplan.planner.densify import densify_many
 from neuroplan.planner.self_check import _wrist_clear
 from neuroplan.planning.hybrid import CHECK_STEP
 from neuroplan.planning.smoothing import densify
