@@ -387,3 +387,13 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: c 74.0 / m 20.0 on `anywhere`, the wrong box no different (73.5): the contact head as the
+  # collision term wrecks TM6A as it wrecked tm4_contact_kin_wcol. Is TM6A's small GRU the limit? The
+  # 1x64 GRU could not use the pose even supervised (any_s_line, c 86.8 % where 2x256 got 34.0 %):
+  # TM6A's regime (FM head, 160 epochs) with TM5's 2x256 GRU and the `line` encoding, one seed.
+  tm6a_l_line:
+    variant: TM6A
+    params: {variants: {TM6A: {n_gru: 2, d_gru: 256, obstacle_input: line}}}
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
