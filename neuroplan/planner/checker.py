@@ -144,9 +144,10 @@ class HybridPlanner:
         )
 
     def plan(self, scene: Scene, setup: Setup, proposal: np.ndarray, seed: int) -> HybridPlan:
-        """:meth:`solve`, its path time-parameterised for the executor: steps of ``scene_cfg.dq_max``,
+        """:meth:`solve` with its fast check first (the path :class:`~neuroplan.planner.Planner`
+        returns for the query), time-parameterised for the executor: steps of ``scene_cfg.dq_max``,
         shorter near the box (:func:`~neuroplan.planner.pacing.paced_waypoints`)."""
-        res = self.solve(scene, setup, proposal, seed)
+        res = self.solve(scene, setup, proposal, seed, fast=True)
         return HybridPlan(self.schedule(setup, res.path) if res.ok else None, res)
 
     def schedule(self, setup: Setup, path: np.ndarray) -> np.ndarray:
