@@ -391,6 +391,7 @@ settings:
   # collision term wrecks TM6A as it wrecked tm4_contact_kin_wcol. Is TM6A's small GRU the limit? The
   # 1x64 GRU could not use the pose even supervised (any_s_line, c 86.8 % where 2x256 got 34.0 %):
   # TM6A's regime (FM head, 160 epochs) with TM5's 2x256 GRU and the `line` encoding, one seed.
+  # Measured: c 17.0 / m 76.0; another episode's box c 20.0 / m 56.5 (it moves with the box, not off it).
   tm6a_l_line:
     variant: TM6A
     params: {variants: {TM6A: {n_gru: 2, d_gru: 256, obstacle_input: line}}}
