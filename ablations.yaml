@@ -357,7 +357,8 @@ settings:
     test: [midpoint, anywhere]
     group: signal (issue 27)
   # The default run's TM6A (TM6 trained on `anywhere`) was the best self-supervised TM on both
-  # families (midpoint c 8.5 / m 87.5, one training): its spread over seeds. Set up, not yet run.
+  # families (midpoint c 8.5 / m 87.5, one training): its spread over seeds. Measured: midpoint
+  # c 11.8 (SD 1.3) / m 83.0, anywhere 18.2 / 74.5; seeds 1 and 2 byte-identical to tm6a_s12's.
   tm6a_seeds:
     variant: TM6A
     seeds: [0, 1, 2]
