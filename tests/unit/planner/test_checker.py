@@ -5,10 +5,9 @@ own verdicts."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
-from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.config import SceneConfig
 from neuroplan.planner.checker import HybridPlanner
 from neuroplan.planning import interpolate
 from neuroplan.sim import Scene, Setup, sample_setup
@@ -16,18 +15,11 @@ from neuroplan.sim import Scene, Setup, sample_setup
 CFG = SceneConfig()
 
 
-@pytest.fixture(scope="module")
-def planner() -> HybridPlanner:
-    p = HybridPlanner(CFG, PlannerConfig(), budget=1.0)
-    yield p
-    p.close()
-
-
-def test_batched_self_contact_is_the_scenes_verdict(planner: HybridPlanner, scene: Scene) -> None:
+def test_batched_self_contact_is_the_scenes_verdict(hybrid: HybridPlanner, scene: Scene) -> None:
     thetas = np.random.default_rng(7).uniform(THETA_LOWER, THETA_UPPER, (600, 7))
     expected = np.array([scene._self_contact(q) for q in thetas])
     assert 0 < expected.sum() < len(thetas)  # both kinds present
-    np.testing.assert_array_equal(planner.self_contact.contact(scene, thetas), expected)
+    np.testing.assert_array_equal(hybrid.self_contact.contact(scene, thetas), expected)
 
 
 def _first(thetas: np.ndarray, test) -> np.ndarray:
@@ -44,10 +36,10 @@ def _blocked(scene: Scene, rng: np.random.Generator) -> Setup:
     raise AssertionError("no sampled line enters the box")
 
 
-def test_each_check_rejects_its_contact(planner: HybridPlanner, scene: Scene) -> None:
+def test_each_check_rejects_its_contact(hybrid: HybridPlanner, scene: Scene) -> None:
     rng = np.random.default_rng(11)
     s = _blocked(scene, rng)
-    valid = planner.validity(scene, s)
+    valid = hybrid.validity(scene, s)
     line = interpolate(s.theta0, s.theta_goal, dq_max=0.005)
     box = _first(line, scene.penetrates)
     near = _first(line, lambda q: 0 < scene.obstacle_distance(q) <= CFG.clearance)
@@ -60,15 +52,15 @@ def test_each_check_rejects_its_contact(planner: HybridPlanner, scene: Scene) ->
     assert verdicts.tolist() == [True, True, False, False, False, False, False]
 
 
-def test_ends_inside_the_clearance_get_a_funnel(planner: HybridPlanner, scene: Scene) -> None:
+def test_ends_inside_the_clearance_get_a_funnel(hybrid: HybridPlanner, scene: Scene) -> None:
     s = _blocked(scene, np.random.default_rng(12))
     line = interpolate(s.theta0, s.theta_goal, dq_max=0.005)
     start = _first(line, lambda q: 0.005 < scene.obstacle_distance(q) < CFG.clearance)
     moved = Setup(start, s.goal_xyz, s.goal_quat, s.obstacle_xyz, s.obstacle_quat, s.theta_goal)
-    assert not planner.validity(scene, s)(start[None])[0]  # elsewhere on a path it is too close
-    valid = planner.validity(scene, moved)
+    assert not hybrid.validity(scene, s)(start[None])[0]  # elsewhere on a path it is too close
+    valid = hybrid.validity(scene, moved)
     assert valid(start[None])[0]  # as an end it is valid: collision-free, inside the clearance
-    res = planner.solve(scene, moved, np.zeros((0, 7)), seed=0)
+    res = hybrid.solve(scene, moved, np.zeros((0, 7)), seed=0)
     assert res.ok, res.status
 
 
@@ -87,11 +79,11 @@ def _leave_contact(scene: Scene, c: np.ndarray, d: np.ndarray) -> np.ndarray | N
     return None
 
 
-def test_a_path_that_touches_itself_is_planned_again(planner: HybridPlanner, scene: Scene) -> None:
+def test_a_path_that_touches_itself_is_planned_again(hybrid: HybridPlanner, scene: Scene) -> None:
     """Self contact is checked lazily (after the search): a straight line through a self-contact
     pose, which the box and table checks pass, must not come back."""
     rng = np.random.default_rng(21)
-    table = planner.checker.table_validity()
+    table = hybrid.checker.table_validity()
     for _ in range(3000):
         c = rng.uniform(THETA_LOWER, THETA_UPPER)
         if not scene._self_contact(c):
@@ -107,6 +99,6 @@ def test_a_path_that_touches_itself_is_planned_again(planner: HybridPlanner, sce
     a, b = ends
     line = interpolate(a, b, dq_max=0.02)
     setup = Setup(a, np.array([0.6, 0.0, 0.025]), np.array([0.0, 0.0, 0.0, 1.0]), None, None, b)
-    res = planner.solve(scene, setup, line[1:-1], seed=0)
+    res = hybrid.solve(scene, setup, line[1:-1], seed=0)
     assert res.ok, res.status
     assert not any(scene._self_contact(q) for q in res.dense)

@@ -4,10 +4,9 @@ vectorised densify and wrist look-up give exactly what the per-path versions giv
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
-from neuroplan.config import PlannerConfig, SceneConfig
+from neuroplan.config import SceneConfig
 from neuroplan.planner.checker import HybridPlanner, passing_proposals
 from neuroplan.planner.densify import densify_many
 from neuroplan.planner.self_check import _wrist_clear
@@ -20,13 +19,6 @@ CFG = SceneConfig()
 N_WAYPOINTS = 12
 
 
-@pytest.fixture(scope="module")
-def planner() -> HybridPlanner:
-    p = HybridPlanner(CFG, PlannerConfig(), budget=1.0)
-    yield p
-    p.close()
-
-
 def _queries(scene: Scene, n: int) -> tuple[list, np.ndarray]:
     """``n`` setups (box in most, none in some) with straight-line proposals (N, K, 7): some pass, many
     cross the box; one proposal is NaN (not eligible)."""
@@ -37,13 +29,13 @@ def _queries(scene: Scene, n: int) -> tuple[list, np.ndarray]:
     return setups, props
 
 
-def test_batch_verdicts_are_the_single_fast_checks(planner: HybridPlanner, scene: Scene) -> None:
+def test_batch_verdicts_are_the_single_fast_checks(hybrid: HybridPlanner, scene: Scene) -> None:
     setups, props = _queries(scene, 30)
-    passed, checked = passing_proposals(planner, scene, setups, props)
+    passed, checked = passing_proposals(hybrid, scene, setups, props)
     assert not checked[1] and checked.sum() >= 20
     single = np.zeros(len(setups), dtype=bool)
     for i in np.flatnonzero(checked):
-        single[i] = planner.solve(scene, setups[i], props[i], 0, fast=True).status == "ok_proposal"
+        single[i] = hybrid.solve(scene, setups[i], props[i], 0, fast=True).status == "ok_proposal"
     assert 0 < passed.sum() < checked.sum()  # both kinds present
     np.testing.assert_array_equal(passed, single)
     assert not passed[~checked].any()

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from neuroplan.config import EvalConfig, PlannerConfig, SceneConfig
+from neuroplan.config import EvalConfig, SceneConfig
 from neuroplan.evaluation.execution import execute
 from neuroplan.planner.checker import HybridPlanner
 from neuroplan.planner.pacing import SLOW_SPLIT, paced_waypoints
@@ -60,16 +60,9 @@ def test_near_steps_are_split_and_far_steps_kept() -> None:
     np.testing.assert_array_equal(paced_waypoints(path, DQ, None, near), plain)
 
 
-@pytest.fixture(scope="module")
-def planner() -> HybridPlanner:
-    p = HybridPlanner(CFG, PlannerConfig(), budget=1.0)
-    yield p
-    p.close()
-
-
 @pytest.mark.parametrize("case", CASES, ids=[c["source"] for c in CASES])
 def test_plans_that_grazed_at_full_speed_execute_clear_paced(
-    case: dict, planner: HybridPlanner, scene: Scene
+    case: dict, hybrid: HybridPlanner, scene: Scene
 ) -> None:
     setup = Setup.from_state(np.array(case["s0"]), np.array(case["theta_goal"]))
     path = np.array(case["path"])
@@ -77,7 +70,7 @@ def test_plans_that_grazed_at_full_speed_execute_clear_paced(
     assert all(scene.obstacle_distance(q) > CFG.clearance for q in path[1:-1])  # a verified path
     fast = execute(scene, setup, time_parameterise(path, CFG.dq_max), "cfg", EvalConfig())
     assert fast.collided  # the failure this pacing exists for, still reproduced
-    paced = planner.schedule(setup, path)
+    paced = hybrid.schedule(setup, path)
     assert len(paced) > len(time_parameterise(path, CFG.dq_max))
     episode = execute(scene, setup, paced, "cfg", EvalConfig())
     assert not episode.collided and episode.reached.all()
