@@ -399,3 +399,14 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Issue 26's self-supervised pose gap, a collision term with a direction: the distance head
+  # (neuroplan/models/distance.py: the sphere model's signed box distance, radii fitted to PyBullet's
+  # distances of the robot's own configurations) as TM6A's collision head, p = sigmoid((3 cm - d)/2 cm).
+  # Needs <models>/distance (`neuroplan train-distance --d3 data/d3/anywhere --out <models>/distance`).
+  tm6a_distance:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact}}}
+    contact_model: distance
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)

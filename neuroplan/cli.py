@@ -372,6 +372,26 @@ def show(
     _guard(run)
 
 
+@app.command("train-distance")
+def train_distance_cmd(
+    d3: Path = typer.Option(..., "--d3", help="a D3 folder (one family's), e.g. data/d3/anywhere"),
+    out: Path = typer.Option(Path("data/models/distance"), "--out", help="folder for model.pt"),
+    params: Path = PARAMS,
+) -> None:
+    """Fit the distance head (ablations with `contact_model: distance`) on D3's queries."""
+    from neuroplan.config import load_params
+    from neuroplan.pipeline.distance_head import train_distance
+
+    def run() -> None:
+        p = load_params(params)
+        _check_output_dir(out)
+        r = train_distance(p.scene, p.data.seed, d3, out)
+        typer.echo(f"wrote {out}: validation MAE {1000 * r['val_mae_m']:.1f} mm "
+                   f"({1000 * r['val_mae_near_m']:.1f} mm within 5 cm of the box)")  # fmt: skip
+
+    _guard(run)
+
+
 @app.command()
 def ablate(
     names: list[str] = typer.Argument(None, help="settings to run (all if omitted)"),

@@ -45,38 +45,56 @@ def _quat_matrix(q: Tensor) -> Tensor:
     return torch.stack([torch.stack(r, dim=-1) for r in rows], dim=-2)
 
 
-class ContactHead(nn.Module):
-    """``collision_logit(s (..., 29), a (..., 8)) -> (...,)`` logit of contact after the step."""
+class BoxFrameSpheres(nn.Module):
+    """The iiwa's collision-sphere centres at the commanded next configuration, in the box's frame.
 
-    kind = "contact"
+    ``box_frame(s (N, 29), a (N, 8)) -> (N, S, 3)``: ``|x|, |y|, |z|`` of each sphere centre in the
+    frame of the state's box (the box is symmetric there), by differentiable FK; the geometry the
+    contact head and the distance head (:mod:`neuroplan.models.distance`) read.
+    """
 
-    def __init__(self, cfg: ContactConfig, scene: SceneConfig) -> None:
+    def __init__(self, scene: SceneConfig) -> None:
         super().__init__()
-        self.cfg, self.scene = cfg, scene
+        self.scene = scene
         sph = robot_spheres(scene)
         self.register_buffer("_link", torch.as_tensor(sph.link, dtype=torch.long), persistent=False)
         self.register_buffer("_centre", torch.as_tensor(sph.centre, dtype=torch.float32), persistent=False)
         self.register_buffer(
             "_half", torch.as_tensor(scene.obstacle_size, dtype=torch.float32) / 2, persistent=False
         )
-        self.n_features = PER_SPHERE
-        self.in_norm = Normalizer(PER_SPHERE)
-        self.body, d = mlp(PER_SPHERE, cfg.hidden, cfg.activation)
-        self.out = nn.Linear(d, 1)
-        # Start at p ~ INIT_P whatever the configuration: the log-sum-exp of S equal logits adds log S.
-        self.sphere_bias = nn.Parameter(torch.full((len(sph.link),), -math.log(len(sph.link))))
-        nn.init.constant_(self.out.bias, math.log(INIT_P / (1 - INIT_P)))
+        self.n_spheres = len(sph.link)
 
-    def features(self, s: Tensor, a: Tensor) -> Tensor:
-        """(N, S, 4): per sphere its box-frame centre's ``|x|, |y|, |z|`` and its distance to the box."""
+    def box_frame(self, s: Tensor, a: Tensor) -> Tensor:
+        """(N, S, 3) absolute box-frame coordinates of the sphere centres at ``θ + clip(Δθ)``."""
         theta = s[:, _TH] + a[:, _DTH].clamp(-self.scene.dq_max, self.scene.dq_max)  # (N, 7)
         f = link_frames(theta)  # (N, 8, 4, 4)
         fl = f[:, self._link]  # (N, S, 4, 4)
         world = (fl[..., :3, :3] @ self._centre.to(s)[..., None]).squeeze(-1) + fl[..., :3, 3]  # (N, S, 3)
         rot = _quat_matrix(s[:, _OR])  # (N, 3, 3) box to world
-        local = torch.einsum("nji,nsj->nsi", rot, world - s[:, None, _OX])  # (N, S, 3) in the box frame
-        dist = (local.abs() - self._half.to(s)).clamp_min(0).norm(dim=-1)  # (N, S)
-        return torch.cat([local.abs(), dist[..., None]], dim=-1)
+        return torch.einsum("nji,nsj->nsi", rot, world - s[:, None, _OX]).abs()  # (N, S, 3)
+
+
+class ContactHead(BoxFrameSpheres):
+    """``collision_logit(s (..., 29), a (..., 8)) -> (...,)`` logit of contact after the step."""
+
+    kind = "contact"
+
+    def __init__(self, cfg: ContactConfig, scene: SceneConfig) -> None:
+        super().__init__(scene)
+        self.cfg = cfg
+        self.n_features = PER_SPHERE
+        self.in_norm = Normalizer(PER_SPHERE)
+        self.body, d = mlp(PER_SPHERE, cfg.hidden, cfg.activation)
+        self.out = nn.Linear(d, 1)
+        # Start at p ~ INIT_P whatever the configuration: the log-sum-exp of S equal logits adds log S.
+        self.sphere_bias = nn.Parameter(torch.full((self.n_spheres,), -math.log(self.n_spheres)))
+        nn.init.constant_(self.out.bias, math.log(INIT_P / (1 - INIT_P)))
+
+    def features(self, s: Tensor, a: Tensor) -> Tensor:
+        """(N, S, 4): per sphere its box-frame centre's ``|x|, |y|, |z|`` and its distance to the box."""
+        local = self.box_frame(s, a)  # (N, S, 3)
+        dist = (local - self._half.to(s)).clamp_min(0).norm(dim=-1)  # (N, S)
+        return torch.cat([local, dist[..., None]], dim=-1)
 
     @torch.no_grad()
     def fit_normalization(self, s: np.ndarray, a: np.ndarray) -> ContactHead:
@@ -110,4 +128,4 @@ def build_contact(cfg: dict) -> ContactHead:
     )
 
 
-__all__ = ["NO_CONTACT_LOGIT", "ContactHead", "build_contact"]
+__all__ = ["NO_CONTACT_LOGIT", "BoxFrameSpheres", "ContactHead", "build_contact"]

@@ -27,7 +27,10 @@ from neuroplan.errors import ConfigError
 from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
-_SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test"}
+_SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test", "contact_model"}
+# The folder under --models holding the head a `collision_head: contact` variant weighs: the contact
+# head (train_contact stage) or a distance head (`neuroplan train-distance`); its checkpoint says which.
+CONTACT_MODELS = ("contact", "distance")
 # A setting's name is its result's file name (<out>/<name>.json) and its MLflow variant tag.
 SETTING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -43,6 +46,7 @@ class AblationSetting:
     group: str = ""  # settings of one group form a learning curve over d3_limit
     seeds: tuple[int, ...] = ()  # tm.seed of each training; () = the params' own
     test: tuple[str, ...] = ()  # scene families evaluated on; () = the setting's own
+    contact_model: str = "contact"  # the --models folder of its contact/distance head
 
 
 @dataclass(frozen=True)
@@ -70,13 +74,19 @@ def load_ablations(path: Path) -> AblationFile:
             )
         if not isinstance(body, dict) or "variant" not in body or set(body) - _SETTING_KEYS:
             raise ConfigError(f"{path}: settings.{name}: keys are {sorted(_SETTING_KEYS)} (variant required)")
+        contact_model = body.get("contact_model", "contact")
+        if contact_model not in CONTACT_MODELS:
+            raise ConfigError(
+                f"{path}: settings.{name}.contact_model: one of {', '.join(CONTACT_MODELS)}, "
+                f"got {contact_model!r}"
+            )
         limit = body.get("d3_limit")
         if limit is not None and (not isinstance(limit, int) or limit < 2):
             raise ConfigError(f"{path}: settings.{name}.d3_limit: an integer >= 2, got {limit!r}")
         settings[str(name)] = AblationSetting(
             str(name), str(body["variant"]), body.get("params") or {}, limit, str(body.get("group", "")),
             _int_list(path, name, "seeds", body.get("seeds", [])),
-            _family_list(path, name, body.get("test", [])),
+            _family_list(path, name, body.get("test", [])), contact_model,
         )  # fmt: skip
     episodes = raw.get("episodes", 200)
     if not isinstance(episodes, int) or episodes < 1:

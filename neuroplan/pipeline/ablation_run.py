@@ -20,6 +20,7 @@ import numpy as np
 
 from neuroplan.artifacts import write_json
 from neuroplan.config import TM_PHASES, Params, to_dict
+from neuroplan.errors import ArtifactError
 from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.ablation import ABLATION_STAGE, AblationSetting, SettingData, setting_params
 from neuroplan.pipeline.context import StageContext
@@ -40,15 +41,29 @@ class SeedJob:
     models: Path  # folder holding fm/ and im/ (rectified variants)
     episodes: int
     device: str | None
+    contact_model: str = "contact"  # models/<this>: the head a `collision_head: contact` variant weighs
 
 
-CONTACT_DIR = "contact"  # models/contact: the head a `collision_head: contact` variant weighs
-
-
-def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | None, progress: bool):
-    """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries."""
-    from neuroplan.models.checkpoint import load_checkpoint
+def load_collision_head(path: Path):
+    """The contact or distance head at ``path``, whichever kind its checkpoint holds."""
+    from neuroplan.models.checkpoint import load_checkpoint, read_checkpoint
     from neuroplan.models.contact import build_contact
+    from neuroplan.models.distance import build_distance
+
+    builders = {"contact": build_contact, "distance": build_distance}
+    kind = read_checkpoint(path)["kind"]
+    if kind not in builders:
+        raise ArtifactError(f"{path}: holds a {kind!r} model, not a contact or distance head")
+    return load_checkpoint(path, kind, build=builders[kind])
+
+
+def train_setting(
+    p: Params, variant: str, d3, models_dir: Path, device: str | None, progress: bool,
+    contact_model: str = "contact",
+):  # fmt: skip
+    """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries.
+    ``contact_model``: the folder under ``models_dir`` of the head ``collision_head: contact`` weighs."""
+    from neuroplan.models.checkpoint import load_checkpoint
     from neuroplan.training.joint_keeping import make_rectifier
     from neuroplan.training.tm import new_tm, train_tm_phase
 
@@ -58,9 +73,7 @@ def train_setting(p: Params, variant: str, d3, models_dir: Path, device: str | N
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
         if v.collision_head == "contact" or v.rectification.startswith("contact_"):
-            contact = load_checkpoint(
-                Path(models_dir) / CONTACT_DIR / CHECKPOINT, "contact", build=build_contact
-            )
+            contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT)
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)
@@ -121,7 +134,9 @@ def train_seed(job: SeedJob) -> dict:
     try:
         d3 = read_trajectories(job.d3)
         d3 = d3.subset(np.arange(min(job.d3_limit or len(d3), len(d3))))
-        model, summaries = train_setting(job.params, job.variant, d3, job.models, job.device, False)
+        model, summaries = train_setting(
+            job.params, job.variant, d3, job.models, job.device, False, job.contact_model
+        )
         families = {f: pose_outcomes(model, path, job.params, job.episodes) for f, path in job.tests.items()}
     finally:
         torch.set_num_threads(threads)
@@ -235,6 +250,7 @@ def run_ablation(
             Path(models_dir),
             episodes,
             ctx.device,
+            setting.contact_model,
         )
         for seed in setting.seeds or (p.tm.seed,)
     ]
@@ -245,6 +261,7 @@ def run_ablation(
         "group": setting.group,
         "variant": setting.variant,
         "overrides": setting.params,
+        "contact_model": setting.contact_model,
         "d3_trajectories": per_seed[0]["d3_trajectories"],
         "train_family": data.train_family,
         **summarise_seeds(per_seed, data.train_family),
