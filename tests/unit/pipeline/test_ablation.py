@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import torch
 import yaml
 
 from neuroplan.errors import ConfigError
@@ -42,6 +43,7 @@ def test_the_committed_ablations_file_is_valid(project_root: Path, base: dict) -
         ({"settings": {"a": {"variant": "TM5", "seeds": [0, 0]}}}, "repeats"),
         ({"settings": {"a": {"variant": "TM5", "seeds": "0"}}}, "seeds"),
         ({"settings": {"a": {"variant": "TM5", "test": ["elsewhere"]}}}, "test"),
+        ({"settings": {"a": {"variant": "TM6", "contact_model": "fm"}}}, "contact_model: one of"),
     ],
 )
 def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str) -> None:
@@ -159,3 +161,23 @@ def test_best_epoch_is_where_the_validation_loss_was_lowest() -> None:
     assert _best_epoch([0.3, 0.4, 0.35]) == 0  # no epoch beat the start: keep_best returns it
     assert _best_epoch([float("nan"), 0.2, 0.1]) == 2
     assert _best_epoch([]) == 0
+
+
+def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path) -> None:
+    """``contact_model`` names a folder; the checkpoint inside says contact or distance head."""
+    from neuroplan.config import SceneConfig, to_dict
+    from neuroplan.errors import ArtifactError
+    from neuroplan.models.checkpoint import save_checkpoint
+    from neuroplan.models.distance import DistanceHead
+    from neuroplan.pipeline.ablation_run import load_collision_head
+
+    scene = SceneConfig()
+    save_checkpoint(tmp_path / "d.pt", DistanceHead(scene), "distance", {"scene": to_dict(scene)}, {})
+    assert isinstance(load_collision_head(tmp_path / "d.pt"), DistanceHead)
+    spec = load_ablations(
+        _write(tmp_path, {"settings": {"a": {"variant": "TM6", "contact_model": "distance"}}})
+    )
+    assert spec.settings["a"].contact_model == "distance"
+    save_checkpoint(tmp_path / "fm.pt", torch.nn.Linear(1, 1), "fm", {}, {})
+    with pytest.raises(ArtifactError, match="not a contact or distance head"):
+        load_collision_head(tmp_path / "fm.pt")
