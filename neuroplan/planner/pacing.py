@@ -10,7 +10,9 @@ stayed at 21.6 mm or more with every step halved (docs/EXPERIMENTS.md, "Verified
 touched the box in execution"). Halving every step doubles the execution time, so only the steps
 near the box are split:
 
-1. the path is time-parameterised at ``dq_max`` (:func:`~neuroplan.planning.smoothing.time_parameterise`);
+1. the path is time-parameterised at ``dq_max`` (:func:`~neuroplan.planning.smoothing.time_parameterise`,
+   computed as :func:`~neuroplan.planner.densify.densify_many`: the same rows, bit for bit, without
+   its per-segment loop);
 2. each waypoint's robot-box distance is bounded from below by the collision spheres (one batched
    call; the bound is conservative, so "near" is decided on the safe side);
 3. a step with an end nearer than ``clearance + SLOW_BAND`` is split into ``SLOW_SPLIT`` equal
@@ -25,7 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from neuroplan.planning.smoothing import time_parameterise
+from neuroplan.planner.densify import densify_many
 
 SLOW_BAND = 0.05  # m beyond the clearance: a step that comes nearer the box is split
 SLOW_SPLIT = 2  # env steps a near step becomes (its per-step motion at most dq_max / SLOW_SPLIT)
@@ -37,7 +39,7 @@ def paced_waypoints(path: np.ndarray, dq_max: float, lower: LowerBound | None, n
     """``path`` (K, 7) -> env-step targets (L, 7): steps of at most ``dq_max`` (max-norm), and of at
     most ``dq_max / SLOW_SPLIT`` where an end of the step has ``lower(theta) < near`` (m). Rows 0 and
     L-1 are the path's ends. ``lower`` None (no box): the plain time parameterisation."""
-    w = time_parameterise(path, dq_max)  # (L0, 7)
+    w = densify_many(np.asarray(path, dtype=np.float64)[None], dq_max)[0]  # (L0, 7) time_parameterise
     if lower is None or len(w) < 2:
         return w
     close = lower(w) < near  # (L0,)

@@ -25,6 +25,7 @@ from neuroplan.sim.sphere_bounds import SELF_SLACK, WRIST_BODIES
 if TYPE_CHECKING:
     from neuroplan.sim import Scene
 
+BALL_BLOCK = 512  # rows per block of the ball test: (ball pairs, 3, rows) float64 stays ~10 MB
 SMALL_BATCH = 16  # up to this many rows the scene's own per-row query is faster than the bulk pass
 _WORLD = np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None]  # (1, 3, 4): base at the origin
 
@@ -69,29 +70,48 @@ class SelfContact:
         self.pair_a = np.array([a for a, _, _ in self.pairs])
         self.pair_b = np.array([b for _, b, _ in self.pairs])
         self.hub_reach2 = (self.hub_r[self.pair_a] + self.hub_r[self.pair_b] + SELF_SLACK) ** 2  # (P,)
+        # Every ball pair of every body pair, flat: sphere rows i, j, squared reach; ball_rows[k] are
+        # body pair k's entries (contiguous, so a pair's verdict is one reduceat).
+        ij = [np.stack(np.meshgrid(self.members[a], self.members[b], indexing="ij"), -1).reshape(-1, 2)
+              for a, b, _ in self.pairs]  # fmt: skip
+        self.ball_i, self.ball_j = np.concatenate(ij).T
+        self.ball_reach2 = np.concatenate([r2.reshape(-1) for _, _, r2 in self.pairs])
+        ends = np.cumsum([len(x) for x in ij])
+        self.ball_rows = [np.arange(e - len(x), e) for x, e in zip(ij, ends, strict=True)]
         mean = np.zeros((len(self.members), len(body)))  # (bodies, S): hub = mean of the body's centres
         for b, m in enumerate(self.members):
             mean[b, m] = 1.0 / len(m)
         self.mean = mean
 
     def balls_apart(self, thetas: np.ndarray) -> np.ndarray:
-        """(N,) bool: every checked ball pair but the wrist's is more than ``SELF_SLACK`` apart."""
+        """(N,) bool: every checked ball pair but the wrist's is more than ``SELF_SLACK`` apart.
+
+        A body pair is apart at a row when its hubs are (one test per pair), else when each of its
+        ball pairs is; the ball pairs of every body pair whose hubs come near at some row of a block
+        of ``BALL_BLOCK`` rows are tested in one array operation (a loop over body pairs cost ~2 ms
+        a verified query; blocks bound the memory of a batch's many rows)."""
+        return np.concatenate(
+            [self._apart(thetas[i : i + BALL_BLOCK]) for i in range(0, len(thetas), BALL_BLOCK)]
+            or [np.ones(0, dtype=bool)]
+        )
+
+    def _apart(self, thetas: np.ndarray) -> np.ndarray:
+        """:meth:`balls_apart` of at most ``BALL_BLOCK`` rows ``thetas`` (n, 7)."""
         n = len(thetas)
-        c = self.checker.centres(thetas, _WORLD).astype(np.float64)  # (S, 3, N)
-        hubs = (self.mean @ c.reshape(len(c), 3 * n)).reshape(-1, 3, n)  # (bodies, 3, N)
+        c = self.checker.centres(thetas, _WORLD).astype(np.float64)  # (S, 3, n)
+        hubs = (self.mean @ c.reshape(len(c), 3 * n)).reshape(-1, 3, n)  # (bodies, 3, n)
         near = ((hubs[self.pair_a] - hubs[self.pair_b]) ** 2).sum(axis=1) <= self.hub_reach2[
             :, None
-        ]  # (P, N)
-        apart = np.ones(n, dtype=bool)
-        for k in np.flatnonzero(near.any(axis=1)):
-            a, b, reach2 = self.pairs[k]
-            rows = np.flatnonzero(near[k] & apart)
-            if len(rows) == 0:
-                continue
-            ca, cb = c[self.members[a]][:, :, rows], c[self.members[b]][:, :, rows]  # (n, 3, M)
-            d2 = ((ca[:, None] - cb[None]) ** 2).sum(axis=2)  # (n_a, n_b, M)
-            apart[rows] = (d2 > reach2[:, :, None]).all(axis=(0, 1))
-        return apart
+        ]  # (P, n)
+        pairs = np.flatnonzero(near.any(axis=1))
+        if len(pairs) == 0:
+            return np.ones(n, dtype=bool)
+        balls = np.concatenate([self.ball_rows[k] for k in pairs])  # ball pairs of those body pairs
+        d2 = ((c[self.ball_i[balls]] - c[self.ball_j[balls]]) ** 2).sum(axis=1)  # (Q, n)
+        clear = d2 > self.ball_reach2[balls, None]  # (Q, n)
+        starts = np.concatenate([[0], np.cumsum([len(self.ball_rows[k]) for k in pairs])[:-1]])
+        pair_clear = np.logical_and.reduceat(clear, starts, axis=0)  # (len(pairs), n)
+        return (pair_clear | ~near[pairs]).all(axis=0)
 
     def contact(self, scene: Scene, thetas: np.ndarray) -> np.ndarray:
         """(N,) bool self contact of ``thetas`` (N, 7) (inside the joint limits)."""

@@ -9,6 +9,7 @@ import numpy as np
 from neuroplan.codec import THETA_LOWER, THETA_UPPER
 from neuroplan.config import SceneConfig
 from neuroplan.planner.checker import HybridPlanner
+from neuroplan.planner.self_check import BALL_BLOCK
 from neuroplan.planning import interpolate
 from neuroplan.sim import Scene, Setup, sample_setup
 
@@ -20,6 +21,25 @@ def test_batched_self_contact_is_the_scenes_verdict(hybrid: HybridPlanner, scene
     expected = np.array([scene._self_contact(q) for q in thetas])
     assert 0 < expected.sum() < len(thetas)  # both kinds present
     np.testing.assert_array_equal(hybrid.self_contact.contact(scene, thetas), expected)
+
+
+def test_ball_certificate_is_every_ball_pair_apart(hybrid: HybridPlanner) -> None:
+    """The vectorised, blocked ball test says exactly "every ball pair of every checked body pair is
+    farther than its reach", computed here pair by pair and row by row (more rows than a block)."""
+    sc = hybrid.self_contact
+    thetas = np.random.default_rng(8).uniform(THETA_LOWER, THETA_UPPER, (BALL_BLOCK + 37, 7))
+    c = sc.checker.centres(thetas, np.concatenate([np.eye(3), np.zeros((3, 1))], axis=1)[None])
+    c = c.astype(np.float64)  # (S, 3, N)
+    expected = [
+        all(
+            (((c[sc.members[a]][:, None, :, n] - c[sc.members[b]][None, :, :, n]) ** 2).sum(-1) > r2).all()
+            for a, b, r2 in sc.pairs
+        )
+        for n in range(len(thetas))
+    ]
+    got = sc.balls_apart(thetas)
+    assert 0 < got.sum() < len(thetas)
+    np.testing.assert_array_equal(got, expected)
 
 
 def _first(thetas: np.ndarray, test) -> np.ndarray:
