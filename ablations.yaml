@@ -410,3 +410,30 @@ settings:
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Issue 26's supervised c <= 10: the best supervised TM (any_l_line_4800: c 15.2, m 84.7) then a
+  # few epochs with the distance head's collision term. `one_step` is the rectified target that keeps
+  # the proposal's joints (it moves a line ~0.8 cm), so the loss is mostly "stay, but out of the box".
+  # The same seed gives the same supervised phase as any_l_line_4800's: each seed is compared with its
+  # own start. Two weights, one seed each first.
+  any_l_line_4800_dist:
+    variant: TM5
+    params:
+      scene: {obstacle_placement: anywhere}
+      tm: {obstacle_input: line}
+      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 5.0, collision_head: contact}}
+    contact_model: distance
+    d3_limit: 4800
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (collision term)
+  any_l_line_4800_dist1:
+    variant: TM5
+    params:
+      scene: {obstacle_placement: anywhere}
+      tm: {obstacle_input: line}
+      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 1.0, collision_head: contact}}
+    contact_model: distance
+    d3_limit: 4800
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (collision term)

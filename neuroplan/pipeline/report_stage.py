@@ -93,11 +93,10 @@ def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
     rows = []
     for path in sorted(Path(ablation_dir).glob("*.json")):
         d = _load_json(path)
+        head = d.get("contact_model", "contact")  # the collision head's folder, when not the default
+        shown = {**d["overrides"], **({"contact_model": head} if head != "contact" else {})}
         rows.append(
-            {
-                **{k: v for k, v in d.items() if not isinstance(v, dict)},
-                "overrides": flatten_overrides(d["overrides"]),
-            }
+            {**{k: v for k, v in d.items() if not isinstance(v, dict)}, "overrides": flatten_overrides(shown)}
         )
     return pd.DataFrame(rows) if rows else None
 

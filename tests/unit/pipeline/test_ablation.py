@@ -181,3 +181,16 @@ def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path)
     save_checkpoint(tmp_path / "fm.pt", torch.nn.Linear(1, 1), "fm", {}, {})
     with pytest.raises(ArtifactError, match="not a contact or distance head"):
         load_collision_head(tmp_path / "fm.pt")
+
+
+def test_the_table_names_a_non_default_collision_head(tmp_path: Path) -> None:
+    import json
+
+    from neuroplan.pipeline.report_stage import ablation_frame
+
+    for name, head in (("a", None), ("b", "distance")):
+        body = {"name": name, "overrides": {"tm": {"seed": 1}}, "c": 1.0}
+        (tmp_path / f"{name}.json").write_text(json.dumps(body | ({"contact_model": head} if head else {})))
+    frame = ablation_frame(tmp_path).set_index("name")
+    assert frame.loc["a", "overrides"] == "tm.seed=1"
+    assert frame.loc["b", "overrides"] == "contact_model=distance, tm.seed=1"
