@@ -410,6 +410,16 @@ settings:
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured (3 seeds): anywhere c 18.0 (SD 5.6) / m 76.8, another episode's box c 25.5 / m 53.0 (gap
+  # +7.5, tm6a_seeds +0.8); midpoint 13.2 / 80.0. The term with a direction makes TM6A read the pose.
+  # Twice the weight: does a stronger push widen the gap?
+  tm6a_distance_w10:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, w_col: 10.0}}}
+    contact_model: distance
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
   # Issue 26's supervised c <= 10: the best supervised TM (any_l_line_4800: c 15.2, m 84.7) then a
   # few epochs with the distance head's collision term. `one_step` is the rectified target that keeps
   # the proposal's joints (it moves a line ~0.8 cm), so the loss is mostly "stay, but out of the box".
