@@ -412,30 +412,11 @@ settings:
     group: signal (issue 27)
   # Measured (3 seeds): anywhere c 18.0 (SD 5.6) / m 76.8, another episode's box c 25.5 / m 53.0 (gap
   # +7.5, tm6a_seeds +0.8); midpoint 13.2 / 80.0. The term with a direction makes TM6A read the pose.
-  # Twice the weight: does a stronger push widen the gap?
-  tm6a_distance_w10:
-    variant: TM6A
-    params: {variants: {TM6A: {collision_head: contact, w_col: 10.0}}}
-    contact_model: distance
-    seeds: [0]
-    test: [anywhere, midpoint]
-    group: signal (issue 27)
   # Issue 26's supervised c <= 10: the best supervised TM (any_l_line_4800: c 15.2, m 84.7) then a
   # few epochs with the distance head's collision term. `one_step` is the rectified target that keeps
   # the proposal's joints (it moves a line ~0.8 cm), so the loss is mostly "stay, but out of the box".
   # The same seed gives the same supervised phase as any_l_line_4800's: each seed is compared with its
-  # own start. Two weights, one seed each first.
-  any_l_line_4800_dist:
-    variant: TM5
-    params:
-      scene: {obstacle_placement: anywhere}
-      tm: {obstacle_input: line}
-      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 5.0, collision_head: contact}}
-    contact_model: distance
-    d3_limit: 4800
-    seeds: [0]
-    test: [anywhere, midpoint]
-    group: box anywhere (collision term)
+  # own start.
   any_l_line_4800_dist1:
     variant: TM5
     params:
@@ -447,3 +428,36 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (collision term)
+  # Measured: c 95.5 / m 4.5 on `anywhere`: the TM lowered the term by moving the box in its own
+  # predicted states (nothing in rectification anchors those slots; TM6 and TM6A move theirs by
+  # 8.8 cm on average). `query_box: true` makes the head read the query's box at every step
+  # (neuroplan/training/query_box.py): the same three experiments with the term anchored.
+  any_l_line_4800_distq1:
+    variant: TM5
+    params:
+      scene: {obstacle_placement: anywhere}
+      tm: {obstacle_input: line}
+      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 1.0, collision_head: contact}}
+    contact_model: distance
+    query_box: true
+    d3_limit: 4800
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (collision term)
+  tm6a_distance_q:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact}}}
+    contact_model: distance
+    query_box: true
+    seeds: [0, 1, 2]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
+  # TM6A's own term (the FM's head), anchored: how much of TM6's result was the moved box?
+  tm6a_fm_q:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact}}}
+    contact_model: fm
+    query_box: true
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
