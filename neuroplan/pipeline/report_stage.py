@@ -95,6 +95,7 @@ def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
         d = _load_json(path)
         head = d.get("contact_model", "contact")  # the collision head's folder, when not the default
         shown = {**d["overrides"], **({"contact_model": head} if head != "contact" else {})}
+        shown |= {"query_box": True} if d.get("query_box") else {}
         rows.append(
             {**{k: v for k, v in d.items() if not isinstance(v, dict)}, "overrides": flatten_overrides(shown)}
         )

@@ -43,7 +43,8 @@ def test_the_committed_ablations_file_is_valid(project_root: Path, base: dict) -
         ({"settings": {"a": {"variant": "TM5", "seeds": [0, 0]}}}, "repeats"),
         ({"settings": {"a": {"variant": "TM5", "seeds": "0"}}}, "seeds"),
         ({"settings": {"a": {"variant": "TM5", "test": ["elsewhere"]}}}, "test"),
-        ({"settings": {"a": {"variant": "TM6", "contact_model": "fm"}}}, "contact_model: one of"),
+        ({"settings": {"a": {"variant": "TM6", "contact_model": "im"}}}, "contact_model: one of"),
+        ({"settings": {"a": {"variant": "TM6", "query_box": "yes"}}}, "query_box: true or false"),
     ],
 )
 def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str) -> None:
@@ -178,9 +179,9 @@ def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path)
         _write(tmp_path, {"settings": {"a": {"variant": "TM6", "contact_model": "distance"}}})
     )
     assert spec.settings["a"].contact_model == "distance"
-    save_checkpoint(tmp_path / "fm.pt", torch.nn.Linear(1, 1), "fm", {}, {})
-    with pytest.raises(ArtifactError, match="not a contact or distance head"):
-        load_collision_head(tmp_path / "fm.pt")
+    save_checkpoint(tmp_path / "im.pt", torch.nn.Linear(1, 1), "im", {}, {})
+    with pytest.raises(ArtifactError, match="not a contact or distance head or an FM"):
+        load_collision_head(tmp_path / "im.pt")
 
 
 def test_the_table_names_a_non_default_collision_head(tmp_path: Path) -> None:
@@ -188,9 +189,9 @@ def test_the_table_names_a_non_default_collision_head(tmp_path: Path) -> None:
 
     from neuroplan.pipeline.report_stage import ablation_frame
 
-    for name, head in (("a", None), ("b", "distance")):
+    for name, extra in (("a", {}), ("b", {"contact_model": "distance", "query_box": True})):
         body = {"name": name, "overrides": {"tm": {"seed": 1}}, "c": 1.0}
-        (tmp_path / f"{name}.json").write_text(json.dumps(body | ({"contact_model": head} if head else {})))
+        (tmp_path / f"{name}.json").write_text(json.dumps(body | extra))
     frame = ablation_frame(tmp_path).set_index("name")
     assert frame.loc["a", "overrides"] == "tm.seed=1"
-    assert frame.loc["b", "overrides"] == "contact_model=distance, tm.seed=1"
+    assert frame.loc["b", "overrides"] == "contact_model=distance, query_box=True, tm.seed=1"
