@@ -19,6 +19,7 @@ PARALLEL = 2  # scripts at once: two cores, each script mostly one
 
 # Per script, a line of the last table it prints, numbers included: the run got to the end.
 LAST_ROW = {
+    "box_drift": r"^\| sampled \| 2 \| [\d.]+ / [\d.]+ \|$",
     "collision_check": r"^\| \d\.\d{3} \| [\d,]+ / [\d,]+ \| \d+ \| [\d.]+% \| [\d,]+ \|$",
     "compare_runs": r"^│ \S+ +│ (cfg|ee_ik) +│ \w+ +│ +\d+ │ .* +0 │\s*$",  # a run against itself: z = 0
     "doc": r"^\| Planner\.plan \(batched, verify\), per query \| [\d.]+ \| \| \| 2 \|$",  # a record
