@@ -108,13 +108,11 @@ def plan(
     s0_t = torch.as_tensor(s0, dtype=dtype, device=dev)
     sT_t = torch.as_tensor(sT, dtype=dtype, device=dev)
     was_training = model.training
-    if was_training:  # switching walks every module (~0.4 ms a call): only when needed
-        model.eval()
+    model.eval()
     try:
         out = model.predict_states(s0_t, sT_t)
     finally:
-        if was_training:
-            model.train(True)
+        model.train(was_training)
     return out.cpu().numpy().astype(np.float64) if as_numpy else out
 
 

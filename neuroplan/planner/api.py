@@ -153,7 +153,7 @@ class Planner:
 
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise NeuroplanError(f"batch size must be a positive integer, got {batch_size!r}")
-        self.model, self.scene_cfg, self.batch_size, self.source = model, scene_cfg, batch_size, source
+        self.model, self.scene_cfg, self.batch_size, self.source = model.eval(), scene_cfg, batch_size, source
         self.planner_cfg = planner_cfg or PlannerConfig()
         self.budget = budget
         self.scene = Scene(scene_cfg)
@@ -252,8 +252,6 @@ class Planner:
         where: Where | None,
     ) -> list[Plan]:
         """Validated (N, ...) arrays -> N plans: FK/IK, the TM in batches, then each verified."""
-        from neuroplan.models.tm_inference import plan
-
         t0 = time.perf_counter()
         s0, sT, goal = query_states(
             self.scene, start, goal_xyz, goal_quat, obs_xyz, obs_quat, goal, where or _default_where
@@ -261,9 +259,8 @@ class Planner:
         n = len(start)
         pred = np.empty((n, self.model.n_timesteps, 29))
         for k in range(0, n, self.batch_size):
-            pred[k : k + self.batch_size] = plan(
-                self.model, s0[k : k + self.batch_size], sT[k : k + self.batch_size]
-            )
+            rows = slice(k, k + self.batch_size)
+            pred[rows] = self._predict(s0[rows], sT[rows])
         if not np.all(np.isfinite(pred)):
             raise ArtifactError(
                 f"{self.source}: the model produced non-finite plans; the checkpoint is broken"
@@ -286,6 +283,17 @@ class Planner:
         ends = (start, goal_xyz, goal_quat, obs_xyz, obs_quat, goal)
         setups = [_setup(*(e[i] for e in ends)) for i in range(n)]
         return self._verified(setups, pred[:, :, th], seed, share)
+
+    def _predict(self, s0: np.ndarray, sT: np.ndarray) -> np.ndarray:
+        """(B, T-1, 29) states for queries ``s0``, ``sT`` (B, 29): what
+        :func:`~neuroplan.models.tm_inference.plan` returns, without its switch to eval mode and
+        back on every call (it walks every module, ~0.4 ms a query; this model stays in eval mode)."""
+        import torch
+
+        ref = self.model.in_norm.mean
+        with torch.no_grad():
+            s0_t, sT_t = (torch.as_tensor(x, dtype=ref.dtype, device=ref.device) for x in (s0, sT))
+            return self.model.predict_states(s0_t, sT_t).cpu().numpy().astype(np.float64)
 
     def _verified(self, setups: list[Setup], proposals: np.ndarray, seed: int, share: float) -> list[Plan]:
         """N queries through the hybrid planner: ``proposals`` (N, T-1, 7). All proposals are
