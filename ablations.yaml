@@ -461,3 +461,18 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured (anchored, w_col 1): c 1.5 / m 29.0 on `anywhere` (another episode's box c 31.0: +29.5),
+  # best rectification epoch 1 of 10: the term now moves the robot, so far that plans stop reaching.
+  # A tenth of the weight, so that the term and the joint-keeping target are of one size (~0.007).
+  any_l_line_4800_distq01:
+    variant: TM5
+    params:
+      scene: {obstacle_placement: anywhere}
+      tm: {obstacle_input: line}
+      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 0.1, collision_head: contact}}
+    contact_model: distance
+    query_box: true
+    d3_limit: 4800
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (collision term)
