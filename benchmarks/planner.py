@@ -4,7 +4,9 @@ batched against single calls (issue 28's targets).
 Run: ``.venv/bin/python benchmarks/planner.py --model data/tm/TM1/final [--queries 200] [--profile]``
 or ``--quick`` (2 queries; without ``--model`` a random-weight tiny TM, so only the mechanics are
 timed). Prints one table, the targets and (``--profile``) where the single calls and the batched
-call spend their time (``BATCH_PARTS``: the batched call's share of each part).
+call spend their time (``BATCH_PARTS``: the batched call's share of each part), from a second,
+profiled pass: the timed numbers are never measured under cProfile (before 2026-12-25 the single
+and batched calls were, and RRT-Connect was not, which cost the planner ~20 % in the ratios).
 
 On fresh obstacle setups (``sample_setup``, seeds no dataset uses), each query is timed, one after
 the other so that machine load hits both alike, for
@@ -88,20 +90,26 @@ def run(planner: Planner, setups: list[Setup], profile: bool) -> dict:
         for i, s in enumerate(setups):
             one = [x[i] for x in _args(setups)[:3]]
             box = (s.obstacle_xyz, s.obstacle_quat)
-            if prof:
-                prof.enable()
             t = time.perf_counter()
             p = planner.plan(*one, box, theta_goal=s.theta_goal, seed=i)
             single.append(time.perf_counter() - t)
-            if prof:
-                prof.disable()
             status[p.status] += 1
             steps.append({**p.times, "status": p.status})
             t = time.perf_counter()
             sphere_rrt_waypoints(planner.hybrid, scene, s, planner.planner_cfg, i)
             rrt.append(time.perf_counter() - t)
+    if prof:  # a second pass under the profiler: the timed pass above is not slowed by it
+        args = _args(setups)
+        prof.enable()
+        for i, s in enumerate(setups):
+            planner.plan(
+                *(x[i] for x in args[:3]), (s.obstacle_xyz, s.obstacle_quat), theta_goal=s.theta_goal, seed=i
+            )
+        prof.disable()
+    per_query, batched = _batched(planner, setups)
     batch_prof = cProfile.Profile() if profile else None
-    per_query, batched = _batched(planner, setups, batch_prof)
+    if batch_prof:  # again under the profiler, after the timed call
+        _batched(planner, setups, batch_prof)
     # The same on the queries whose proposal passed as it is: what batching gives when no query
     # needs a repair (repairs run one by one and dominate a batch otherwise).
     passed = [i for i, step in enumerate(steps) if step["status"] == "ok_proposal"]
