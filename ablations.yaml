@@ -452,6 +452,17 @@ settings:
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: c 7.0 (SD 5.6) / m 3.0 on `anywhere` (another episode's box c 21.7: +14.7): anchored,
+  # the soft cost also charges approaching a goal a few cm from the box, and plans stop short.
+  # The hinge cost: zero beyond the 2 cm clearance, linear inside it (`train-distance --cost hinge`).
+  tm6a_hinge_q:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact}}}
+    contact_model: distance_hinge
+    query_box: true
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
   # TM6A's own term (the FM's head), anchored: how much of TM6's result was the moved box?
   tm6a_fm_q:
     variant: TM6A

@@ -376,16 +376,21 @@ def show(
 def train_distance_cmd(
     d3: Path = typer.Option(..., "--d3", help="a D3 folder (one family's), e.g. data/d3/anywhere"),
     out: Path = typer.Option(Path("data/models/distance"), "--out", help="folder for model.pt"),
+    cost: str = typer.Option("soft", "--cost", help="collision cost it gives a TM: soft or hinge"),
     params: Path = PARAMS,
 ) -> None:
     """Fit the distance head (ablations with `contact_model: distance`) on D3's queries."""
     from neuroplan.config import load_params
+    from neuroplan.errors import ConfigError
+    from neuroplan.models.distance import COSTS
     from neuroplan.pipeline.distance_head import train_distance
 
     def run() -> None:
+        if cost not in COSTS:
+            raise ConfigError(f"--cost {cost!r}: use one of {', '.join(COSTS)}")
         p = load_params(params)
         _check_output_dir(out)
-        r = train_distance(p.scene, p.data.seed, d3, out)
+        r = train_distance(p.scene, p.data.seed, d3, out, cost=cost)
         typer.echo(f"wrote {out}: validation MAE {1000 * r['val_mae_m']:.1f} mm "
                    f"({1000 * r['val_mae_near_m']:.1f} mm within 5 cm of the box)")  # fmt: skip
 

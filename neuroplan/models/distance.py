@@ -18,10 +18,18 @@ distance is a soft minimum over the spheres (temperature :data:`SOFTMIN_M`):
 The radii start at the checker's conservative ones and are fitted to PyBullet's robot-box distance of
 the robot's own configurations (:mod:`neuroplan.training.distance`): self-supervised, no expert.
 
-As a collision head (``collision_logit``, what a TM's ``L_col`` averages through a sigmoid) it reads
-``(BAND_M − d̂) / SOFT_M``: p = 0.5 at :data:`BAND_M` from the box, ~0.12 at 7 cm, ~0.82 in contact,
-and its slope is non-zero over ±10 cm, always along the distance's gradient. Rows without an
-obstacle get ``NO_CONTACT_LOGIT``.
+As a collision head (``collision_logit``, what a TM's ``L_col`` averages through a sigmoid) it has
+one of two costs (:data:`COSTS`, recorded in its checkpoint):
+
+- ``soft``: the logit ``(BAND_M − d̂) / SOFT_M``: p = 0.5 at :data:`BAND_M` from the box, ~0.12 at
+  7 cm, ~0.82 in contact, a slope over about ±10 cm, always along the distance's gradient;
+- ``hinge``: ``p = clip((CLEAR_M − d̂) / HINGE_DEPTH_M, ε, 1 − ε)`` passed as its logit, so the
+  sigmoid gives back a hinge: zero (and no gradient) beyond the planner's 2 cm clearance, rising
+  linearly inside it and in the box, without saturating. Why: with ``soft`` and the query's box
+  (:mod:`neuroplan.training.query_box`) a TM also pays for approaching a goal that lies a few cm
+  from the box, and its plans stopped reaching it (``tm6a_distance_q``: m 3 %).
+
+Rows without an obstacle get ``NO_CONTACT_LOGIT``.
 """
 
 from __future__ import annotations
@@ -38,6 +46,10 @@ SOFTMIN_M = 0.005  # soft-minimum temperature over spheres (m): ~the nearest sph
 BAND_M = 0.03  # distance at which the collision probability is one half (m)
 SOFT_M = 0.02  # width of the probability's transition (m): a slope over about ±10 cm
 DISTANCE_CAP_M = 0.15  # distances are regressed up to this (m); farther is "far"
+CLEAR_M = 0.02  # hinge cost: zero beyond this distance (m), the planner's clearance
+HINGE_DEPTH_M = 0.10  # hinge cost: 1 at this depth below CLEAR_M (m)
+HINGE_EPS = 1e-6  # the hinge's probability is kept inside (eps, 1 - eps) so it has a finite logit
+COSTS = ("soft", "hinge")
 
 
 def signed_box_distance(local: Tensor, half: Tensor) -> Tensor:
@@ -54,8 +66,11 @@ class DistanceHead(BoxFrameSpheres):
 
     kind = "distance"
 
-    def __init__(self, scene: SceneConfig) -> None:
+    def __init__(self, scene: SceneConfig, cost: str = "soft") -> None:
         super().__init__(scene)
+        if cost not in COSTS:
+            raise ValueError(f"distance head cost {cost!r}: use one of {', '.join(COSTS)}")
+        self.cost = cost
         radius = torch.as_tensor(robot_spheres(scene).radius, dtype=torch.float32)
         self.radius = nn.Parameter(radius.clone())  # (S,) learned; starts at the checker's
 
@@ -70,8 +85,14 @@ class DistanceHead(BoxFrameSpheres):
         return d.reshape(lead)
 
     def collision_logit(self, s: Tensor, a: Tensor) -> Tensor:  # (..., 29), (..., 8) -> (...,)
-        """``(BAND_M − d̂) / SOFT_M``; ``NO_CONTACT_LOGIT`` without an obstacle."""
-        logit = (BAND_M - self.distance(s, a)) / SOFT_M
+        """The ``soft`` or ``hinge`` cost's logit (module docstring); ``NO_CONTACT_LOGIT`` without an
+        obstacle."""
+        d = self.distance(s, a)
+        if self.cost == "soft":
+            logit = (BAND_M - d) / SOFT_M
+        else:
+            p = ((CLEAR_M - d) / HINGE_DEPTH_M).clamp(HINGE_EPS, 1 - HINGE_EPS)
+            logit = torch.log(p) - torch.log1p(-p)
         return torch.where(has_obstacle(s), logit, torch.full_like(logit, NO_CONTACT_LOGIT))
 
     def forward(self, s: Tensor, a: Tensor) -> Tensor:
@@ -79,12 +100,15 @@ class DistanceHead(BoxFrameSpheres):
 
 
 def build_distance(cfg: dict) -> DistanceHead:
-    """The checkpoint builder of kind ``"distance"``: ``cfg`` is ``{"scene": ...}``."""
-    return DistanceHead(build(SceneConfig, cfg["scene"], "scene"))
+    """The checkpoint builder of kind ``"distance"``: ``cfg`` is ``{"scene": ..., "cost": ...}``
+    (no ``cost``: ``soft``, the first heads')."""
+    return DistanceHead(build(SceneConfig, cfg["scene"], "scene"), cfg.get("cost", "soft"))
 
 
 __all__ = [
     "BAND_M",
+    "CLEAR_M",
+    "COSTS",
     "DISTANCE_CAP_M",
     "SOFTMIN_M",
     "SOFT_M",

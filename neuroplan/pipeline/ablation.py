@@ -32,7 +32,7 @@ _SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test", "con
 # head (train_contact stage), a distance head (`neuroplan train-distance`) or the FM (its collision
 # head); its checkpoint says which. `query_box: true` makes that head read the query's box at every
 # step (neuroplan/training/query_box.py).
-CONTACT_MODELS = ("contact", "distance", "fm")
+CONTACT_MODELS = ("contact", "distance", "distance_hinge", "fm")
 # A setting's name is its result's file name (<out>/<name>.json) and its MLflow variant tag.
 SETTING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 

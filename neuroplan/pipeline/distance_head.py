@@ -17,9 +17,12 @@ from neuroplan.names import CHECKPOINT
 from neuroplan.seeding import derive_seed
 
 
-def train_distance(scene_cfg: SceneConfig, seed: int, d3: Path, out_dir: Path, progress: bool = True) -> dict:
+def train_distance(
+    scene_cfg: SceneConfig, seed: int, d3: Path, out_dir: Path, progress: bool = True, cost: str = "soft"
+) -> dict:
     """Fit the distance head on configurations between ``d3``'s obstacle queries; writes
-    ``out_dir/model.pt`` and ``out_dir/summary.json`` (validation errors); returns the summary."""
+    ``out_dir/model.pt`` and ``out_dir/summary.json`` (validation errors); returns the summary.
+    ``cost``: the collision cost the head gives a TM (``soft`` or ``hinge``, models/distance.py)."""
     s0, s_t = read_trajectories(d3).endpoints()  # (N, 29) each; bad input fails before pybullet loads
     from neuroplan.sim import Scene
     from neuroplan.training.contact import contact_configurations
@@ -31,9 +34,9 @@ def train_distance(scene_cfg: SceneConfig, seed: int, d3: Path, out_dir: Path, p
     with Scene(scene_cfg) as scene:
         dist = label_distances(scene, s, a)  # (M,) metres, capped
     _, summary = train_distance_head(
-        s, a, dist, query, scene_cfg, out_path=out_dir / CHECKPOINT, progress=progress
+        s, a, dist, query, scene_cfg, out_path=out_dir / CHECKPOINT, progress=progress, cost=cost
     )
-    summary = {"configurations": len(s), "d3": str(d3), **summary}
+    summary = {"configurations": len(s), "d3": str(d3), "cost": cost, **summary}
     write_json(out_dir / "summary.json", summary)
     return summary
 

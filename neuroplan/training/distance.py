@@ -65,14 +65,16 @@ def train_distance_head(
     cfg: TrainConfig = DISTANCE_TRAIN,
     out_path: str | Path | None = None,
     progress: bool = True,
+    cost: str = "soft",
 ) -> tuple[DistanceHead, dict]:
     """Fit a :class:`DistanceHead` to distances ``d`` (M,) of ``(s (M, 29), a (M, 8))``; whole
-    queries (``query`` (M,)) are validation. Returns the head (best validation weights) and a summary
-    (validation mean absolute error overall and within 5 cm of the box)."""
+    queries (``query`` (M,)) are validation; ``cost``: the collision cost it gives a TM (its
+    checkpoint records it; the fit does not depend on it). Returns the head (best validation
+    weights) and a summary (validation mean absolute error overall and within 5 cm of the box)."""
     if len(s) == 0:
         raise TrainingError("distance head: no obstacle queries to generate configurations from")
     tr, va = split_by_setup(np.asarray(query), cfg.val_fraction, cfg.seed)
-    head = DistanceHead(scene_cfg)
+    head = DistanceHead(scene_cfg, cost)
     df = np.asarray(d, dtype=np.float64)
     res = fit(
         head, _loss, (s[tr], a[tr], df[tr]), (s[va], a[va], df[va]), cfg,
@@ -93,7 +95,7 @@ def train_distance_head(
         "radius_shift_m": float((head.radius - DistanceHead(scene_cfg).radius).mean().detach()),
     }
     if out_path is not None:
-        save_checkpoint(out_path, head, "distance", {"scene": to_dict(scene_cfg)}, summary)
+        save_checkpoint(out_path, head, "distance", {"scene": to_dict(scene_cfg), "cost": cost}, summary)
     return head, summary
 
 
