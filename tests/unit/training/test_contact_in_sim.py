@@ -189,3 +189,23 @@ def test_distance_head_gradient_leads_out_of_the_box(scene: Scene, distance_head
     g = state.grad[_TH].double().numpy()
     moved = path[k] - 0.02 * g / np.linalg.norm(g)  # 0.02 rad down the gradient
     assert scene.obstacle_distance(moved) > scene.obstacle_distance(path[k]) + 0.005
+
+
+def test_distance_costs_soft_and_hinge() -> None:
+    """The two collision costs as functions of the predicted distance (the head's FK bypassed):
+    soft is one half at BAND_M; hinge is ~0 beyond the clearance and linear inside it."""
+    from neuroplan.models.distance import BAND_M, CLEAR_M, HINGE_DEPTH_M
+
+    d = torch.tensor([BAND_M, CLEAR_M + 0.02, CLEAR_M - 0.01, CLEAR_M - 0.03, CLEAR_M - 0.07])
+
+    class Fixed(DistanceHead):
+        def distance(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+            return d + 0.0 * (s[..., 0] + a[..., 0])
+
+    s = torch.zeros(len(d), 29)  # an obstacle pose of zeros is a real pose, not the sentinel
+    soft = torch.sigmoid(Fixed(SceneConfig(), "soft").collision_logit(s, torch.zeros(len(d), 8)))
+    assert abs(float(soft[0]) - 0.5) < 1e-6 and bool((soft[1:].diff() > 0).all())
+    hinge = torch.sigmoid(Fixed(SceneConfig(), "hinge").collision_logit(s, torch.zeros(len(d), 8)))
+    want = ((CLEAR_M - d) / HINGE_DEPTH_M).clamp_min(0)
+    assert float(hinge[:2].max()) < 1e-5
+    assert torch.allclose(hinge[2:], want[2:], atol=1e-6)
