@@ -463,7 +463,9 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
-  # TM6A's own term (the FM's head), anchored: how much of TM6's result was the moved box?
+  # Measured (1 seed): anywhere c 1.5 / m 71.5, another episode's box c 7.0 / m 44.0; midpoint
+  # 4.0 / 77.5. Next: seeds [0, 1, 2].
+  # TM6A's own term (the FM's head), anchored: how much of TM6's result was the moved box? Not run.
   tm6a_fm_q:
     variant: TM6A
     params: {variants: {TM6A: {collision_head: contact}}}
@@ -487,3 +489,4 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (collision term)
+  # Measured: best rectification epoch 0, so the supervised start came back (c 14.5 / m 85.5).
