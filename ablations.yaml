@@ -7,6 +7,10 @@
 # the expert-consistency group says keep_best: false to compare with them.
 # A variant's own encoding (TM5A: `obstacle_input: line`) wins over `tm.obstacle_input`; set it under
 # `variants:` to change it.
+# Since 2026-12-25 a collision term (w_col > 0) scores every step against the query's box; settings
+# with one that were measured before read the TM's own predicted box slots (their results say so in
+# the report's `collision_box=predicted`; rerun them at commit cba1e22 to reproduce those numbers).
+# The `_q` settings measured the anchored term then (an ablation key `query_box`, now the rule).
 episodes: 200
 settings:
   tm5_margin0.02:
@@ -430,8 +434,8 @@ settings:
     group: box anywhere (collision term)
   # Measured: c 95.5 / m 4.5 on `anywhere`: the TM lowered the term by moving the box in its own
   # predicted states (nothing in rectification anchors those slots; TM6 and TM6A move theirs by
-  # 8.8 cm on average). `query_box: true` makes the head read the query's box at every step
-  # (neuroplan/training/query_box.py): the same three experiments with the term anchored.
+  # 8.8 cm on average). The `_q` settings: the same experiments with the term anchored to the
+  # query's box (then an ablation key, now the rule: rerun today, this one equals `_distq1`).
   any_l_line_4800_distq1:
     variant: TM5
     params:
@@ -439,7 +443,6 @@ settings:
       tm: {obstacle_input: line}
       variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 1.0, collision_head: contact}}
     contact_model: distance
-    query_box: true
     d3_limit: 4800
     seeds: [0]
     test: [anywhere, midpoint]
@@ -448,7 +451,6 @@ settings:
     variant: TM6A
     params: {variants: {TM6A: {collision_head: contact}}}
     contact_model: distance
-    query_box: true
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
@@ -459,19 +461,16 @@ settings:
     variant: TM6A
     params: {variants: {TM6A: {collision_head: contact}}}
     contact_model: distance_hinge
-    query_box: true
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
   # Measured (1 seed): anywhere c 1.5 / m 71.5, another episode's box c 7.0 / m 44.0; midpoint
-  # 4.0 / 77.5. Next: seeds [0, 1, 2].
-  # TM6A's own term (the FM's head), anchored: how much of TM6's result was the moved box? Not run.
-  tm6a_fm_q:
+  # 4.0 / 77.5. Its seeds 0, 1, 2 (seed 0 again: the anchoring moved into the loss, the same floats?):
+  tm6a_hinge_q3:
     variant: TM6A
     params: {variants: {TM6A: {collision_head: contact}}}
-    contact_model: fm
-    query_box: true
-    seeds: [0]
+    contact_model: distance_hinge
+    seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
   # Measured (anchored, w_col 1): c 1.5 / m 29.0 on `anywhere` (another episode's box c 31.0: +29.5),
@@ -484,7 +483,6 @@ settings:
       tm: {obstacle_input: line}
       variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 0.1, collision_head: contact}}
     contact_model: distance
-    query_box: true
     d3_limit: 4800
     seeds: [0]
     test: [anywhere, midpoint]

@@ -27,11 +27,11 @@ from neuroplan.errors import ConfigError
 from neuroplan.pipeline.context import StageContext
 
 ABLATION_STAGE = "ablation"
-_SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test", "contact_model", "query_box"}
+_SETTING_KEYS = {"variant", "params", "d3_limit", "group", "seeds", "test", "contact_model"}
 # The folder under --models holding the head a `collision_head: contact` variant weighs: the contact
 # head (train_contact stage), a distance head (`neuroplan train-distance`) or the FM (its collision
-# head); its checkpoint says which. `query_box: true` makes that head read the query's box at every
-# step (neuroplan/training/query_box.py).
+# head); its checkpoint says which. Along a path every head reads the query's box (the collision
+# term's anchoring, neuroplan/training/query_box.py).
 CONTACT_MODELS = ("contact", "distance", "distance_hinge", "fm")
 # A setting's name is its result's file name (<out>/<name>.json) and its MLflow variant tag.
 SETTING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
@@ -49,7 +49,6 @@ class AblationSetting:
     seeds: tuple[int, ...] = ()  # tm.seed of each training; () = the params' own
     test: tuple[str, ...] = ()  # scene families evaluated on; () = the setting's own
     contact_model: str = "contact"  # the --models folder of its contact/distance head
-    query_box: bool = False  # the collision term reads the query's box, not the TM's box slots
 
 
 @dataclass(frozen=True)
@@ -83,16 +82,13 @@ def load_ablations(path: Path) -> AblationFile:
                 f"{path}: settings.{name}.contact_model: one of {', '.join(CONTACT_MODELS)}, "
                 f"got {contact_model!r}"
             )
-        query_box = body.get("query_box", False)
-        if not isinstance(query_box, bool):
-            raise ConfigError(f"{path}: settings.{name}.query_box: true or false, got {query_box!r}")
         limit = body.get("d3_limit")
         if limit is not None and (not isinstance(limit, int) or limit < 2):
             raise ConfigError(f"{path}: settings.{name}.d3_limit: an integer >= 2, got {limit!r}")
         settings[str(name)] = AblationSetting(
             str(name), str(body["variant"]), body.get("params") or {}, limit, str(body.get("group", "")),
             _int_list(path, name, "seeds", body.get("seeds", [])),
-            _family_list(path, name, body.get("test", [])), contact_model, query_box,
+            _family_list(path, name, body.get("test", [])), contact_model,
         )  # fmt: skip
     episodes = raw.get("episodes", 200)
     if not isinstance(episodes, int) or episodes < 1:

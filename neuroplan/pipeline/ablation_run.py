@@ -20,10 +20,16 @@ import numpy as np
 
 from neuroplan.artifacts import write_json
 from neuroplan.config import TM_PHASES, Params, to_dict
-from neuroplan.errors import ArtifactError, ConfigError
+from neuroplan.errors import ArtifactError
 from neuroplan.names import CHECKPOINT
-from neuroplan.pipeline.ablation import ABLATION_STAGE, AblationSetting, SettingData, setting_params
+from neuroplan.pipeline.ablation import (
+    ABLATION_STAGE,
+    AblationSetting,
+    SettingData,
+    setting_params,
+)
 from neuroplan.pipeline.context import StageContext
+from neuroplan.reporting.ablations import COLLISION_BOX
 
 TRUE_BOX = "true"
 RATES = ("collided", "success")  # per-episode outcomes -> the rates c% and m%
@@ -42,7 +48,6 @@ class SeedJob:
     episodes: int
     device: str | None
     contact_model: str = "contact"  # models/<this>: the head a `collision_head: contact` variant weighs
-    query_box: bool = False  # that head reads the query's box at every step (training/query_box.py)
 
 
 def load_collision_head(path: Path):
@@ -60,14 +65,13 @@ def load_collision_head(path: Path):
 
 def train_setting(
     p: Params, variant: str, d3, models_dir: Path, device: str | None, progress: bool,
-    contact_model: str = "contact", query_box: bool = False,
+    contact_model: str = "contact",
 ):  # fmt: skip
     """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries.
     ``contact_model``: the folder under ``models_dir`` of the head ``collision_head: contact``
-    weighs; ``query_box``: that head reads the query's box at every step."""
+    weighs."""
     from neuroplan.models.checkpoint import load_checkpoint
     from neuroplan.training.joint_keeping import make_rectifier
-    from neuroplan.training.query_box import QueryBox
     from neuroplan.training.tm import new_tm, train_tm_phase
 
     v = p.variants[variant]
@@ -77,10 +81,6 @@ def train_setting(
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
         if v.collision_head == "contact" or v.rectification.startswith("contact_"):
             contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT)
-            if query_box:
-                contact = QueryBox(contact)
-    if query_box and contact is None:
-        raise ConfigError("query_box: needs a rectified variant with collision_head: contact")
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)
@@ -142,7 +142,7 @@ def train_seed(job: SeedJob) -> dict:
         d3 = read_trajectories(job.d3)
         d3 = d3.subset(np.arange(min(job.d3_limit or len(d3), len(d3))))
         model, summaries = train_setting(
-            job.params, job.variant, d3, job.models, job.device, False, job.contact_model, job.query_box
+            job.params, job.variant, d3, job.models, job.device, False, job.contact_model
         )
         families = {f: pose_outcomes(model, path, job.params, job.episodes) for f, path in job.tests.items()}
     finally:
@@ -258,7 +258,6 @@ def run_ablation(
             episodes,
             ctx.device,
             setting.contact_model,
-            setting.query_box,
         )
         for seed in setting.seeds or (p.tm.seed,)
     ]
@@ -270,7 +269,7 @@ def run_ablation(
         "variant": setting.variant,
         "overrides": setting.params,
         "contact_model": setting.contact_model,
-        "query_box": setting.query_box,
+        "collision_box": COLLISION_BOX,
         "d3_trajectories": per_seed[0]["d3_trajectories"],
         "train_family": data.train_family,
         **summarise_seeds(per_seed, data.train_family),

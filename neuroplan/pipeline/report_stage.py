@@ -88,14 +88,14 @@ def ablation_results(ablation_dir: Path) -> list[dict]:
 
 def ablation_frame(ablation_dir: Path) -> pd.DataFrame | None:
     """One row per ablation setting from ``ablations/<name>.json`` (None when there is none)."""
-    from neuroplan.reporting.ablations import flatten_overrides
+    from neuroplan.reporting.ablations import COLLISION_BOX, collision_box, flatten_overrides
 
     rows = []
     for path in sorted(Path(ablation_dir).glob("*.json")):
         d = _load_json(path)
         head = d.get("contact_model", "contact")  # the collision head's folder, when not the default
         shown = {**d["overrides"], **({"contact_model": head} if head != "contact" else {})}
-        shown |= {"query_box": True} if d.get("query_box") else {}
+        shown |= {"collision_box": box} if (box := collision_box(d)) not in (None, COLLISION_BOX) else {}
         rows.append(
             {**{k: v for k, v in d.items() if not isinstance(v, dict)}, "overrides": flatten_overrides(shown)}
         )

@@ -14,6 +14,19 @@ import pandas as pd
 from neuroplan.artifacts import atomic_write
 from neuroplan.reporting.tables import Rendered, _md_table
 
+# The box an ablation result's collision term read along a path: the query's (s_0's) since
+# 2026-12-25 (neuroplan/training/query_box.py). A result written before carries no `collision_box`
+# and read the TM's own predicted box slots, unless it says `query_box: true`.
+COLLISION_BOX = "query"
+
+
+def collision_box(result: dict) -> str | None:
+    """The box ``result``'s collision term read ("query" or "predicted"); None: no such term."""
+    if not result.get("variant_config", {}).get("w_col", 0.0):
+        return None
+    return result.get("collision_box", COLLISION_BOX if result.get("query_box") else "predicted")
+
+
 ABLATION_COLUMNS = (
     "name",
     "group",

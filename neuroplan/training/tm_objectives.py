@@ -20,9 +20,10 @@ Losses (per batch, scalars):
 - priors: ``w_init·L_init + w_goal·L_goal + priors(EE path with true endpoints)``;
 - rectify: ``mean_t L_s(ŝ_t, s̃_t) + w_init·L_init + w_goal·L_goal (+ scale · priors)
   (+ w_col · L_col)``, where ``L_col = mean_t p_col(ŝ_{t-1}, θ̂_t − θ̂_{t-1})`` is the frozen FM's
-  predicted collision probability of every proposed step, ``s_0 -> ŝ_1`` and ``ŝ_{T-1} -> s_T``
-  included (TM6, SPEC §11). The step is the proposal's own joint change (no IM in between), so the
-  gradient reaches θ̂ directly and points away from where the robot learned that it touches the box.
+  predicted collision probability of every proposed step against the query's box, ``s_0 -> ŝ_1``
+  and ``ŝ_{T-1} -> s_T`` included (TM6). The step is the proposal's own joint change (no IM in
+  between), so the gradient reaches θ̂ directly and points away from where the robot learned that it
+  touches the box.
   ``variant.rectification`` picks the rectified target s̃ (the paper's recursion, or one of the
   joint-keeping ones of :mod:`neuroplan.training.joint_keeping`, passed in as a ``rectifier``),
   ``variant.collision_head`` whose probability ``L_col`` averages (the FM's, or the contact head's).
@@ -42,6 +43,7 @@ from neuroplan.config import TMConfig, VariantConfig
 from neuroplan.models.losses import state_loss
 from neuroplan.models.tm import logits_to_probs
 from neuroplan.training.priors import ee_path_with_endpoints, geometric_prior_loss
+from neuroplan.training.query_box import with_query_box
 from neuroplan.training.rectification import Rectified, frozen, rectify
 
 # A non-recursive variant's target: ``(pred_raw, s0, fm, stop_gradient) -> Rectified``, built by the
@@ -98,9 +100,12 @@ def collision_loss(
     """``L_col``: mean predicted collision probability of the T steps of ``s_0, ŝ_1..ŝ_{T-1}, s_T``.
 
     ``pred`` (B, T-1, 29) raw TM output; gradients flow into ``pred``, never into the weights of
-    ``fm`` (any module with ``collision_logit(s, a)``: the FM or the contact head).
+    ``fm`` (any module with ``collision_logit(s, a)``: the FM or the contact head). Every step is
+    scored against the query's box (``s_0``'s, :func:`~neuroplan.training.query_box.with_query_box`),
+    never the box slots the TM predicts: otherwise the TM lowers ``L_col`` by moving the box.
     """
     path = torch.cat([s0[:, None], logits_to_probs(pred), sT[:, None]], dim=1)  # (B, T+1, 29)
+    path = with_query_box(path)  # the predicted box slots get no gradient from L_col
     dtheta = path[:, 1:, _THETA] - path[:, :-1, _THETA]  # (B, T, 7)
     action = torch.cat([dtheta, torch.zeros_like(dtheta[..., :1])], dim=-1)  # (B, T, 8), magnet unchanged
     with frozen(fm):

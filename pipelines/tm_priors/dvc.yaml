@@ -44,6 +44,7 @@ stages:
         - neuroplan/training/fm_im.py
         - neuroplan/training/loop.py
         - neuroplan/training/priors.py
+        - neuroplan/training/query_box.py
         - neuroplan/training/rectification.py
         - neuroplan/training/tm.py
         - neuroplan/training/tm_objectives.py

@@ -44,7 +44,7 @@ def test_the_committed_ablations_file_is_valid(project_root: Path, base: dict) -
         ({"settings": {"a": {"variant": "TM5", "seeds": "0"}}}, "seeds"),
         ({"settings": {"a": {"variant": "TM5", "test": ["elsewhere"]}}}, "test"),
         ({"settings": {"a": {"variant": "TM6", "contact_model": "im"}}}, "contact_model: one of"),
-        ({"settings": {"a": {"variant": "TM6", "query_box": "yes"}}}, "query_box: true or false"),
+        ({"settings": {"a": {"variant": "TM6", "query_box": True}}}, "keys are"),
     ],
 )
 def test_bad_settings_are_one_line_errors(tmp_path: Path, data: dict, match: str) -> None:
@@ -184,14 +184,24 @@ def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path)
         load_collision_head(tmp_path / "im.pt")
 
 
-def test_the_table_names_a_non_default_collision_head(tmp_path: Path) -> None:
+def test_the_table_names_a_non_default_collision_head_and_a_predicted_box(tmp_path: Path) -> None:
+    """A result with a collision term and no `collision_box` was written before the anchoring: it
+    read the TM's predicted box unless it said `query_box`; results without the term show neither."""
     import json
 
     from neuroplan.pipeline.report_stage import ablation_frame
 
-    for name, extra in (("a", {}), ("b", {"contact_model": "distance", "query_box": True})):
+    term = {"variant_config": {"w_col": 5.0}}
+    for name, extra in (
+        ("a", {}),
+        ("b", {"contact_model": "distance", "query_box": True} | term),
+        ("c", term),
+        ("d", {"collision_box": "query"} | term),
+    ):
         body = {"name": name, "overrides": {"tm": {"seed": 1}}, "c": 1.0}
         (tmp_path / f"{name}.json").write_text(json.dumps(body | extra))
     frame = ablation_frame(tmp_path).set_index("name")
     assert frame.loc["a", "overrides"] == "tm.seed=1"
-    assert frame.loc["b", "overrides"] == "contact_model=distance, query_box=True, tm.seed=1"
+    assert frame.loc["b", "overrides"] == "contact_model=distance, tm.seed=1"
+    assert frame.loc["c", "overrides"] == "collision_box=predicted, tm.seed=1"
+    assert frame.loc["d", "overrides"] == "tm.seed=1"

@@ -1,5 +1,5 @@
-"""QueryBox: along a path the collision head reads the query's box (step 0's), so a TM cannot lower
-its collision term by moving the box in its own predicted states."""
+"""The collision term reads the query's box (step 0's) along a path, so a TM cannot lower it by
+moving the box in its own predicted states."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from neuroplan.codec import OBSTACLE_SLICE, STATE
-from neuroplan.training.query_box import QueryBox, with_query_box
+from neuroplan.training.query_box import with_query_box
 from neuroplan.training.tm_objectives import collision_loss
 
 _OX = STATE["o_xyz"].slice
@@ -15,6 +15,10 @@ _OX = STATE["o_xyz"].slice
 
 class BoxX(nn.Module):
     """Toy head: the logit is the state's box x coordinate (so it sees only the box slots)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.unused = nn.Parameter(torch.zeros(()))  # frozen() reads a parameter
 
     def collision_logit(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         return s[..., _OX.start] + 0.0 * a[..., 0]
@@ -35,15 +39,16 @@ def test_every_step_reads_step_zeros_box_and_nothing_else_changes() -> None:
     assert torch.equal(out[..., keep], s[..., keep])
     rows = s[:, 0]  # (B, 29): each row is its own query
     assert torch.equal(with_query_box(rows), rows)
-    assert torch.equal(QueryBox(BoxX()).collision_logit(s, torch.zeros(2, 5, 8)), torch.zeros(2, 5))
 
 
 def test_the_collision_term_has_no_gradient_through_predicted_box_slots() -> None:
-    """Plain head: moving the predicted box lowers L_col (the exploit); wrapped: no gradient there."""
+    """With a head that sees only the box, L_col is the query's box value whatever the TM predicts."""
     s0, sT = torch.zeros(3, 29), torch.zeros(3, 29)
-    pred = torch.zeros(3, 4, 29, requires_grad=True)
-    collision_loss(pred, s0, sT, BoxX()).backward()
-    assert pred.grad[..., _OX.start].abs().sum() > 0
-    pred.grad = None
-    collision_loss(pred, s0, sT, QueryBox(BoxX())).backward()
+    s0[:, _OX.start] = 0.3
+    pred = torch.zeros(3, 4, 29)
+    pred[..., _OX.start] = -5.0  # the TM "moves the box" out of the way
+    pred.requires_grad_(True)
+    loss = collision_loss(pred, s0, sT, BoxX())
+    loss.backward()
+    assert torch.isclose(loss, torch.sigmoid(torch.tensor(0.3)))
     assert pred.grad is None or torch.count_nonzero(pred.grad) == 0
