@@ -488,3 +488,28 @@ settings:
     test: [anywhere, midpoint]
     group: box anywhere (collision term)
   # Measured: best rectification epoch 0, so the supervised start came back (c 14.5 / m 85.5).
+  # Issue 27 item 4: the paper's regimes with the new signal (the anchored hinge distance term,
+  # w_col 5 as TM6's). TM6's regime (TM1's 1x64, rectification only, 160 epochs) on the paper's
+  # family, three seeds: the midpoint target (c <= 15 / m >= 80) with the new signal.
+  tm6_hinge:
+    variant: TM6
+    params: {variants: {TM6: {collision_head: contact}}}
+    contact_model: distance_hinge
+    seeds: [0, 1, 2]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  # TM1 itself (80 epochs) with the term, on each family.
+  tm1_hinge:
+    variant: TM1
+    params: {variants: {TM1: {collision_head: contact, w_col: 5.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  tm1a_hinge:
+    variant: TM1
+    params: {variants: {TM1: {collision_head: contact, w_col: 5.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)

@@ -47,7 +47,7 @@ QUICK = {"queries": 2}
 # exact tier is PyBullet's distance for a configuration the spheres cannot decide (one call a row,
 # whichever query it belongs to), so merging the queries' checks cannot amortise it.
 BATCH_PARTS = (
-    ("TM forward", "models/tm_inference.py", "plan"),
+    ("TM forward", "planner/api.py", "_predict"),
     ("batch check of the proposals", "planner/checker.py", "passing_proposals"),
     ("repairs (one by one)", "planner/checker.py", "solve"),
     ("  RRT-Connect (OMPL, in repairs)", "planning/rrt.py", "plan_rrt_connect"),
