@@ -513,3 +513,17 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Issue 26 / 27, TM4-style on `anywhere`: the supervised `line` TM (any_l_line_2400's seed 0, so
+  # the same supervised phase: c 12.0 / m 88.0) then 10 epochs of one-step rectification with the
+  # anchored hinge term (w_col 5 as TM6's). The soft term at w_col 1 took its m to 29 % (distq1).
+  any_l_line_2400_hingeq:
+    variant: TM5
+    params:
+      scene: {obstacle_placement: anywhere}
+      tm: {obstacle_input: line}
+      variants: {TM5: {rectify_epochs: 10, rectification: one_step, w_col: 5.0, collision_head: contact}}
+    contact_model: distance_hinge
+    d3_limit: 2400
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: box anywhere (collision term)
