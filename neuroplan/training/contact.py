@@ -18,6 +18,7 @@ Validation (and the calibration the diagnosis reports) holds out whole queries.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -60,26 +61,33 @@ def contact_configurations(
     return s, a, q
 
 
-def label_contacts(scene: Scene, s: np.ndarray, a: np.ndarray, margin: float) -> np.ndarray:
-    """(M,) bool: the robot at ``θ + clip(Δθ, ±dq_max)`` comes within ``margin`` (m) of the state's box.
-
-    Rows are grouped by box pose (one placement each); the spheres' sure verdicts first, PyBullet's
-    exact distance where they cannot tell. Rows without an obstacle are False.
-    """
+def placed_box_groups(scene: Scene, s: np.ndarray, a: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Rows of ``s`` (M, 29) grouped by box pose, with their configurations ``θ + clip(Δθ, ±dq_max)``:
+    yields ``(rows, theta)`` ((k,) indices, (k, 7)) with ``scene`` holding that box (one placement
+    per pose, the expensive part); rows without an obstacle are skipped."""
     dq = scene.cfg.dq_max
     theta = s[:, _TH] + np.clip(a[:, :7], -dq, dq)  # (M, 7)
-    out = np.zeros(len(s), dtype=bool)
     box = s[:, STATE["o_xyz"].start : STATE["o_R"].slice.stop]  # (M, 7)
     keys, inverse = np.unique(box, axis=0, return_inverse=True)
     for k in range(len(keys)):
         rows = np.flatnonzero(inverse.reshape(-1) == k)
-        if not has_obstacle(s[rows[0]]):
-            continue
-        scene.place_setup(Setup.from_state(s[rows[0]], theta[rows[0]]))
-        verdict = scene.obstacle_verdicts(theta[rows], margin)  # +1 far, -1 within, 0 unknown
+        if has_obstacle(s[rows[0]]):
+            scene.place_setup(Setup.from_state(s[rows[0]], theta[rows[0]]))
+            yield rows, theta[rows]
+
+
+def label_contacts(scene: Scene, s: np.ndarray, a: np.ndarray, margin: float) -> np.ndarray:
+    """(M,) bool: the robot at ``θ + clip(Δθ, ±dq_max)`` comes within ``margin`` (m) of the state's box.
+
+    The spheres' sure verdicts first, PyBullet's exact distance where they cannot tell (one
+    placement per box pose, :func:`placed_box_groups`). Rows without an obstacle are False.
+    """
+    out = np.zeros(len(s), dtype=bool)
+    for rows, theta in placed_box_groups(scene, s, a):
+        verdict = scene.obstacle_verdicts(theta, margin)  # +1 far, -1 within, 0 unknown
         hit = verdict < 0
         for j in np.flatnonzero(verdict == 0):
-            hit[j] = scene.obstacle_distance(theta[rows[j]]) <= margin
+            hit[j] = scene.obstacle_distance(theta[j]) <= margin
         out[rows] = hit
     return out
 

@@ -17,34 +17,25 @@ import torch
 import torch.nn.functional as nnf
 from torch import Tensor, nn
 
-from neuroplan.codec import STATE, has_obstacle
 from neuroplan.config import SceneConfig, TrainConfig, to_dict
 from neuroplan.errors import TrainingError
 from neuroplan.models.checkpoint import save_checkpoint
 from neuroplan.models.distance import DISTANCE_CAP_M, DistanceHead
-from neuroplan.sim.scene import Scene, Setup
+from neuroplan.sim.scene import Scene
+from neuroplan.training.contact import placed_box_groups
 from neuroplan.training.fm_im import split_by_setup
 from neuroplan.training.loop import fit
 
 HUBER_M = 0.01  # Huber transition (m): quadratic within 1 cm, linear beyond
 DISTANCE_TRAIN = TrainConfig(lr=3e-3, epochs=20, patience=5, batch_size=512)
-_TH = STATE["theta"].slice
 
 
 def label_distances(scene: Scene, s: np.ndarray, a: np.ndarray) -> np.ndarray:
     """(M,) PyBullet's signed robot-box distance (m) at ``θ + clip(Δθ, ±dq_max)``, capped at
     ``DISTANCE_CAP_M``; rows without an obstacle get the cap. One placement per box pose."""
-    dq = scene.cfg.dq_max
-    theta = s[:, _TH] + np.clip(a[:, :7], -dq, dq)  # (M, 7)
     out = np.full(len(s), DISTANCE_CAP_M)
-    box = s[:, STATE["o_xyz"].start : STATE["o_R"].slice.stop]  # (M, 7)
-    keys, inverse = np.unique(box, axis=0, return_inverse=True)
-    for k in range(len(keys)):
-        rows = np.flatnonzero(inverse.reshape(-1) == k)
-        if not has_obstacle(s[rows[0]]):
-            continue
-        scene.place_setup(Setup.from_state(s[rows[0]], theta[rows[0]]))
-        out[rows] = [min(scene.obstacle_distance(theta[j]), DISTANCE_CAP_M) for j in rows]
+    for rows, theta in placed_box_groups(scene, s, a):
+        out[rows] = [min(scene.obstacle_distance(q), DISTANCE_CAP_M) for q in theta]
     return out
 
 
