@@ -527,3 +527,5 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: box anywhere (collision term)
+  # Measured: best rectification epoch 0 (validation 0.022 at the start, 0.046-0.194 after every
+  # epoch), so keep_best returned the start (c 12.0 / m 88.0, another episode's box c 45.0).
