@@ -22,12 +22,7 @@ from neuroplan.artifacts import write_json
 from neuroplan.config import TM_PHASES, Params, to_dict
 from neuroplan.errors import ArtifactError
 from neuroplan.names import CHECKPOINT
-from neuroplan.pipeline.ablation import (
-    ABLATION_STAGE,
-    AblationSetting,
-    SettingData,
-    setting_params,
-)
+from neuroplan.pipeline.ablation import ABLATION_STAGE, AblationSetting, SettingData, setting_params
 from neuroplan.pipeline.context import StageContext
 from neuroplan.reporting.ablations import COLLISION_BOX
 
