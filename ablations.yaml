@@ -473,6 +473,24 @@ settings:
     seeds: [0, 1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: seed 0 gave tm6a_hinge_q's numbers to the episode (the anchoring moved into the loss,
+  # the same floats). Anywhere c 3.0 (SD 1.8) / m 70.0 (SD 16.3), another episode's box c 12.2 /
+  # m 39.2; midpoint 3.2 / 74.0. Best epochs 149, 103, 149 of 160. Does m still rise with epochs,
+  # and does a lighter term trade c for m? (one seed each)
+  tm6a_hinge_e320:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, rectify_epochs: 320}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
+  tm6a_hinge_w2:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, w_col: 2.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
   # Measured (anchored, w_col 1): c 1.5 / m 29.0 on `anywhere` (another episode's box c 31.0: +29.5),
   # best rectification epoch 1 of 10: the term now moves the robot, so far that plans stop reaching.
   # A tenth of the weight, so that the term and the joint-keeping target are of one size (~0.007).
@@ -498,6 +516,9 @@ settings:
     seeds: [0, 1, 2]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 1.3 (SD 1.3) / m 39.3 (SD 28.4; 13.0, 35.5, 69.5), another episode's box
+  # c 13.7 / m 25.5; anywhere 7.8 / 15.8. Trained on the paper's family the hinge term stops plans
+  # short; TM6A's regime trained on `anywhere` reaches more on `midpoint` (74.0).
   # TM1 itself (80 epochs) with the term, on each family.
   tm1_hinge:
     variant: TM1
