@@ -527,6 +527,8 @@ settings:
     seeds: [0]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 3.0 / m 0.5 (another episode's box c 13.0 / m 2.0), anywhere 12.5 / 0.0;
+  # best epoch 49 of 80: in TM1's 80 epochs the term wins and no plan reaches the goal.
   tm1a_hinge:
     variant: TM1
     params: {variants: {TM1: {collision_head: contact, w_col: 5.0, family: anywhere}}}
