@@ -491,6 +491,17 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured (seed 0): anywhere c 2.0 / m 90.5 (another episode's box c 4.5 / m 75.5), midpoint
+  # 1.0 / 95.0; best epoch 154 of 160.
+  # Its seeds 1 and 2 (a seed's training does not depend on which seeds run with it): with
+  # tm6a_hinge_w2, three seeds.
+  tm6a_hinge_w2_s12:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, w_col: 2.0}}}
+    contact_model: distance_hinge
+    seeds: [1, 2]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
   # Measured (anchored, w_col 1): c 1.5 / m 29.0 on `anywhere` (another episode's box c 31.0: +29.5),
   # best rectification epoch 1 of 10: the term now moves the robot, so far that plans stop reaching.
   # A tenth of the weight, so that the term and the joint-keeping target are of one size (~0.007).
@@ -536,6 +547,7 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 2.5 / m 8.0, midpoint 4.0 / 13.0; best epoch 63 of 80.
   # Issue 26 / 27, TM4-style on `anywhere`: the supervised `line` TM (any_l_line_2400's seed 0, so
   # the same supervised phase: c 12.0 / m 88.0) then 10 epochs of one-step rectification with the
   # anchored hinge term (w_col 5 as TM6's). The soft term at w_col 1 took its m to 29 % (distq1).
