@@ -484,6 +484,8 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: anywhere c 1.5 / m 69.5 (best epoch 295 of 320), midpoint 2.0 / 75.5: seed 0 at 160
+  # epochs had 1.5 / 71.5, so twice the epochs did not raise m.
   tm6a_hinge_w2:
     variant: TM6A
     params: {variants: {TM6A: {collision_head: contact, w_col: 2.0}}}
@@ -502,6 +504,9 @@ settings:
     seeds: [1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: seed 1 anywhere c 6.5 / m 42.5 (best epoch 82), seed 2 2.5 / 95.0 (148). The three
+  # seeds: anywhere c 3.7 (SD 2.5) / m 76.0 (SD 29.1), another episode's box c 9.8 / m 54.8;
+  # midpoint 3.0 / 78.2 (SD 28.3).
   # Measured (anchored, w_col 1): c 1.5 / m 29.0 on `anywhere` (another episode's box c 31.0: +29.5),
   # best rectification epoch 1 of 10: the term now moves the robot, so far that plans stop reaching.
   # A tenth of the weight, so that the term and the joint-keeping target are of one size (~0.007).
