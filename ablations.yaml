@@ -569,3 +569,11 @@ settings:
     group: box anywhere (collision term)
   # Measured: best rectification epoch 0 (validation 0.022 at the start, 0.046-0.194 after every
   # epoch), so keep_best returned the start (c 12.0 / m 88.0, another episode's box c 45.0).
+  # The weight curve's next point (one seed).
+  tm6a_hinge_w1:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
