@@ -577,3 +577,5 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured (seed 0): anywhere c 1.5 / m 96.5 (another episode's box c 4.5 / m 86.0), midpoint
+  # 2.0 / 96.0; best epoch 114. Seed 0 over w_col 5, 2, 1: m 71.5, 90.5, 96.5 on `anywhere`.
