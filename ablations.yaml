@@ -579,3 +579,55 @@ settings:
     group: signal (issue 27)
   # Measured (seed 0): anywhere c 1.5 / m 96.5 (another episode's box c 4.5 / m 86.0), midpoint
   # 2.0 / 96.0; best epoch 114. Seed 0 over w_col 5, 2, 1: m 71.5, 90.5, 96.5 on `anywhere`.
+  tm6a_hinge_w1_s12:
+    variant: TM6A
+    params: {variants: {TM6A: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [1, 2]
+    test: [anywhere, midpoint]
+    group: signal (issue 27)
+  # Issue 27 item 4: the paper's regimes with the new signal (the anchored hinge term at w_col 1,
+  # TM6A's best weight), trained on `anywhere`; TM6's regime trained on the paper's family.
+  tm6_hinge_w1:
+    variant: TM6
+    params: {variants: {TM6: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  tm1a_hinge_w1:
+    variant: TM1
+    params: {variants: {TM1: {collision_head: contact, w_col: 1.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
+  tm2a_hinge_w1:
+    variant: TM2
+    params: {variants: {TM2: {collision_head: contact, w_col: 1.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
+  tm3a_hinge_w1:
+    variant: TM3
+    params: {variants: {TM3: {collision_head: contact, w_col: 1.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
+  # TM4's regime (20 supervised epochs, then 60 of rectification with the term) and its start: the
+  # same 20 supervised epochs, no rectification (the TM4-style target compares the two).
+  tm4a_hinge_w1:
+    variant: TM4
+    params: {variants: {TM4: {collision_head: contact, w_col: 1.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
+  tm4a_start:
+    variant: TM4
+    params: {variants: {TM4: {rectify_epochs: 0, family: anywhere}}}
+    seeds: [0]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
