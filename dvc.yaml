@@ -328,6 +328,63 @@ stages:
           cache: false
           persist: true
 
+  train_distance:
+    cmd: python stages/train_distance.py --d3 ${paths.d3}/${paths.distance_family} --out ${paths.distance}
+      --metrics ${paths.metrics}/distance.json
+    deps:
+      - neuroplan/artifacts.py
+      - neuroplan/codec.py
+      - neuroplan/config.py
+      - neuroplan/data/__init__.py
+      - neuroplan/data/schema.py
+      - neuroplan/data/tables.py
+      - neuroplan/errors.py
+      - neuroplan/models/__init__.py
+      - neuroplan/models/checkpoint.py
+      - neuroplan/models/contact.py
+      - neuroplan/models/distance.py
+      - neuroplan/models/fm.py
+      - neuroplan/models/im.py
+      - neuroplan/models/kinematics.py
+      - neuroplan/models/losses.py
+      - neuroplan/models/normalization.py
+      - neuroplan/names.py
+      - neuroplan/pipeline/__init__.py
+      - neuroplan/pipeline/context.py
+      - neuroplan/pipeline/distance_head.py
+      - neuroplan/pipeline/entry.py
+      - neuroplan/pipeline/history.py
+      - neuroplan/pipeline/model_stages.py
+      - neuroplan/seeding.py
+      - neuroplan/sim/__init__.py
+      - neuroplan/sim/collision_check.py
+      - neuroplan/sim/geometry.py
+      - neuroplan/sim/iiwa_geometry.py
+      - neuroplan/sim/queries.py
+      - neuroplan/sim/render.py
+      - neuroplan/sim/sampling.py
+      - neuroplan/sim/scene.py
+      - neuroplan/sim/sphere_bounds.py
+      - neuroplan/sim/sphere_kernels.py
+      - neuroplan/sim/world.py
+      - neuroplan/sim/wrist.py
+      - neuroplan/training/__init__.py
+      - neuroplan/training/contact.py
+      - neuroplan/training/distance.py
+      - neuroplan/training/fm_im.py
+      - neuroplan/training/loop.py
+      - stages/train_distance.py
+      - ${paths.d3}/${paths.distance_family}
+    params:
+      - scene
+      - data.seed
+    outs:
+      - ${paths.distance}
+    metrics:
+      - ${paths.metrics}/distance.json:
+          cache: false
+          persist: true
+
   diagnose_fm:
     cmd: python stages/diagnose_fm.py --fm ${paths.fm} --im ${paths.im} --contact ${paths.contact}
       --test ${paths.fmim_test}

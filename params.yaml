@@ -170,9 +170,10 @@ variants:
     prior_epochs: 0
     rectify_epochs: 160
     rectify_prior_scale: 0.0
-    w_col: 5.0
+    w_col: 1.0
     family: midpoint
     obstacle_input: tm
+    collision_head: distance
   TM5A:
     n_gru: 2
     d_gru: 256
@@ -190,9 +191,10 @@ variants:
     prior_epochs: 0
     rectify_epochs: 160
     rectify_prior_scale: 0.0
-    w_col: 5.0
+    w_col: 1.0
     family: anywhere
     obstacle_input: tm
+    collision_head: distance
 families:
 - midpoint
 - anywhere

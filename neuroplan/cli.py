@@ -379,18 +379,20 @@ def train_distance_cmd(
     cost: str = typer.Option("soft", "--cost", help="collision cost it gives a TM: soft or hinge"),
     params: Path = PARAMS,
 ) -> None:
-    """Fit the distance head (ablations with `contact_model: distance`) on D3's queries."""
+    """Fit a distance head on D3's queries (ablations: `contact_model: distance`, `distance_hinge`)."""
+    from neuroplan.artifacts import write_json
     from neuroplan.config import load_params
     from neuroplan.errors import ConfigError
     from neuroplan.models.distance import COSTS
-    from neuroplan.pipeline.distance_head import train_distance
+    from neuroplan.pipeline.distance_head import fit_distance
 
     def run() -> None:
         if cost not in COSTS:
             raise ConfigError(f"--cost {cost!r}: use one of {', '.join(COSTS)}")
         p = load_params(params)
         _check_output_dir(out)
-        r = train_distance(p.scene, p.data.seed, d3, out, cost=cost)
+        r = fit_distance(p.scene, p.data.seed, d3, out, cost=cost)
+        write_json(out / "summary.json", {"d3": str(d3), **r})
         typer.echo(f"wrote {out}: validation MAE {1000 * r['val_mae_m']:.1f} mm "
                    f"({1000 * r['val_mae_near_m']:.1f} mm within 5 cm of the box)")  # fmt: skip
 

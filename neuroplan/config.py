@@ -243,7 +243,7 @@ class VariantConfig:
     prior_epochs: int = _f(0, "phase 2: geometric-prior epochs (init/goal + priors)", ge=0)
     rectify_epochs: int = _f(0, "phase 3: rectification epochs", ge=0)
     rectify_prior_scale: float = _f(0.0, "prior weight multiplier during rectification", ge=0)
-    w_col: float = _f(0.0, "weight of the FM's predicted collision probability in rectification (TM6)", ge=0)
+    w_col: float = _f(0.0, "weight of the collision head's mean p(collision) in rectification (TM6)", ge=0)
     family: Literal[OBSTACLE_PLACEMENTS] = _f(
         "midpoint", "scene family of its D3 and of its Table 2 episodes (one of `families`)"
     )
@@ -264,8 +264,11 @@ class VariantConfig:
         le=100,
         omit_default=True,
     )
-    collision_head: Literal["fm", "contact"] = _f(
-        "fm", "whose p(collision) w_col weighs: the FM's head or the contact head", omit_default=True
+    collision_head: Literal["fm", "contact", "distance"] = _f(
+        "fm",
+        "whose p(collision) w_col weighs: the FM's head, the contact head (ablations) or the "
+        "distance head (its hinge cost: zero beyond the planner's clearance)",
+        omit_default=True,
     )
 
     def encoding(self, tm: TMConfig) -> str:
@@ -279,13 +282,16 @@ class VariantConfig:
         )
 
 
+_TM6 = {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 1.0, "collision_head": "distance"}
 _DEFAULT_VARIANTS = {
     "TM1": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 80},
     "TM2": {"n_gru": 2, "d_gru": 256, "rectify_epochs": 80},
     "TM3": {"n_gru": 2, "d_gru": 256, "prior_epochs": 20, "rectify_epochs": 60},
     "TM4": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 20, "rectify_epochs": 60},
     "TM5": {"n_gru": 2, "d_gru": 256, "supervised_epochs": 80},
-    "TM6": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0},
+    # TM6: TM1's network, twice the epochs, and the distance head's hinge term (docs/DECISIONS.md,
+    # "TM6 and TM6A weigh the distance head"); w_col 1: the weight that reached most (ablations).
+    "TM6": _TM6,
     # The same regimes on the family whose box start and goal do not place (docs/EXPERIMENTS.md).
     # TM5A sees the box as the way seen from it: with centre + quaternion the wrong box cost it 6
     # points of c, with `line` 23 (ablation any_l_line_1200, three seeds; docs/EXPERIMENTS.md).
@@ -296,7 +302,7 @@ _DEFAULT_VARIANTS = {
         "family": "anywhere",
         "obstacle_input": "line",
     },
-    "TM6A": {"n_gru": 1, "d_gru": 64, "rectify_epochs": 160, "w_col": 5.0, "family": "anywhere"},
+    "TM6A": {**_TM6, "family": "anywhere"},
 }
 
 

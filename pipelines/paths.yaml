@@ -11,6 +11,8 @@ paths:
   fm: data/models/fm
   im: data/models/im
   contact: data/models/contact  # the contact head (self-supervised, on D3's queries)
+  distance: data/models/distance  # the distance head `collision_head: distance` weighs
+  distance_family: anywhere  # the family whose D3 queries the distance head is fitted on
   tm: data/tm
   eval: data/eval
   metrics: reports/metrics

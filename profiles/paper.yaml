@@ -25,9 +25,10 @@ variants:
   TM3: {n_gru: 2, d_gru: 768, prior_epochs: 50, rectify_epochs: 150}
   TM4: {n_gru: 2, d_gru: 768, supervised_epochs: 50, rectify_epochs: 150}
   TM5: {n_gru: 2, d_gru: 768, supervised_epochs: 200}
-  TM6: {n_gru: 1, d_gru: 256, rectify_epochs: 200, w_col: 5.0}
+  TM6: {n_gru: 1, d_gru: 256, rectify_epochs: 200, w_col: 1.0, collision_head: distance}
   TM5A: {n_gru: 2, d_gru: 768, supervised_epochs: 200, family: anywhere}
-  TM6A: {n_gru: 1, d_gru: 256, rectify_epochs: 200, w_col: 5.0, family: anywhere}
+  TM6A: {n_gru: 1, d_gru: 256, rectify_epochs: 200, w_col: 1.0, collision_head: distance,
+         family: anywhere}
 eval:
   episodes: 200
   timing_queries: 200

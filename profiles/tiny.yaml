@@ -28,7 +28,7 @@ variants:
   TM3: {n_gru: 2, d_gru: 32, prior_epochs: 1, rectify_epochs: 1, rectify_prior_scale: 1.0}
   TM4: {n_gru: 2, d_gru: 32, supervised_epochs: 1, rectify_epochs: 1}
   TM5: {n_gru: 2, d_gru: 32, supervised_epochs: 2}
-  TM6: {n_gru: 1, d_gru: 16, rectify_epochs: 2, w_col: 5.0}
+  TM6: {n_gru: 1, d_gru: 16, rectify_epochs: 2, w_col: 1.0, collision_head: distance}
   TM5A: {n_gru: 1, d_gru: 16, supervised_epochs: 1, family: anywhere, obstacle_input: line}
   TM6A: null  # the defaults' TM6A is not trained on this profile (variants merge key by key)
 eval:

@@ -14,6 +14,7 @@ def _extra(parser) -> None:
     parser.add_argument("--init", default="none", help="previous phase's folder, or 'none'")
     parser.add_argument("--fm", type=Path, default=None)
     parser.add_argument("--im", type=Path, default=None)
+    parser.add_argument("--distance", type=Path, default=None, help="the distance head's folder")
 
 
 if __name__ == "__main__":
@@ -35,6 +36,7 @@ if __name__ == "__main__":
             a.out,
             a.history,
             ctx,
+            a.distance,
         ),
         os.environ,
         extra=_extra,

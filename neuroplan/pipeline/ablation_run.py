@@ -42,7 +42,7 @@ class SeedJob:
     models: Path  # folder holding fm/ and im/ (rectified variants)
     episodes: int
     device: str | None
-    contact_model: str = "contact"  # models/<this>: the head a `collision_head: contact` variant weighs
+    contact_model: str = "contact"  # models/<this>: the head `collision_head: contact|distance` weighs
 
 
 def load_collision_head(path: Path):
@@ -63,8 +63,8 @@ def train_setting(
     contact_model: str = "contact",
 ):  # fmt: skip
     """Train ``variant``'s phases in order on ``d3``; returns the model and per-phase summaries.
-    ``contact_model``: the folder under ``models_dir`` of the head ``collision_head: contact``
-    weighs."""
+    ``contact_model``: the folder under ``models_dir`` of the head ``collision_head: contact`` or
+    ``distance`` weighs."""
     from neuroplan.models.checkpoint import load_checkpoint
     from neuroplan.training.joint_keeping import make_rectifier
     from neuroplan.training.tm import new_tm, train_tm_phase
@@ -74,7 +74,7 @@ def train_setting(
     if v.rectify_epochs > 0:
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
-        if v.collision_head == "contact" or v.rectification.startswith("contact_"):
+        if v.collision_head != "fm" or v.rectification.startswith("contact_"):
             contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT)
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:

@@ -84,28 +84,36 @@ def train_tm_stage(
     out_dir: Path,
     history_path: Path,
     ctx: StageContext,
+    distance_dir: Path | None = None,
 ) -> dict:
-    """Run one phase of variant ``name``; writes ``out_dir/model.pt`` + ``meta.json`` and a history CSV."""
+    """Run one phase of variant ``name``; writes ``out_dir/model.pt`` + ``meta.json`` and a history CSV.
+    ``distance_dir``: the distance head a ``collision_head: distance`` variant's rectification weighs."""
     from neuroplan.evaluation.geometric import tm_eval_fn
     from neuroplan.models.checkpoint import load_checkpoint
+    from neuroplan.models.distance import build_distance
     from neuroplan.training.tm import train_tm_phase
 
     epochs, offset = phase_epochs(variant, phase)
     if passes_through(variant, phase, init_dir is not None):
         return pass_through_stage(phase, name, variant, init_dir, out_dir, history_path, ctx.params_hash)
-    if variant.rectification != "recursive" or variant.collision_head != "fm":
+    if variant.rectification != "recursive" or variant.collision_head == "contact":
         raise ConfigError(
             f"variants.{name}: rectification {variant.rectification!r} / collision_head "
             f"{variant.collision_head!r} are trained by `neuroplan ablate` only (they need the scene)"
         )
+    weighs_distance = phase == "rectify" and epochs > 0 and variant.collision_head == "distance"
+    if weighs_distance and distance_dir is None:
+        raise ConfigError(f"variants.{name}: collision_head 'distance' needs --distance (its folder)")
     d3 = read_trajectories(d3_path)
     tm_test = read_trajectories(tm_test_path)
-    fm = im = None
+    fm = im = head = None
     if phase == "rectify" and epochs > 0:
         if fm_dir is None or im_dir is None:
             raise ConfigError("rectify phase needs --fm and --im model folders")
         fm = load_checkpoint(Path(fm_dir) / CHECKPOINT, "fm")
         im = load_checkpoint(Path(im_dir) / CHECKPOINT, "im")
+        if weighs_distance:
+            head = load_checkpoint(Path(distance_dir) / CHECKPOINT, "distance", build=build_distance)
     init = Path(init_dir) / CHECKPOINT if init_dir is not None else None
     with ctx.phase_run(TM_TRAIN_STAGE, name, phase, init) as run:
         run.log_params({"tm": to_dict(tm_cfg), "variant": to_dict(variant)})
@@ -114,7 +122,7 @@ def train_tm_stage(
         summary = train_tm_phase(
             phase, init, d3, fm, im, tm_cfg, variant, epochs, eval_fn, history, out_dir / CHECKPOINT,
             step_offset=offset, progress=ctx.show_progress, device=ctx.device, scene=scene,
-            run_hash=ctx.params_hash,
+            run_hash=ctx.params_hash, contact=head,
         )  # fmt: skip
         history.write(history_path)
         run.record_model(out_dir / CHECKPOINT)

@@ -153,7 +153,8 @@ def fit_tm_phase(
     Metrics go to ``on_metrics`` with step ``step_offset + epoch``: ``tm/<phase>/<term>`` and
     ``tm/<phase>/val_<term>`` every epoch (epoch 0: validation only), plus whatever ``eval_fn`` returns.
     ``device``: where to train (default: CUDA if available); the FM/IM are moved there too.
-    ``rectifier``/``contact``: a joint-keeping rectification's target / the contact collision head.
+    ``rectifier``/``contact``: a joint-keeping rectification's target / the collision head that
+    ``collision_head: contact`` or ``distance`` weighs (a contact or distance head).
     """
     if phase not in TM_PHASES:
         raise ValueError(f"unknown TM phase {phase!r}; use one of {', '.join(TM_PHASES)}")
@@ -165,9 +166,9 @@ def fit_tm_phase(
         raise ValueError("the rectify phase needs the FM and IM")
     if phase == "rectify" and epochs > 0 and variant.rectification != "recursive" and rectifier is None:
         raise ValueError(f"rectification {variant.rectification} needs its rectifier")
-    needs_contact = variant.collision_head == "contact" or variant.rectification.startswith("contact_")
+    needs_contact = variant.collision_head != "fm" or variant.rectification.startswith("contact_")
     if phase == "rectify" and epochs > 0 and needs_contact and contact is None:
-        raise ValueError("collision_head: contact needs the contact head")
+        raise ValueError(f"collision_head: {variant.collision_head} needs its head (contact=)")
     if epochs == 0:
         return _pass_through(phase, model, eval_fn, on_metrics, step_offset)
     cfg = phase_train_config(tm_cfg, phase, epochs)

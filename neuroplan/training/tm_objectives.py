@@ -26,7 +26,8 @@ Losses (per batch, scalars):
   touches the box.
   ``variant.rectification`` picks the rectified target s̃ (the paper's recursion, or one of the
   joint-keeping ones of :mod:`neuroplan.training.joint_keeping`, passed in as a ``rectifier``),
-  ``variant.collision_head`` whose probability ``L_col`` averages (the FM's, or the contact head's).
+  ``variant.collision_head`` whose probability ``L_col`` averages (the FM's, the contact head's or the
+  distance head's).
 ``L_s`` is ``neuroplan.models.losses.state_loss`` (BCE-with-logits on the mgt logit, so every mgt target is
 kept in [0, 1]: the rectified mgt is already a probability).
 """
@@ -138,7 +139,7 @@ def phase_loss(
 
     ``pred`` (B, T-1, 29) raw TM output; ``gt`` (B, T-1, 29) resampled ground truth (supervised only);
     ``fm``/``im`` the frozen pair (rectify only); ``rectifier`` the target of a joint-keeping
-    rectification; ``contact`` the contact head (``variant.collision_head == "contact"``).
+    rectification; ``contact`` the head ``variant.collision_head`` ``contact`` or ``distance`` weighs.
     """
     s0, sT = s0.to(pred), sT.to(pred)
     l_init, l_goal = endpoint_losses(pred, s0, sT, tm_cfg.w_ef)
@@ -169,7 +170,7 @@ def phase_loss(
         if variant.w_col > 0:
             head = fm if variant.collision_head == "fm" else contact
             if head is None:
-                raise ValueError("collision_head: contact needs the contact head")
+                raise ValueError(f"collision_head: {variant.collision_head} needs its head (contact=)")
             l_col = collision_loss(pred, s0, sT, head)
             total = total + variant.w_col * l_col
             logs["l_col"] = l_col.detach()

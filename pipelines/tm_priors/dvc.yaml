@@ -26,8 +26,11 @@ stages:
         - neuroplan/evaluation/polyline.py
         - neuroplan/models/__init__.py
         - neuroplan/models/checkpoint.py
+        - neuroplan/models/contact.py
+        - neuroplan/models/distance.py
         - neuroplan/models/fm.py
         - neuroplan/models/im.py
+        - neuroplan/models/kinematics.py
         - neuroplan/models/losses.py
         - neuroplan/models/normalization.py
         - neuroplan/models/tm.py
@@ -40,6 +43,18 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
+        - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
         - neuroplan/training/__init__.py
         - neuroplan/training/fm_im.py
         - neuroplan/training/loop.py

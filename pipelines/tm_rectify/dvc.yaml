@@ -11,7 +11,8 @@ stages:
     do:
       wdir: ../..  # paths below are relative to the repository root
       cmd: python stages/train_tm.py --phase rectify --variant ${key} --d3 ${paths.d3}/${item.family}
-        --tm-test ${paths.tm_test}/${item.family} --fm ${paths.fm} --im ${paths.im} --init ${paths.tm}/${key}/priors
+        --tm-test ${paths.tm_test}/${item.family} --fm ${paths.fm} --im ${paths.im} --distance ${paths.distance}
+        --init ${paths.tm}/${key}/priors
         --out ${paths.tm}/${key}/final --history ${paths.plots}/tm/${key}_rectify.csv
       deps:
         - neuroplan/artifacts.py
@@ -26,8 +27,11 @@ stages:
         - neuroplan/evaluation/polyline.py
         - neuroplan/models/__init__.py
         - neuroplan/models/checkpoint.py
+        - neuroplan/models/contact.py
+        - neuroplan/models/distance.py
         - neuroplan/models/fm.py
         - neuroplan/models/im.py
+        - neuroplan/models/kinematics.py
         - neuroplan/models/losses.py
         - neuroplan/models/normalization.py
         - neuroplan/models/tm.py
@@ -40,6 +44,18 @@ stages:
         - neuroplan/pipeline/model_stages.py
         - neuroplan/pipeline/tm_stages.py
         - neuroplan/seeding.py
+        - neuroplan/sim/__init__.py
+        - neuroplan/sim/collision_check.py
+        - neuroplan/sim/geometry.py
+        - neuroplan/sim/iiwa_geometry.py
+        - neuroplan/sim/queries.py
+        - neuroplan/sim/render.py
+        - neuroplan/sim/sampling.py
+        - neuroplan/sim/scene.py
+        - neuroplan/sim/sphere_bounds.py
+        - neuroplan/sim/sphere_kernels.py
+        - neuroplan/sim/world.py
+        - neuroplan/sim/wrist.py
         - neuroplan/training/__init__.py
         - neuroplan/training/fm_im.py
         - neuroplan/training/loop.py
@@ -52,6 +68,7 @@ stages:
         - ${paths.tm}/${key}/priors
         - ${paths.fm}
         - ${paths.im}
+        - ${paths.distance}  # weighed by `collision_head: distance` (DVC has no per-item deps)
         - ${paths.d3}/${item.family}
         - ${paths.tm_test}/${item.family}
       params:

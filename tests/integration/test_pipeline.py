@@ -12,6 +12,7 @@ import json
 import math
 import re
 
+import pandas as pd
 import pytest
 import yaml
 from dvc_project import BIN, Followups, Repro, stage_name
@@ -34,6 +35,7 @@ DATA_STAGES = (
     "train_im",
     "evaluate_fm_im",
     "train_contact",
+    "train_distance",
     "diagnose_fm",
     *(f"evaluate_baselines@{f}" for f in FAMILIES),
 )
@@ -84,6 +86,7 @@ def test_every_stage_output_exists(project: Followups) -> None:
         "data/models/fm/model.pt",
         "data/models/im/model.pt",
         "data/models/contact/model.pt",
+        "data/models/distance/model.pt",
         *(f"data/tm/{v}/{phase}/model.pt" for v in VARIANTS for phase in ("supervised", "priors", "final")),
         *(f"reports/metrics/eval/{v}.json" for v in VARIANTS),
         *(f"reports/metrics/obstacle_input/{v}.json" for v in VARIANTS),
@@ -131,6 +134,11 @@ def test_metrics_files_hold_numbers(project: Followups) -> None:
     assert measured and all({"p_line__contact", "dev_rectified__contact_kin"} <= set(r) for r in measured)
     contact = json.loads((d / "contact.json").read_text())
     assert contact["n_train"] > 0 and 0 < contact["contact_rate"] < 1
+    distance = json.loads((d / "distance.json").read_text())
+    assert distance["cost"] == "hinge" and distance["n_train"] > 0 and 0 <= distance["val_mae_m"] < 0.15
+    # TM6 weighs the distance head (collision_head: distance): its rectification logs the term.
+    history = pd.read_csv(project.dir / "reports/plots/tm/TM6_rectify.csv")
+    assert "tm_rectify_l_col" in history and history["tm_rectify_l_col"].dropna().ge(0).all()
     tm6 = json.loads((d / "eval/TM6.json").read_text())
     assert set(tm6["sim"]) == {"cfg", "ee_ik"} or len(tm6["sim"]) == 2
     for per_setup in tm6["sim"].values():

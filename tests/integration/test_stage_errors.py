@@ -75,6 +75,19 @@ def test_train_contact_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path)
     assert not (tmp_path / "contact.json").exists()
 
 
+def test_train_distance_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -> None:
+    out = _stage(
+        tmp_path,
+        "train_distance.py",
+        "--d3", str(garbage_dataset),
+        "--out", str(tmp_path / "distance"),
+        "--metrics", str(tmp_path / "distance.json"),
+    )  # fmt: skip
+    assert "part-00000.parquet" in _one_error_line(out)
+    assert not (tmp_path / "distance" / "model.pt").exists()
+    assert not (tmp_path / "distance.json").exists()
+
+
 def test_stage_with_bad_params(tmp_path: Path, garbage_dataset: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("fm:\n  train:\n    lrr: 0.1\n")

@@ -84,3 +84,17 @@ def test_a_missing_input_is_a_one_line_error(tmp_path: Path) -> None:
             "priors", "TMx", VARIANT, tmp_path / "supervised", tmp_path / "p", tmp_path / "h.csv", "h"
         )
     assert not (tmp_path / "p").exists()  # nothing written
+
+
+def test_a_distance_variant_without_its_head_fails_before_reading_data(tmp_path: Path) -> None:
+    from neuroplan.errors import ConfigError
+    from neuroplan.pipeline.tm_stages import train_tm_stage
+
+    variant = VariantConfig(n_gru=1, d_gru=8, rectify_epochs=2, w_col=1.0, collision_head="distance")
+    missing = tmp_path / "none"  # never read: the check comes first
+    args = (TMConfig(), variant, SceneConfig(), missing, missing, None, missing, missing)
+    with pytest.raises(ConfigError, match="collision_head 'distance' needs --distance"):
+        train_tm_stage("rectify", "TMx", *args, tmp_path / "out", tmp_path / "h.csv", None)
+    contact = VariantConfig(n_gru=1, d_gru=8, rectify_epochs=2, w_col=1.0, collision_head="contact")
+    with pytest.raises(ConfigError, match="by `neuroplan ablate` only"):
+        train_tm_stage("rectify", "TMx", TMConfig(), contact, *args[2:], tmp_path / "o", tmp_path / "h", None)

@@ -288,7 +288,7 @@ def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
         "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), None, rectifier, ConstantHead()
     )
     assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
-    with pytest.raises(ValueError, match="contact head"):
+    with pytest.raises(ValueError, match="collision_head: contact needs its head"):
         fit_tm_phase(
             "rectify", model, d3, ToyFM(), None, TM_CFG, variant, 1, progress=False, rectifier=rectifier
         )
@@ -306,3 +306,18 @@ def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
         contact=ConstantHead(),
     )
     assert np.isfinite(s["final_loss"])
+
+
+def test_a_distance_variant_weighs_the_head_it_is_given_in_the_papers_rectification() -> None:
+    """``collision_head: distance`` (TM6, TM6A): the head passed as ``contact`` is the one L_col
+    averages, beside the FM/IM recursion; without it the phase refuses to start."""
+    d3 = toy_d3()
+    variant = dataclasses.replace(VARIANT, collision_head="distance", w_col=1.0, rectify_epochs=2)
+    model = new_tm(TM_CFG, variant, d3)
+    s0, sT = (torch.as_tensor(x, dtype=torch.float32) for x in d3.endpoints())
+    _, logs = phase_loss(
+        "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), ToyIM(), None, ConstantHead()
+    )
+    assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
+    with pytest.raises(ValueError, match="collision_head: distance needs its head"):
+        fit_tm_phase("rectify", model, d3, ToyFM(), ToyIM(), TM_CFG, variant, 1, progress=False)
