@@ -586,6 +586,9 @@ settings:
     seeds: [1, 2]
     test: [anywhere, midpoint]
     group: signal (issue 27)
+  # Measured: seed 1 anywhere c 2.5 / m 93.5, midpoint 4.5 / 93.0; seed 2 2.0 / 90.0, 2.0 / 91.0.
+  # With seed 0 (the report's row `tm6a_hinge_w1 + tm6a_hinge_w1_s12`): anywhere c 2.0 / m 93.3,
+  # midpoint c 2.8 / m 93.3, another episode's box on anywhere c 6.5 / m 80.0.
   # Issue 27 item 4: the paper's regimes with the new signal (the anchored hinge term at w_col 1,
   # TM6A's best weight), trained on `anywhere`; TM6's regime trained on the paper's family.
   tm6_hinge_w1:

@@ -727,12 +727,14 @@ stages:
       - neuroplan/errors.py
       - neuroplan/evaluation/__init__.py
       - neuroplan/evaluation/obstacle_input.py
+      - neuroplan/evaluation/seeds.py
       - neuroplan/names.py
       - neuroplan/pipeline/__init__.py
       - neuroplan/pipeline/context.py
       - neuroplan/pipeline/entry.py
       - neuroplan/pipeline/report_stage.py
       - neuroplan/reporting/__init__.py
+      - neuroplan/reporting/ablation_merge.py
       - neuroplan/reporting/ablation_pose.py
       - neuroplan/reporting/ablations.py
       - neuroplan/reporting/fm_signal.py

@@ -24,6 +24,7 @@ import pandas as pd
 
 from neuroplan.artifacts import write_text
 from neuroplan.config import PAPER_FAMILY
+from neuroplan.reporting.ablation_merge import merged_experiments
 from neuroplan.reporting.ablation_pose import render_ablation_pose
 from neuroplan.reporting.ablations import render_ablations
 from neuroplan.reporting.fm_signal import render_fm_scale, render_fm_signal
@@ -244,7 +245,8 @@ def write_report(
     ro = render_obstacle_input(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
     rm = render_family_matrix(obstacle_input, family_of, PAPER_FAMILY) if obstacle_input else None
     r_fam = {f: render_table2(d, None, family=f) for f, d in (table2_families or {}).items()}
-    rp = render_ablation_pose(ablation_results or [])
+    results = ablation_results or []
+    rp = render_ablation_pose([*results, *merged_experiments(results)])
     for rendered in (r1, r2, rt, rg, ra, rs, rf, ro, rm, rp, *r_fam.values()):
         if rendered is not None:
             write_rendered(rendered, out_dir / TABLES_DIR)
@@ -338,7 +340,9 @@ def write_report(
             "none (Cfg mode, obstacle episodes). Cells: mean c% over the seeds ± the SD between "
             "them [the two-level bootstrap 95 % interval over seeds and episodes]. *gap*: another "
             "episode's box minus the true box; a planner that follows the box has a large gap. The "
-            "per-seed rates are in `tables/ablation_pose.csv` and the metrics files.",
+            "per-seed rates are in `tables/ablation_pose.csv` and the metrics files. A row `A + B` "
+            "is one experiment whose seeds were trained in two runs (same settings but the seeds), "
+            "summarised over all its seeds.",
             rp,
             "No multi-family ablation results yet (`neuroplan ablate any_tm5 ...`).",
         ),
