@@ -605,6 +605,9 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 3.5 / m 92.0 (another episode's box c 5.5 / m 81.5), midpoint 3.5 / 92.5;
+  # best epoch 80 of 80. At w_col 5 (tm1a_hinge) the same regime reached in 8.0 %: the weight, not
+  # TM1's 80 epochs, kept it from reaching.
   tm2a_hinge_w1:
     variant: TM2
     params: {variants: {TM2: {collision_head: contact, w_col: 1.0, family: anywhere}}}
