@@ -615,6 +615,8 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 1.5 / m 93.0 (another episode's box c 5.5 / m 79.5), midpoint 2.0 / 93.0;
+  # best epoch 36 of 80. The paper's TM2 (no term, midpoint): 76.5 / 23.5 in Table 2.
   tm3a_hinge_w1:
     variant: TM3
     params: {variants: {TM3: {collision_head: contact, w_col: 1.0, family: anywhere}}}
@@ -637,3 +639,5 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 57.5 / m 42.0 (another episode's box 60.0 / 40.0), midpoint 38.5 / 61.5:
+  # 20 supervised epochs of the 2 x 256 TM (TM5A reaches 23.0 / 76.5 after 80, with `line`).
