@@ -624,6 +624,21 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # The same regimes trained on the paper's family.
+  tm1_hinge_w1:
+    variant: TM1
+    params: {variants: {TM1: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  tm2_hinge_w1:
+    variant: TM2
+    params: {variants: {TM2: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
   # TM4's regime (20 supervised epochs, then 60 of rectification with the term) and its start: the
   # same 20 supervised epochs, no rectification (the TM4-style target compares the two).
   tm4a_hinge_w1:
