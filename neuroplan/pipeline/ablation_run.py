@@ -45,8 +45,9 @@ class SeedJob:
     contact_model: str = "contact"  # models/<this>: the head `collision_head: contact|distance` weighs
 
 
-def load_collision_head(path: Path):
-    """The contact head, distance head or FM at ``path``, whichever kind its checkpoint holds."""
+def load_collision_head(path: Path, collision_head: str = "contact"):
+    """The contact head, distance head or FM at ``path``, whichever kind its checkpoint holds;
+    ``collision_head: distance`` (the variant's) accepts only a distance head."""
     from neuroplan.models.checkpoint import load_checkpoint, read_checkpoint
     from neuroplan.models.contact import build_contact
     from neuroplan.models.distance import build_distance
@@ -55,6 +56,8 @@ def load_collision_head(path: Path):
     kind = read_checkpoint(path)["kind"]
     if kind not in builders:
         raise ArtifactError(f"{path}: holds a {kind!r} model, not a contact or distance head or an FM")
+    if collision_head == "distance" and kind != "distance":
+        raise ArtifactError(f"{path}: a {kind!r} model; collision_head 'distance' needs a distance head")
     return load_checkpoint(path, kind, build=builders[kind])
 
 
@@ -75,7 +78,7 @@ def train_setting(
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
         if v.collision_head != "fm" or v.rectification.startswith("contact_"):
-            contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT)
+            contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT, v.collision_head)
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)

@@ -182,6 +182,10 @@ def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path)
     save_checkpoint(tmp_path / "im.pt", torch.nn.Linear(1, 1), "im", {}, {})
     with pytest.raises(ArtifactError, match="not a contact or distance head or an FM"):
         load_collision_head(tmp_path / "im.pt")
+    assert isinstance(load_collision_head(tmp_path / "d.pt", "distance"), DistanceHead)
+    save_checkpoint(tmp_path / "fm.pt", torch.nn.Linear(1, 1), "fm", {}, {})
+    with pytest.raises(ArtifactError, match="collision_head 'distance' needs a distance head"):
+        load_collision_head(tmp_path / "fm.pt", "distance")  # refused before it is built
 
 
 def test_the_table_names_a_non_default_collision_head_and_a_predicted_box(tmp_path: Path) -> None:
