@@ -624,6 +624,8 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 1.0 / m 96.0 (another episode's box c 4.5 / m 88.5), midpoint 1.5 / 95.5
+  # (the paper's TM3: 16.5 / 82.0); best rectification epoch 59 of 60.
   # The same regimes trained on the paper's family.
   tm1_hinge_w1:
     variant: TM1
@@ -632,6 +634,8 @@ settings:
     seeds: [0]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 2.0 / m 72.5 (another episode's box c 10.5 / m 37.5), anywhere 18.5 / 29.0;
+  # best epoch 74 of 80. Trained on `anywhere` the same regime reaches more on midpoint (92.5).
   tm2_hinge_w1:
     variant: TM2
     params: {variants: {TM2: {collision_head: contact, w_col: 1.0}}}
