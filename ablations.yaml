@@ -626,6 +626,13 @@ settings:
     group: new signal (issue 27)
   # Measured: anywhere c 1.0 / m 96.0 (another episode's box c 4.5 / m 88.5), midpoint 1.5 / 95.5
   # (the paper's TM3: 16.5 / 82.0); best rectification epoch 59 of 60.
+  tm3a_hinge_w1_s12:
+    variant: TM3
+    params: {variants: {TM3: {collision_head: contact, w_col: 1.0, family: anywhere}}}
+    contact_model: distance_hinge
+    seeds: [1, 2]
+    test: [anywhere, midpoint]
+    group: new signal (issue 27)
   # The same regimes trained on the paper's family.
   tm1_hinge_w1:
     variant: TM1
@@ -639,6 +646,20 @@ settings:
   tm2_hinge_w1:
     variant: TM2
     params: {variants: {TM2: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  tm3_hinge_w1:
+    variant: TM3
+    params: {variants: {TM3: {collision_head: contact, w_col: 1.0}}}
+    contact_model: distance_hinge
+    seeds: [0]
+    test: [midpoint, anywhere]
+    group: new signal (issue 27)
+  tm4_hinge_w1:
+    variant: TM4
+    params: {variants: {TM4: {collision_head: contact, w_col: 1.0}}}
     contact_model: distance_hinge
     seeds: [0]
     test: [midpoint, anywhere]
