@@ -650,6 +650,8 @@ settings:
     seeds: [0]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 1.5 / m 68.0 (another episode's box 7.5 / 50.5), anywhere 22.5 / 46.5;
+  # best epoch 19 of 80 (the validation loss's pick).
   tm3_hinge_w1:
     variant: TM3
     params: {variants: {TM3: {collision_head: contact, w_col: 1.0}}}
@@ -673,6 +675,8 @@ settings:
     seeds: [0]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: anywhere c 0.5 / m 97.0 (another episode's box 4.0 / 91.5), midpoint 2.5 / 92.5;
+  # its start (tm4a_start, the same 20 supervised epochs) 57.5 / 42.0 and 38.5 / 61.5.
   tm4a_start:
     variant: TM4
     params: {variants: {TM4: {rectify_epochs: 0, family: anywhere}}}
