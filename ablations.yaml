@@ -633,6 +633,8 @@ settings:
     seeds: [1, 2]
     test: [anywhere, midpoint]
     group: new signal (issue 27)
+  # Measured: seed 1 anywhere c 1.5 / m 95.5, midpoint 3.5 / 94.0; seed 2 2.0 / 93.5, 2.0 / 94.0.
+  # The three seeds: anywhere c 1.5 / m 95.0, midpoint c 2.3 / m 94.5 (the paper's TM3 16.5 / 82.0).
   # The same regimes trained on the paper's family.
   tm1_hinge_w1:
     variant: TM1
@@ -659,6 +661,7 @@ settings:
     seeds: [0]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 0.5 / m 96.0 (another episode's box 1.0 / 84.0), anywhere 26.0 / 66.0.
   tm4_hinge_w1:
     variant: TM4
     params: {variants: {TM4: {collision_head: contact, w_col: 1.0}}}
@@ -666,6 +669,8 @@ settings:
     seeds: [0]
     test: [midpoint, anywhere]
     group: new signal (issue 27)
+  # Measured: midpoint c 0.5 / m 84.5 (another episode's box 2.5 / 84.5), anywhere 16.0 / 59.5;
+  # best rectification epoch 7 of 60.
   # TM4's regime (20 supervised epochs, then 60 of rectification with the term) and its start: the
   # same 20 supervised epochs, no rectification (the TM4-style target compares the two).
   tm4a_hinge_w1:
