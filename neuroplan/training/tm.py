@@ -168,7 +168,10 @@ def fit_tm_phase(
         raise ValueError(f"rectification {variant.rectification} needs its rectifier")
     needs_contact = variant.collision_head != "fm" or variant.rectification.startswith("contact_")
     if phase == "rectify" and epochs > 0 and needs_contact and contact is None:
-        raise ValueError(f"collision_head: {variant.collision_head} needs its head (contact=)")
+        raise ValueError(
+            f"collision_head: {variant.collision_head} / rectification: {variant.rectification} "
+            "needs its collision head (contact=)"
+        )
     if epochs == 0:
         return _pass_through(phase, model, eval_fn, on_metrics, step_offset)
     cfg = phase_train_config(tm_cfg, phase, epochs)

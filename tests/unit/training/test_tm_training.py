@@ -288,7 +288,7 @@ def test_joint_keeping_rectification_with_the_contact_head_trains() -> None:
         "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), None, rectifier, ConstantHead()
     )
     assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
-    with pytest.raises(ValueError, match="collision_head: contact needs its head"):
+    with pytest.raises(ValueError, match="contact / rectification: contact_track needs its"):
         fit_tm_phase(
             "rectify", model, d3, ToyFM(), None, TM_CFG, variant, 1, progress=False, rectifier=rectifier
         )
@@ -319,5 +319,5 @@ def test_a_distance_variant_weighs_the_head_it_is_given_in_the_papers_rectificat
         "rectify", model(s0, sT), s0, sT, TM_CFG, variant, None, ToyFM(), ToyIM(), None, ConstantHead()
     )
     assert float(logs["l_col"]) == pytest.approx(float(torch.sigmoid(torch.tensor(1.0))))
-    with pytest.raises(ValueError, match="collision_head: distance needs its head"):
+    with pytest.raises(ValueError, match="distance / rectification: recursive needs its"):
         fit_tm_phase("rectify", model, d3, ToyFM(), ToyIM(), TM_CFG, variant, 1, progress=False)
