@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroplan.artifacts import write_json
-from neuroplan.config import TM_PHASES, Params, to_dict
+from neuroplan.config import TM_PHASES, Params, VariantConfig, to_dict
 from neuroplan.errors import ArtifactError
 from neuroplan.names import CHECKPOINT
 from neuroplan.pipeline.ablation import ABLATION_STAGE, AblationSetting, SettingData, setting_params
@@ -43,6 +43,14 @@ class SeedJob:
     episodes: int
     device: str | None
     contact_model: str = "contact"  # models/<this>: the head `collision_head: contact|distance` weighs
+
+
+def head_folder(variant: VariantConfig, contact_model: str) -> str:
+    """The folder under ``--models`` of the head ``variant`` weighs: ``contact_model``, except that a
+    ``collision_head: distance`` variant left at the default weighs ``distance/`` (the pipeline's
+    ``train_distance`` output; a contact head is no distance head)."""
+    default = variant.collision_head == "distance" and contact_model == "contact"
+    return "distance" if default else contact_model
 
 
 def load_collision_head(path: Path, collision_head: str = "contact"):
@@ -78,7 +86,8 @@ def train_setting(
         fm = load_checkpoint(Path(models_dir) / "fm" / CHECKPOINT, "fm")
         im = load_checkpoint(Path(models_dir) / "im" / CHECKPOINT, "im")
         if v.collision_head != "fm" or v.rectification.startswith("contact_"):
-            contact = load_collision_head(Path(models_dir) / contact_model / CHECKPOINT, v.collision_head)
+            folder = head_folder(v, contact_model)
+            contact = load_collision_head(Path(models_dir) / folder / CHECKPOINT, v.collision_head)
     model, summaries, offset = new_tm(p.tm, v, d3), {}, 0
     for phase in TM_PHASES:
         epochs = v.phase_epochs(phase)
@@ -266,7 +275,7 @@ def run_ablation(
         "group": setting.group,
         "variant": setting.variant,
         "overrides": setting.params,
-        "contact_model": setting.contact_model,
+        "contact_model": head_folder(p.variants[setting.variant], setting.contact_model),
         "collision_box": COLLISION_BOX,
         "d3_trajectories": per_seed[0]["d3_trajectories"],
         "train_family": data.train_family,

@@ -183,6 +183,13 @@ def test_a_collision_head_loads_by_the_kind_its_checkpoint_holds(tmp_path: Path)
     with pytest.raises(ArtifactError, match="not a contact or distance head or an FM"):
         load_collision_head(tmp_path / "im.pt")
     assert isinstance(load_collision_head(tmp_path / "d.pt", "distance"), DistanceHead)
+    from neuroplan.config import VariantConfig
+    from neuroplan.pipeline.ablation_run import head_folder
+
+    distance, contact = VariantConfig(collision_head="distance"), VariantConfig(collision_head="contact")
+    assert head_folder(distance, "contact") == "distance"  # the default follows the variant's head
+    assert head_folder(distance, "distance_hinge") == "distance_hinge"
+    assert head_folder(contact, "contact") == "contact"
     save_checkpoint(tmp_path / "fm.pt", torch.nn.Linear(1, 1), "fm", {}, {})
     with pytest.raises(ArtifactError, match="collision_head 'distance' needs a distance head"):
         load_collision_head(tmp_path / "fm.pt", "distance")  # refused before it is built
