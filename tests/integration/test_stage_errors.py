@@ -62,30 +62,18 @@ def test_train_model_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -
     assert not (tmp_path / "fm.json").exists()
 
 
-def test_train_contact_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -> None:
+@pytest.mark.parametrize("head", ["contact", "distance"])
+def test_head_training_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path, head: str) -> None:
     out = _stage(
         tmp_path,
-        "train_contact.py",
+        f"train_{head}.py",
         "--d3", str(garbage_dataset),
-        "--out", str(tmp_path / "contact"),
-        "--metrics", str(tmp_path / "contact.json"),
+        "--out", str(tmp_path / head),
+        "--metrics", str(tmp_path / f"{head}.json"),
     )  # fmt: skip
     assert "part-00000.parquet" in _one_error_line(out)
-    assert not (tmp_path / "contact" / "model.pt").exists()
-    assert not (tmp_path / "contact.json").exists()
-
-
-def test_train_distance_on_corrupt_parquet(tmp_path: Path, garbage_dataset: Path) -> None:
-    out = _stage(
-        tmp_path,
-        "train_distance.py",
-        "--d3", str(garbage_dataset),
-        "--out", str(tmp_path / "distance"),
-        "--metrics", str(tmp_path / "distance.json"),
-    )  # fmt: skip
-    assert "part-00000.parquet" in _one_error_line(out)
-    assert not (tmp_path / "distance" / "model.pt").exists()
-    assert not (tmp_path / "distance.json").exists()
+    assert not (tmp_path / head / "model.pt").exists()
+    assert not (tmp_path / f"{head}.json").exists()
 
 
 def test_stage_with_bad_params(tmp_path: Path, garbage_dataset: Path) -> None:
